@@ -1,0 +1,29 @@
+#pragma once
+/// \file The sscreg command line's verbs. Each registers its options on the app and
+/// returns the exit code when run.
+
+#include <functional>
+
+#include <CLI/CLI.hpp>
+
+namespace sscreg::cli {
+
+/// Exit codes scripts can rely on.
+enum Exit : int { kOk = 0, kFailure = 1, kUsage = 2, kBadInput = 3 };
+
+/// A registered verb: its subcommand and what runs when it was chosen.
+struct Command {
+  CLI::App* sub = nullptr;
+  std::function<int()> run;
+};
+
+Command add_info(CLI::App& app);
+Command add_convert(CLI::App& app);
+Command add_simulate(CLI::App& app);
+
+/// Prints "sscreg: <message>" on stderr.
+void print_error(const std::string& message);
+/// True when stderr is a terminal (progress displays are shown only then).
+bool stderr_is_tty();
+
+}  // namespace sscreg::cli

@@ -1,0 +1,82 @@
+// sscreg convert IN OUT: between LAS, PLY, PCD and text, attributes kept where OUT can hold them.
+#include <cstdio>
+
+#include "client/commands/commands.hpp"
+#include "core/io/las_header.hpp"
+#include "core/io/point_io.hpp"
+
+namespace sscreg::cli {
+
+namespace {
+struct ConvertArgs {
+  std::string in, out, columns, las_version;
+  bool ascii = false;
+};
+
+int run_convert(const ConvertArgs& a) {
+  io::ReadOptions ropts;
+  ropts.text.columns = a.columns;
+  auto reader = io::open_reader(a.in, ropts);
+  if (!reader.ok()) {
+    print_error(reader.status().message());
+    return kBadInput;
+  }
+  const io::CloudInfo& info = (*reader)->info();
+  io::WriteOptions wopts;
+  wopts.ascii = a.ascii;
+  wopts.xyz_double = info.xyz_double;
+  wopts.scale = info.scale;
+  if (info.las) {
+    wopts.las = io::las::writable_layout(*info.las);
+  } else {
+    Eigen::Vector3d offset = (info.origin / 1000.0).array().round() * 1000.0;
+    wopts.las = io::las::choose_layout(info.attrs, offset);
+    if (info.scale && info.format == io::Format::kText) wopts.las->scale = info.scale->cwiseMax(1e-6);
+  }
+  if (a.las_version == "1.4" && wopts.las->version_minor != 4) {
+    const auto extra = wopts.las->extra_bytes();
+    wopts.las->version_minor = 4;
+    wopts.las->point_format = wopts.las->has_nir() ? 8 : (wopts.las->has_rgb() ? 7 : 6);
+    wopts.las->record_length = static_cast<std::uint16_t>(io::las::standard_record_length(wopts.las->point_format) + extra);
+  }
+  auto writer = io::open_writer(a.out, wopts);
+  if (!writer.ok()) {
+    print_error(writer.status().message());
+    return kFailure;
+  }
+  cloud::Cloud batch;
+  std::uint64_t n = 0;
+  while (true) {
+    auto got = (*reader)->read(batch, 1u << 20);
+    if (!got.ok()) {
+      print_error(got.status().message());
+      return kBadInput;
+    }
+    if (*got == 0) break;
+    if (auto s = (*writer)->write(batch); !s.ok()) {
+      print_error(s.message());
+      return kFailure;
+    }
+    n += *got;
+  }
+  if (auto s = (*writer)->close(); !s.ok()) {
+    print_error(s.message());
+    return kFailure;
+  }
+  std::fprintf(stderr, "sscreg: wrote %llu points to %s\n", static_cast<unsigned long long>(n), a.out.c_str());
+  return kOk;
+}
+}  // namespace
+
+Command add_convert(CLI::App& app) {
+  auto* sub = app.add_subcommand("convert", "Convert between LAS, PLY, PCD and XYZ/CSV/TXT (by extension)");
+  auto a = std::make_shared<ConvertArgs>();
+  sub->add_option("input", a->in, "Input file")->required();
+  sub->add_option("output", a->out, "Output file (.las .ply .pcd .xyz .csv .txt)")->required();
+  sub->add_option("--columns", a->columns, "Text input: column names, e.g. x,y,z,intensity");
+  sub->add_flag("--ascii", a->ascii, "PLY/PCD output: ascii instead of binary");
+  sub->add_option("--las-version", a->las_version, "LAS output: force 1.4 (point formats 6-8)")->check(CLI::IsMember({"1.4"}));
+  return {sub, [a] { return run_convert(*a); }};
+}
+
+}  // namespace sscreg::cli

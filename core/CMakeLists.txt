@@ -1,0 +1,24 @@
+# sscreg_core: the pipeline as a library (no gRPC, no server types).
+add_library(sscreg_core
+  base/status.cpp
+  cloud/cloud.cpp
+  io/atomic_file.cpp
+  io/byte_source.cpp
+  io/field_map.cpp
+  io/info.cpp
+  io/las_header.cpp
+  io/las_io.cpp
+  io/line_reader.cpp
+  io/pcd_io.cpp
+  io/ply_io.cpp
+  io/point_io.cpp
+  io/text_io.cpp
+  io/trajectory.cpp
+  sim/drift.cpp
+  sim/scene.cpp
+  sim/urban_drive.cpp
+)
+target_include_directories(sscreg_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sscreg_core
+  PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json
+  PRIVATE TBB::tbb spdlog::spdlog Threads::Threads)

@@ -1,0 +1,96 @@
+#include "core/io/info.hpp"
+
+#include <cmath>
+#include <limits>
+
+namespace sscreg::io {
+
+namespace {
+nlohmann::json box_json(const cloud::Box& b) {
+  if (b.empty()) return nullptr;
+  return {{"min", {b.min.x(), b.min.y(), b.min.z()}}, {"max", {b.max.x(), b.max.y(), b.max.z()}}};
+}
+nlohmann::json vec_json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+}  // namespace
+
+Result<nlohmann::json> file_info(const std::string& path, const ReadOptions& opts) {
+  SSCREG_ASSIGN_OR_RETURN(auto reader, open_reader(path, opts));
+  cloud::Cloud batch;
+  cloud::Box bounds;
+  std::uint64_t count = 0;
+  double tmin = std::numeric_limits<double>::infinity(), tmax = -tmin;
+  while (true) {
+    SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, opts.batch_points));
+    if (n == 0) break;
+    bounds.add(batch.bounds());
+    count += n;
+    if (batch.has(cloud::kGpsTime))
+      for (double t : batch.gps_time) {
+        tmin = std::min(tmin, t);
+        tmax = std::max(tmax, t);
+      }
+  }
+  const CloudInfo& info = reader->info();
+  if (info.las && !bounds.empty()) {
+    // Float local coordinates carry ~1e-5 of noise at this distance: snap to the file's grid.
+    const las::LasHeader& h = *info.las;
+    for (int a = 0; a < 3; ++a) {
+      bounds.min[a] = std::round((bounds.min[a] - h.offset[a]) / h.scale[a]) * h.scale[a] + h.offset[a];
+      bounds.max[a] = std::round((bounds.max[a] - h.offset[a]) / h.scale[a]) * h.scale[a] + h.offset[a];
+    }
+  }
+  nlohmann::json j;
+  j["file"] = path;
+  j["format"] = format_name(info.format);
+  if (!info.format_detail.empty()) j["encoding"] = info.format_detail;
+  j["points"] = count;
+  j["bounds"] = box_json(bounds);
+  j["attributes"] = cloud::attr_names(info.attrs);
+  if (!info.scalar_names.empty()) j["scalar_fields"] = info.scalar_names;
+  if (info.skipped_invalid) j["skipped_invalid_points"] = info.skipped_invalid;
+  if (count > 0 && (info.attrs & cloud::kGpsTime)) j["gps_time"] = {{"min", tmin}, {"max", tmax}};
+  if (info.scale) j["scale"] = vec_json(*info.scale);
+  if (info.las) {
+    const las::LasHeader& h = *info.las;
+    j["version"] = fmt::format("{}.{}", h.version_major, h.version_minor);
+    j["point_format"] = h.point_format;
+    j["record_length"] = h.record_length;
+    j["extra_bytes_per_point"] = h.extra_bytes();
+    j["header_point_count"] = h.point_count;
+    j["offset"] = vec_json(h.offset);
+    j["system_id"] = h.system_id;
+    j["generating_software"] = h.generating_software;
+    j["global_encoding"] = h.global_encoding;
+    j["gps_time_type"] = (h.global_encoding & 1) ? "adjusted_standard" : "week_seconds";
+    j["header_bounds"] = box_json(h.bounds);
+    // The header box is written from the quantised values: allow one scale step.
+    bool match = !bounds.empty();
+    nlohmann::json diff = nlohmann::json::array();
+    for (int a = 0; a < 3 && !bounds.empty(); ++a) {
+      const double tol = 1.5 * h.scale[a] + 1e-9 * std::abs(bounds.max[a]);
+      const double dmin = h.bounds.min[a] - bounds.min[a], dmax = h.bounds.max[a] - bounds.max[a];
+      diff.push_back({dmin, dmax});
+      match = match && std::abs(dmin) <= tol && std::abs(dmax) <= tol;
+    }
+    if (count == 0) match = true;
+    j["header_bounds_match"] = match;
+    if (!match) j["header_bounds_difference"] = diff;
+    nlohmann::json vlrs = nlohmann::json::array();
+    for (const auto* list : {&h.vlrs, &h.evlrs})
+      for (const auto& v : *list)
+        vlrs.push_back({{"user_id", v.user_id}, {"record_id", v.record_id}, {"bytes", v.data.size()},
+                        {"description", v.description}, {"extended", v.extended}});
+    j["vlrs"] = vlrs;
+    const std::string wkt = h.crs_wkt();
+    j["crs_wkt"] = wkt.empty() ? nlohmann::json(nullptr) : nlohmann::json(wkt);
+    const auto epsg = h.geotiff_epsg();
+    if (epsg[0] || epsg[1] || epsg[2])
+      j["geotiff_epsg"] = {{"projected", epsg[0]}, {"geographic", epsg[1]}, {"vertical", epsg[2]}};
+    if (h.point_count != count) j["warning"] = fmt::format("header declares {} points, read {}", h.point_count, count);
+  } else if (info.point_count && *info.point_count != count + info.skipped_invalid) {
+    j["warning"] = fmt::format("header declares {} points, read {}", *info.point_count, count);
+  }
+  return j;
+}
+
+}  // namespace sscreg::io
