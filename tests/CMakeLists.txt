@@ -1,3 +1,40 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
-# Unit tests: one binary per core room.
+
+# Real scans live beside the repository (../shared/data/real); override with -DSSCREG_REAL_DATA_DIR.
+set(SSCREG_REAL_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data/real" CACHE PATH "Real test scans")
+
+add_library(sscreg_test_support STATIC support/test_support.cpp)
+target_include_directories(sscreg_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sscreg_test_support PUBLIC sscreg_core GTest::gtest GTest::gmock)
+target_compile_definitions(sscreg_test_support PUBLIC
+  SSCREG_REAL_DATA_DIR="${SSCREG_REAL_DATA_DIR}"
+  SSCREG_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  SSCREG_FUZZ_CORPUS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus")
+
+# One gtest binary per core room: sscreg_add_test(room file...)
+function(sscreg_add_test room)
+  add_executable(test_${room} ${ARGN})
+  target_link_libraries(test_${room} PRIVATE sscreg_test_support GTest::gtest_main TBB::tbb)
+  gtest_discover_tests(test_${room} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+sscreg_add_test(base unit/base/status_test.cpp)
+sscreg_add_test(cloud unit/cloud/cloud_test.cpp)
+sscreg_add_test(io
+  unit/io/las_test.cpp
+  unit/io/real_data_test.cpp
+  unit/io/formats_test.cpp
+  unit/io/bad_input_test.cpp
+  unit/io/trajectory_test.cpp
+  fuzz/las_fuzz_target.cpp
+  unit/io/fuzz_replay_test.cpp)
+sscreg_add_test(sim unit/sim/sim_test.cpp)
+
+# libFuzzer targets (clang): cmake -DSSCREG_BUILD_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++; see tests/fuzz/README.md.
+if(SSCREG_BUILD_FUZZ)
+  add_executable(fuzz_las fuzz/las_fuzz_target.cpp fuzz/fuzz_main.cpp)
+  target_compile_options(fuzz_las PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(fuzz_las PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(fuzz_las PRIVATE sscreg_core)
+endif()

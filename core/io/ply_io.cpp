@@ -167,7 +167,7 @@ class PlyReader final : public PointReader {
     info_.point_count = vertex_.count;
     info_.attrs = map_.attrs;
     info_.scalar_names = map_.scalar_names;
-    info_.xyz_double = coord_type_ == ScalarType::kF64 || encoding_ == Encoding::kAscii;
+    info_.xyz_double = coord_type_ == ScalarType::kF64;
     // Float32 coordinates are kept exactly with a zero origin; others get one near the data.
     if (info_.xyz_double && vertex_.count > 0) {
       Cloud first;

@@ -40,23 +40,22 @@ Result<Trajectory> read_trajectory_csv(const std::string& path) {
     if (line.empty() || line[0] == '#') continue;
     const char d = line.find(',') != std::string_view::npos ? ',' : ' ';
     std::vector<double> v;
-    bool numeric = true;
+    bool words = false, finite = true;
     std::string_view bad_token;
     split_fields(line, d, [&](std::string_view t) {
       double x = 0;
-      if (!parse_double(t, x) || !std::isfinite(x)) {
-        if (numeric) bad_token = t;
-        numeric = false;
-      }
+      const bool number = parse_double(t, x);
+      if ((!number || !std::isfinite(x)) && bad_token.empty()) bad_token = t;
+      words = words || !number;
+      finite = finite && number && std::isfinite(x);
       v.push_back(x);
     });
-    if (!numeric) {
-      if (traj.poses.empty() && ncols == 0) {  // a header line
-        ncols = v.size();
-        continue;
-      }
-      return invalid_argument("{}: line {}: '{}' is not a finite number", path, lines.line_number(), bad_token);
+    if (words && traj.poses.empty() && ncols == 0) {  // a header line naming the columns
+      ncols = v.size();
+      continue;
     }
+    if (!finite)
+      return invalid_argument("{}: line {}: '{}' is not a finite number", path, lines.line_number(), bad_token);
     if (v.size() != 4 && v.size() != 7)
       return invalid_argument("{}: line {}: expected 4 (time,x,y,z) or 7 (…,roll,pitch,yaw) values, found {}", path,
                               lines.line_number(), v.size());

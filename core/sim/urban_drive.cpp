@@ -484,6 +484,7 @@ void UrbanDrive::scan_profile(const Scene& scene, const TrajectorySample& pose, 
       sp.label = hit.label;
       sp.head = static_cast<std::uint8_t>(h);
       sp.noise_m = static_cast<float>(dn);
+      sp.ray_key = key;
       out.push_back(sp);
     }
   }
@@ -551,6 +552,7 @@ void UrbanDrive::scan_als(std::size_t strip, std::vector<SimPoint>& out) const {
       sp.true_abs = sp.recorded_abs = to_abs(local);
       sp.primitive = hit.primitive;
       sp.label = hit.label;
+      sp.ray_key = key;
       sp.intensity = reflectivity(hit.label);
       sp.scan_angle_deg = static_cast<float>(std::atan2(y - line_y, 800.0) / kDeg);
       rows[static_cast<std::size_t>(ix)].push_back(sp);

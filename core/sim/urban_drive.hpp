@@ -88,6 +88,7 @@ struct SimPoint {
   Label label = Label::kRoad;
   std::uint8_t head = 0;
   float noise_m = 0.0f;          ///< range noise added, m
+  std::uint64_t ray_key = 0;     ///< seeds the volumetric draws of this ray (Scene::cast)
 };
 
 /// A drive: scene, trajectory, drift and the scanners. Deterministic in (config, seed);

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# The main job on the embedded default: simulate an urban MLS drive with its reference and
+# ground truth, then summarise what was produced. Set-up (packages, build) included.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+./scripts/setup.sh
+BUILD_DIR=${SSCREG_BUILD_DIR:-build}
+OUT=${1:-out/demo}
+PRESET=${PRESET:-street}
+SEED=${SEED:-1}
+SSCREG="$BUILD_DIR/client/sscreg"
+echo "== simulating preset '$PRESET' (seed $SEED) into $OUT" >&2
+"$SSCREG" simulate --preset "$PRESET" --seed "$SEED" --out "$OUT" > "$OUT.summary.json" || { cat "$OUT.summary.json"; exit 1; }
+echo "== summary" >&2
+cat "$OUT.summary.json"
+echo "== source drive" >&2
+"$SSCREG" info "$OUT/source.las" | grep -E '"(points|encoding)"|gps_time' -A2 | head -12
+echo "Outputs in $OUT: source.las (the drifting drive), reference.las (airborne + MLS reference)," >&2
+echo "truth.las and truth.json (ground truth), trajectory.csv. See docs/SIMULATOR.md." >&2
