@@ -21,6 +21,10 @@ option(SSCREG_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(SSCREG_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
+if(SSCREG_BUILD_FUZZ)
+  # Coverage feedback for libFuzzer in every library the target calls.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 if(SSCREG_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)

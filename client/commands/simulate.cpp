@@ -1,6 +1,8 @@
 // sscreg simulate --preset NAME --seed N --out DIR: a synthetic urban drive with ground truth.
 #include <cstdio>
 
+#include <tbb/task_arena.h>
+
 #include "client/commands/commands.hpp"
 #include "core/sim/urban_drive.hpp"
 
@@ -11,6 +13,7 @@ struct SimArgs {
   std::string preset = "street", out;
   std::uint64_t seed = 1;
   bool classify = false;
+  int threads = 0;
 };
 }  // namespace
 
@@ -21,6 +24,7 @@ Command add_simulate(CLI::App& app) {
   sub->add_option("--seed", a->seed, "Random seed (same seed, same drive)")->capture_default_str();
   sub->add_option("--out", a->out, "Output directory")->required();
   sub->add_flag("--classify", a->classify, "Write ASPRS classes into source.las as well");
+  sub->add_option("--threads", a->threads, "Worker threads (default: all cores)");
   return {sub, [a] {
             auto cfg = sim::preset(a->preset, a->seed);
             if (!cfg.ok()) {
@@ -32,7 +36,9 @@ Command add_simulate(CLI::App& app) {
             auto progress = [tty](const std::string& stage, double f) {
               if (tty) std::fprintf(stderr, "\r%-24s %5.1f%%", stage.c_str(), 100.0 * std::min(1.0, f));
             };
-            auto sum = sim::write_drive(*cfg, a->out, progress);
+            Result<sim::SimulateSummary> sum = Status();
+            tbb::task_arena arena(a->threads > 0 ? a->threads : tbb::task_arena::automatic);
+            arena.execute([&] { sum = sim::write_drive(*cfg, a->out, progress); });
             if (tty) std::fprintf(stderr, "\n");
             if (!sum.ok()) {
               print_error(sum.status().message());
@@ -42,7 +48,8 @@ Command add_simulate(CLI::App& app) {
             j["out"] = a->out;
             j["preset"] = a->preset;
             j["seed"] = a->seed;
-            j["source_points_per_s"] = sum->seconds > 0 ? static_cast<double>(sum->source_points + sum->reference_points) / sum->seconds : 0.0;
+            j["points_per_s"] = sum->seconds > 0 ? static_cast<double>(sum->source_points + sum->reference_points) / sum->seconds : 0.0;
+            j["threads"] = arena.max_concurrency();
             std::printf("%s\n", j.dump(2).c_str());
             return static_cast<int>(kOk);
           }};

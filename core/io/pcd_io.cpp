@@ -253,15 +253,17 @@ class PcdReader final : public PointReader {
           return invalid_argument("{}: line {}: expected {} values, found {}", src_->name(), lines->line_number(), stride_values(), k);
       } else {
         const std::byte* r = nullptr;
-        std::byte rec[4096];
-        std::vector<std::byte> big;
         if (data_ == Data::kCompressed) {
           r = unpacked_.data() + index * stride_;
         } else {
-          std::byte* dst = rec;
-          if (stride_ > sizeof(rec)) { big.resize(stride_); dst = big.data(); }
-          SSCREG_TRY(src_->read_exact(data_offset_ + index * stride_, std::span<std::byte>(dst, stride_), "a PCD point"));
-          r = dst;
+          // Binary records are read a block at a time.
+          if (index < block_first_ || index >= block_first_ + block_count_) {
+            block_first_ = index;
+            block_count_ = std::min<std::uint64_t>(std::max<std::size_t>(max_points, 1) + 1024, count_ - index);
+            block_.resize(static_cast<std::size_t>(block_count_ * stride_));
+            SSCREG_TRY(src_->read_exact(data_offset_ + index * stride_, block_, "PCD point records"));
+          }
+          r = block_.data() + (index - block_first_) * stride_;
         }
         for (std::size_t fi = 0; fi < fields_.size(); ++fi) {
           const Field& f = fields_[fi];
@@ -307,6 +309,8 @@ class PcdReader final : public PointReader {
   std::uint64_t count_ = 0, data_offset_ = 0, data_line_ = 0, next_ = 0;
   std::optional<LineReader> ascii_;
   std::vector<std::byte> unpacked_;
+  std::vector<std::byte> block_;
+  std::uint64_t block_first_ = 0, block_count_ = 0;
 };
 
 constexpr int kCountWidth = 15;
