@@ -31,6 +31,11 @@ sscreg_add_test(io
   unit/io/fuzz_replay_test.cpp)
 sscreg_add_test(sim unit/sim/sim_test.cpp)
 
+# End to end: the binaries as users run them.
+sscreg_add_test(e2e e2e/cli_test.cpp)
+target_compile_definitions(test_e2e PRIVATE SSCREG_CLI="$<TARGET_FILE:sscreg>")
+add_dependencies(test_e2e sscreg)
+
 # libFuzzer targets (clang): cmake -DSSCREG_BUILD_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++; see tests/fuzz/README.md.
 if(SSCREG_BUILD_FUZZ)
   add_executable(fuzz_las fuzz/las_fuzz_target.cpp fuzz/fuzz_main.cpp)

@@ -2,6 +2,7 @@
 #include <cstdio>
 
 #include "client/commands/commands.hpp"
+#include "client/commands/progress.hpp"
 #include "core/io/las_header.hpp"
 #include "core/io/point_io.hpp"
 
@@ -46,6 +47,7 @@ int run_convert(const ConvertArgs& a) {
   }
   cloud::Cloud batch;
   std::uint64_t n = 0;
+  ProgressLine bar("convert " + a.in, stderr_is_tty());
   while (true) {
     auto got = (*reader)->read(batch, 1u << 20);
     if (!got.ok()) {
@@ -58,7 +60,9 @@ int run_convert(const ConvertArgs& a) {
       return kFailure;
     }
     n += *got;
+    bar.update(n, info.point_count.value_or(0));
   }
+  bar.finish();
   if (auto s = (*writer)->close(); !s.ok()) {
     print_error(s.message());
     return kFailure;

@@ -2,6 +2,7 @@
 #include <cstdio>
 
 #include "client/commands/commands.hpp"
+#include "client/commands/progress.hpp"
 #include "core/io/info.hpp"
 
 namespace sscreg::cli {
@@ -18,7 +19,9 @@ Command add_info(CLI::App& app) {
             opts.text.columns = *columns;
             nlohmann::json all = nlohmann::json::array();
             for (const auto& f : *files) {
-              auto info = io::file_info(f, opts);
+              ProgressLine bar(f, stderr_is_tty());
+              auto info = io::file_info(f, opts, [&](std::uint64_t done, std::uint64_t total) { bar.update(done, total); });
+              bar.finish();
               if (!info.ok()) {
                 print_error(info.status().message());
                 rc = kBadInput;

@@ -13,7 +13,8 @@ nlohmann::json box_json(const cloud::Box& b) {
 nlohmann::json vec_json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 }  // namespace
 
-Result<nlohmann::json> file_info(const std::string& path, const ReadOptions& opts) {
+Result<nlohmann::json> file_info(const std::string& path, const ReadOptions& opts,
+                                 const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
   SSCREG_ASSIGN_OR_RETURN(auto reader, open_reader(path, opts));
   cloud::Cloud batch;
   cloud::Box bounds;
@@ -24,6 +25,7 @@ Result<nlohmann::json> file_info(const std::string& path, const ReadOptions& opt
     if (n == 0) break;
     bounds.add(batch.bounds());
     count += n;
+    if (progress) progress(count, reader->info().point_count.value_or(0));
     if (batch.has(cloud::kGpsTime))
       for (double t : batch.gps_time) {
         tmin = std::min(tmin, t);

@@ -206,3 +206,77 @@ TEST(LasLayout, WritableLayoutMapsLegacyAndWaveformFormats) {
 
 }  // namespace
 }  // namespace sscreg::io
+
+namespace sscreg::io {
+namespace {
+
+// tests/fuzz/make_seeds.py writes LAS 1.0-1.4 with every point format 0-10: four points at
+// (691000 + i, 5334000 - 0.5 i, 0.007 i), intensity 100 + i, GPS time 302400 + i.
+TEST(LasReader, ReadsEveryVersionAndPointFormat) {
+  int files = 0;
+  for (int minor = 0; minor <= 4; ++minor)
+    for (int format = 0; format <= 10; ++format) {
+      if (format >= 6 && minor < 4) continue;
+      const std::string path = std::string(SSCREG_FUZZ_CORPUS_DIR) + "/las/v1" + std::to_string(minor) + "_pf" +
+                               std::to_string(format) + ".las";
+      auto c = read_cloud(path);
+      ASSERT_TRUE(c.ok()) << c.status().to_string();
+      ASSERT_EQ(c->size(), 4u) << path;
+      ++files;
+      const bool gps = format != 0 && format != 2;
+      EXPECT_EQ(c->has(kGpsTime), gps) << path;
+      EXPECT_EQ(c->has(kWavePacket), format == 4 || format == 5 || format == 9 || format == 10) << path;
+      EXPECT_EQ(c->has(kNir), format == 8 || format == 10) << path;
+      for (std::size_t i = 0; i < 4; ++i) {
+        const Eigen::Vector3d p = c->absolute(i);
+        EXPECT_NEAR(p.x(), 691000.0 + static_cast<double>(i), 1e-4);
+        EXPECT_NEAR(p.y(), 5334000.0 - 0.5 * static_cast<double>(i), 1e-4);
+        EXPECT_NEAR(p.z(), 0.007 * static_cast<double>(i), 1e-6);
+        EXPECT_EQ(c->intensity[i], 100 + i);
+        if (gps) {
+          EXPECT_EQ(c->gps_time[i], 302400.0 + static_cast<double>(i));
+        }
+        EXPECT_EQ(return_number(c->returns[i]), 1u);
+        EXPECT_EQ(c->classification[i], 2);
+      }
+    }
+  EXPECT_EQ(files, 5 * 6 + 5);
+}
+
+TEST(LasPrecision, OneMillimetreSurvivesReadTransformWrite) {
+  // Two points 1 mm apart at UTM magnitude, through LAS, a transform and LAS again.
+  test::TempDir tmp;
+  Cloud c;
+  c.origin = {691234.0, 5334567.0, 520.0};
+  c.resize(2, kNone);
+  c.xyz[0] = Eigen::Vector3f(0.123f, 0.456f, 0.789f);
+  c.xyz[1] = c.xyz[0] + Eigen::Vector3f(0.001f, 0.0f, 0.0f);
+  ASSERT_OK(write_cloud(tmp.path("a.las"), c));
+  auto a = read_cloud(tmp.path("a.las"));
+  ASSERT_TRUE(a.ok());
+  Transform T = Transform::Identity();
+  T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.topRightCorner<3, 1>() = Eigen::Vector3d(-1500.25, 2500.5, 1.0);
+  transform_cloud(*a, T);
+  ASSERT_OK(write_cloud(tmp.path("b.las"), *a));
+  auto b = read_cloud(tmp.path("b.las"));
+  ASSERT_TRUE(b.ok());
+  // Each point within half a grid step of its exact image: nothing lost beyond the 1 mm grid.
+  for (std::size_t i = 0; i < 2; ++i) {
+    const Eigen::Vector3d expect = T.topLeftCorner<3, 3>() * (c.origin + c.xyz[i].cast<double>()) + T.topRightCorner<3, 1>();
+    EXPECT_LE((b->absolute(i) - expect).cwiseAbs().maxCoeff(), 0.0005 + 2e-5) << i;
+  }
+  // A pure shift keeps the 1 mm separation exactly.
+  Transform S = Transform::Identity();
+  S.topRightCorner<3, 1>() = Eigen::Vector3d(-1500.0, 2500.0, 1.0);
+  auto a2 = read_cloud(tmp.path("a.las"));
+  ASSERT_TRUE(a2.ok());
+  transform_cloud(*a2, S);
+  ASSERT_OK(write_cloud(tmp.path("c.las"), *a2));
+  auto c2 = read_cloud(tmp.path("c.las"));
+  ASSERT_TRUE(c2.ok());
+  EXPECT_NEAR(c2->absolute(1).x() - c2->absolute(0).x(), 0.001, 1e-5);
+}
+
+}  // namespace
+}  // namespace sscreg::io

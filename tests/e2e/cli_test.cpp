@@ -1,0 +1,96 @@
+// The sscreg binary as users and scripts run it: output, exit codes, messages.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+
+#include <nlohmann/json.hpp>
+
+#include "core/io/point_io.hpp"
+#include "tests/support/test_support.hpp"
+
+namespace {
+
+struct CliRun {
+  int code = -1;
+  std::string out, err;
+};
+
+CliRun run(const std::string& args) {
+  sscreg::test::TempDir tmp;
+  const std::string cmd = std::string(SSCREG_CLI) + " " + args + " > " + tmp.path("out") + " 2> " + tmp.path("err");
+  CliRun r;
+  const int status = std::system(cmd.c_str());
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = sscreg::test::read_file(tmp.path("out"));
+  r.err = sscreg::test::read_file(tmp.path("err"));
+  return r;
+}
+
+TEST(Cli, InfoPrintsJsonAndExitsZero) {
+  SSCREG_REQUIRE_REAL_DATA();
+  const CliRun r = run(sscreg::test::real_data("pdal_las/simple.las"));
+  // "info" is the verb; without it CLI11 refuses.
+  EXPECT_NE(r.code, 0);
+  const CliRun ok = run("info " + sscreg::test::real_data("pdal_las/simple.las"));
+  ASSERT_EQ(ok.code, 0) << ok.err;
+  const auto j = nlohmann::json::parse(ok.out);
+  EXPECT_EQ(j["points"], 1065);
+  EXPECT_EQ(j["point_format"], 3);
+  EXPECT_TRUE(ok.err.empty()) << "no progress noise when stderr is not a terminal: " << ok.err;
+}
+
+TEST(Cli, InfoOnBadInputExitsNonZeroNamingTheFile) {
+  sscreg::test::TempDir tmp;
+  sscreg::test::write_file(tmp.path("bad.las"), "LASF but far too short");
+  const CliRun r = run("info " + tmp.path("bad.las"));
+  EXPECT_EQ(r.code, 3);
+  EXPECT_THAT(r.err, ::testing::HasSubstr(tmp.path("bad.las")));
+  EXPECT_THAT(r.err, ::testing::HasSubstr("truncated LAS header"));
+  const CliRun dir = run("info " + tmp.dir().string());
+  EXPECT_EQ(dir.code, 3);
+  EXPECT_THAT(dir.err, ::testing::HasSubstr("is a directory"));
+}
+
+TEST(Cli, ConvertRoundTripsThroughEveryFormat) {
+  SSCREG_REQUIRE_REAL_DATA();
+  sscreg::test::TempDir tmp;
+  const std::string src = sscreg::test::real_data("pdal_las/simple.las");
+  std::string prev = src;
+  for (const char* ext : {"ply", "pcd", "csv", "las"}) {
+    const std::string next = tmp.path(std::string("x.") + ext);
+    const CliRun r = run("convert " + prev + " " + next);
+    ASSERT_EQ(r.code, 0) << r.err;
+    prev = next;
+  }
+  auto a = sscreg::io::read_cloud(src);
+  auto b = sscreg::io::read_cloud(prev);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->size(), b->size());
+  for (std::size_t i = 0; i < a->size(); ++i) {
+    ASSERT_LT((a->absolute(i) - b->absolute(i)).cwiseAbs().maxCoeff(), 0.0051) << i;  // 1 cm file scale
+    ASSERT_EQ(a->gps_time[i], b->gps_time[i]);
+    ASSERT_EQ(a->intensity[i], b->intensity[i]);
+    ASSERT_EQ(a->classification[i], b->classification[i]);
+    ASSERT_EQ(a->rgb[i], b->rgb[i]);
+  }
+}
+
+TEST(Cli, SimulateWritesADriveAndRefusesUnknownPresets) {
+  sscreg::test::TempDir tmp;
+  const CliRun r = run("simulate --preset tiny --seed 2 --threads 1 --out " + tmp.path("d"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["source_points"].get<int>(), 100000);
+  EXPECT_EQ(j["threads"], 1);
+  for (const char* f : {"source.las", "truth.las", "reference.las", "trajectory.csv", "truth.json"})
+    EXPECT_TRUE(std::filesystem::exists(tmp.path(std::string("d/") + f))) << f;
+  const CliRun bad = run("simulate --preset nowhere --out " + tmp.path("e"));
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.err, ::testing::HasSubstr("unknown simulator preset 'nowhere'"));
+}
+
+}  // namespace
