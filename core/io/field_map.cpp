@@ -70,12 +70,24 @@ const char* column_name(Target t) {
   return "?";
 }
 
-FieldMap build_field_map(const std::vector<std::string>& names) {
+int scalar_index(const cloud::Cloud& c, const std::string& name) {
+  for (std::size_t k = 0; k < c.scalar_names.size(); ++k)
+    if (c.scalar_names[k] == name) return static_cast<int>(k);
+  return -1;
+}
+
+FieldMap build_field_map(const std::vector<std::string>& names, const std::vector<bool>& float_columns) {
   using namespace cloud;
   FieldMap m;
   int seen_xyz = 0;
-  for (const auto& name : names) {
+  for (std::size_t col = 0; col < names.size(); ++col) {
+    const std::string& name = names[col];
     Target t = target_for(name);
+    const bool is_float = col < float_columns.size() && float_columns[col];
+    const bool integer_target = t == Target::kIntensity || t == Target::kRed || t == Target::kGreen || t == Target::kBlue ||
+                                t == Target::kNir || t == Target::kClassification || t == Target::kReturnNumber ||
+                                t == Target::kNumberOfReturns || t == Target::kPointSourceId || t == Target::kUserData;
+    if (is_float && integer_target) t = Target::kScalar;
     // A name used twice keeps only its first column as the attribute.
     if (t != Target::kScalar && t != Target::kSkip && std::find(m.targets.begin(), m.targets.end(), t) != m.targets.end())
       t = Target::kScalar;

@@ -28,7 +28,12 @@ struct FieldMap {
   cloud::AttrSet attrs = cloud::kNone;
   bool has_xyz = false;           ///< x, y and z all present
 };
-FieldMap build_field_map(const std::vector<std::string>& names);
+/// `float_columns` (PLY/PCD) marks floating-point columns: those keep their exact values as
+/// named scalars even when their name is an integer attribute (a float "intensity").
+FieldMap build_field_map(const std::vector<std::string>& names, const std::vector<bool>& float_columns = {});
+
+/// Index of the scalar column named `name` in `c`, or -1.
+int scalar_index(const cloud::Cloud& c, const std::string& name);
 
 /// Stores one column value of point i; xyz go to `abs` (absolute, set by the caller).
 /// Colours are 16-bit values here (callers scale 8-bit sources by 257).

@@ -325,7 +325,8 @@ LasHeader choose_layout(cloud::AttrSet attrs, const Eigen::Vector3d& offset, boo
   using namespace cloud;
   LasHeader h;
   const bool time = attrs & kGpsTime, rgb = attrs & kRgb, nir = attrs & kNir;
-  if (nir || force_14) {
+  // Classification codes above 31 (and the overlap flag) need the 1.4 formats.
+  if (nir || force_14 || (attrs & kClassification)) {
     h.version_minor = 4;
     h.point_format = nir ? 8 : (rgb ? 7 : 6);
   } else {

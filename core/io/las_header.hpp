@@ -90,7 +90,7 @@ std::vector<std::byte> serialize_header(LasHeader& h);
 std::vector<std::byte> serialize_evlrs(const LasHeader& h);
 
 /// A default layout for a cloud with attributes `attrs`: LAS 1.2 point format 0-3 unless
-/// the attributes need 1.4 (NIR: format 8), scale 1 mm, offset `offset`.
+/// the attributes need 1.4 (classification: formats 6/7, NIR: 8), scale 1 mm, offset `offset`.
 LasHeader choose_layout(cloud::AttrSet attrs, const Eigen::Vector3d& offset, bool force_14 = false);
 
 /// Adapts a header read from a file so it can be written: version 1.0-1.3 -> 1.2,

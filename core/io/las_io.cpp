@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "core/io/atomic_file.hpp"
+#include "core/io/field_map.hpp"
 #include "core/io/las_header.hpp"
 
 namespace sscreg::io::las {
@@ -172,6 +173,8 @@ class LasWriter final : public PointWriter {
     const Eigen::Vector3d inv(1.0 / h_.scale.x(), 1.0 / h_.scale.y(), 1.0 / h_.scale.z());
     const Eigen::Vector3d base = c.origin - h_.offset;
     const bool max_returns_15 = layout_.extended;
+    // A float "intensity" column of a PLY/PCD/text source becomes the LAS intensity.
+    const int intensity_scalar = c.has(cloud::kIntensity) ? -1 : scalar_index(c, "intensity");
     for (std::size_t i = 0; i < c.size(); ++i) {
       std::byte* r = buffer_.data() + i * rl;
       std::int32_t q[3];
@@ -188,7 +191,10 @@ class LasWriter final : public PointWriter {
         h_.bounds.min[a] = std::min(h_.bounds.min[a], back);
         h_.bounds.max[a] = std::max(h_.bounds.max[a], back);
       }
-      store_le<std::uint16_t>(r + 12, c.has(cloud::kIntensity) ? c.intensity[i] : 0);
+      std::uint16_t intensity = c.has(cloud::kIntensity) ? c.intensity[i] : 0;
+      if (intensity_scalar >= 0)
+        intensity = static_cast<std::uint16_t>(std::clamp(std::round(c.scalars[static_cast<std::size_t>(intensity_scalar)][i]), 0.0, 65535.0));
+      store_le<std::uint16_t>(r + 12, intensity);
       const std::uint8_t ret = c.has(cloud::kReturns) ? c.returns[i] : cloud::pack_returns(1, 1);
       const std::uint8_t fl = c.has(cloud::kFlags) ? c.flags[i] : 0;
       const std::uint8_t cls = c.has(cloud::kClassification) ? c.classification[i] : 0;

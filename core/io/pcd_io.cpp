@@ -113,6 +113,7 @@ class PcdReader final : public PointReader {
     if (!counts.empty() && counts.size() != fields_.size())
       return invalid_argument("{}: PCD header: COUNT has {} entries, FIELDS {}", file, counts.size(), fields_.size());
     std::vector<std::string> names;
+    std::vector<bool> floats;
     for (std::size_t k = 0; k < fields_.size(); ++k) {
       Field& f = fields_[k];
       f.size = sizes[k];
@@ -125,15 +126,12 @@ class PcdReader final : public PointReader {
       stride_ += f.size * f.count;
       f.packed_rgb = (f.name == "rgb" || f.name == "rgba") && f.size == 4 && f.count == 1;
       if (f.packed_rgb) continue;
-      if (f.name == "_") {
-        for (std::size_t c = 0; c < f.count; ++c) names.push_back("_");
-        continue;
+      for (std::size_t c = 0; c < f.count; ++c) {
+        names.push_back(f.name == "_" ? "_" : f.count == 1 ? f.name : fmt::format("{}_{}", f.name, c));
+        floats.push_back(is_float(f.st));
       }
-      if (f.count == 1) names.push_back(f.name);
-      else
-        for (std::size_t c = 0; c < f.count; ++c) names.push_back(fmt::format("{}_{}", f.name, c));
     }
-    map_ = build_field_map(names);
+    map_ = build_field_map(names, floats);
     // Column index of each field's first component in map_ (packed rgb has none).
     std::size_t col = 0;
     for (auto& f : fields_) {
@@ -369,8 +367,10 @@ class PcdWriter final : public PointWriter {
     switch (t) {
       case Target::kX: case Target::kY: case Target::kZ: return xyz_double_ ? ScalarType::kF64 : ScalarType::kF32;
       case Target::kGpsTime: case Target::kScalar: return ScalarType::kF64;
-      case Target::kNx: case Target::kNy: case Target::kNz: case Target::kScanAngle: return ScalarType::kF32;
-      case Target::kIntensity: case Target::kRed: case Target::kGreen: case Target::kBlue: case Target::kNir:
+      // PCL reads intensity as float32 (exact for 16-bit values).
+      case Target::kNx: case Target::kNy: case Target::kNz: case Target::kScanAngle: case Target::kIntensity:
+        return ScalarType::kF32;
+      case Target::kRed: case Target::kGreen: case Target::kBlue: case Target::kNir:
       case Target::kPointSourceId: return ScalarType::kU16;
       default: return ScalarType::kU8;
     }

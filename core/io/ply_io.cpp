@@ -131,14 +131,16 @@ class PlyReader final : public PointReader {
     if (vi == elements_.size()) return invalid_argument("{}: PLY header declares no 'vertex' element", file);
     vertex_ = elements_[vi];
     std::vector<std::string> names;
+    std::vector<bool> floats;
     for (const auto& p : vertex_.props) {
+      floats.push_back(is_float(p.type));
       if (p.is_list)
         return unimplemented("{}: line {}: list property '{}' in the vertex element is not supported", file,
                              vertex_.line, p.name);
       names.push_back(p.name);
       stride_ += scalar_size(p.type);
     }
-    map_ = build_field_map(names);
+    map_ = build_field_map(names, floats);
     if (!map_.has_xyz) return invalid_argument("{}: the PLY vertex element lacks x, y and z properties", file);
     for (std::size_t k = 0; k < vertex_.props.size(); ++k) {
       const auto t = map_.targets[k];

@@ -37,4 +37,11 @@ std::string read_file(const std::string& path) {
   return ss.str();
 }
 
+io::WriteOptions las_options(io::las::LasHeader layout) {
+  io::WriteOptions o;
+  o.format = io::Format::kLas;
+  o.las = std::move(layout);
+  return o;
+}
+
 }  // namespace sscreg::test

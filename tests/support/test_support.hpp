@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "core/base/status.hpp"
+#include "core/io/point_io.hpp"
 
 namespace sscreg::test {
 
@@ -31,6 +32,9 @@ class TempDir {
 /// Writes bytes to a file.
 void write_file(const std::string& path, const std::string& bytes);
 std::string read_file(const std::string& path);
+
+/// Write options for LAS output with exactly `layout`.
+io::WriteOptions las_options(io::las::LasHeader layout);
 
 }  // namespace sscreg::test
 

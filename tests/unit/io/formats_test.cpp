@@ -4,6 +4,7 @@
 
 #include <random>
 
+#include "core/io/field_map.hpp"
 #include "core/io/pcd_io.hpp"
 #include "core/io/point_io.hpp"
 #include "tests/support/test_support.hpp"
@@ -62,7 +63,9 @@ void expect_same(const Cloud& a, const Cloud& b, bool float_exact, double scale 
       ASSERT_EQ(a.gps_time[i], b.gps_time[i]);
     }
     if (a.has(kIntensity)) {
-      ASSERT_EQ(a.intensity[i], b.intensity[i]);
+      // PCD stores intensity as float32 (PCL's convention): it comes back as a scalar.
+      const int k = b.has(kIntensity) ? -1 : scalar_index(b, "intensity");
+      ASSERT_EQ(static_cast<double>(a.intensity[i]), k < 0 ? b.intensity[i] : b.scalars[static_cast<std::size_t>(k)][i]);
     }
     if (a.has(kClassification)) {
       ASSERT_EQ(a.classification[i], b.classification[i]);
@@ -71,7 +74,9 @@ void expect_same(const Cloud& a, const Cloud& b, bool float_exact, double scale 
       ASSERT_EQ(a.rgb[i], b.rgb[i]);
     }
     for (std::size_t k = 0; k < a.scalars.size(); ++k) {
-      ASSERT_EQ(a.scalars[k][i], b.scalars[k][i]);
+      const int kb = scalar_index(b, a.scalar_names[k]);
+      ASSERT_GE(kb, 0) << a.scalar_names[k];
+      ASSERT_EQ(a.scalars[k][i], b.scalars[static_cast<std::size_t>(kb)][i]);
     }
   }
 }

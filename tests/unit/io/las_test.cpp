@@ -11,13 +11,6 @@
 namespace sscreg::io {
 namespace {
 
-WriteOptions las_options(las::LasHeader layout) {
-  WriteOptions o;
-  o.format = Format::kLas;
-  o.las = std::move(layout);
-  return o;
-}
-
 using namespace cloud;
 
 // A cloud on a 1 mm grid at UTM magnitudes with every LAS attribute filled.
@@ -143,7 +136,7 @@ TEST_P(LasRoundTrip, BitExactAtFileScale) {
   EXPECT_EQ(by_return, in.size());
 
   // Read -> write with the file's own layout gives the same bytes.
-  ASSERT_OK(write_cloud(again, *back, las_options(las::writable_layout(h))));
+  ASSERT_OK(write_cloud(again, *back, test::las_options(las::writable_layout(h))));
   EXPECT_EQ(test::read_file(path), test::read_file(again));
 }
 

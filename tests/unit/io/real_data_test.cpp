@@ -12,13 +12,6 @@
 namespace sscreg::io {
 namespace {
 
-WriteOptions las_options(las::LasHeader layout) {
-  WriteOptions o;
-  o.format = Format::kLas;
-  o.las = std::move(layout);
-  return o;
-}
-
 struct LasFact {
   const char* path;
   std::uint64_t points;
@@ -71,7 +64,7 @@ TEST_P(RealLas, RewrittenPointRecordsAreIdentical) {
   ASSERT_TRUE(cloud.ok());
   test::TempDir tmp;
   const std::string out = tmp.path("out.las");
-  ASSERT_OK(write_cloud(out, *cloud, las_options(las::writable_layout(src))));
+  ASSERT_OK(write_cloud(out, *cloud, test::las_options(las::writable_layout(src))));
   const std::string a = test::read_file(in), c = test::read_file(out);
   auto r2 = open_reader(out);
   ASSERT_TRUE(r2.ok());
