@@ -141,8 +141,8 @@ Result<DriveConfig> preset(const std::string& name, std::uint64_t seed) {
     c.park_from = 0.45;
     c.park_to = 0.52;
     c.cruise_speed_mps = 8.0;
-    c.profile_hz = 150.0;
-    c.points_per_profile = 1000;
+    c.profile_hz = 220.0;
+    c.points_per_profile = 1100;
     c.moving_cars = 20;
     c.pedestrians = 40;
     c.max_translation_m = 0.3;

@@ -86,6 +86,8 @@ struct Case {
   bool ascii;
 };
 
+void PrintTo(const Case& c, std::ostream* os) { *os << c.ext << (c.ascii ? " ascii" : " binary"); }
+
 class FloatRoundTrip : public ::testing::TestWithParam<Case> {};
 
 TEST_P(FloatRoundTrip, ValuesBitExact) {

@@ -76,6 +76,8 @@ struct FormatCase {
   int format;
 };
 
+void PrintTo(const FormatCase& c, std::ostream* os) { *os << "LAS 1." << c.minor << " format " << c.format; }
+
 class LasRoundTrip : public ::testing::TestWithParam<FormatCase> {};
 
 TEST_P(LasRoundTrip, BitExactAtFileScale) {

@@ -34,6 +34,8 @@ const LasFact kLasFacts[] = {
     {"pdal_las/warsaw_small.las", 3000, 206860645.047, 206946275.560, true},
 };
 
+void PrintTo(const LasFact& f, std::ostream* os) { *os << f.path; }
+
 class RealLas : public ::testing::TestWithParam<LasFact> {};
 
 TEST_P(RealLas, InfoMatchesTheReadme) {
