@@ -14,6 +14,7 @@ add_library(sscreg_core
   io/point_io.cpp
   io/text_io.cpp
   io/trajectory.cpp
+  preprocess/voxel_grid.cpp
   sim/drift.cpp
   sim/scene.cpp
   sim/urban_drive.cpp

@@ -1,0 +1,89 @@
+#include "core/preprocess/voxel_grid.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+namespace sscreg::preprocess {
+
+namespace {
+
+// 32 bits per axis, counted from the cloud's minimum: 4e9 voxels per axis (86,000 km at 2 cm).
+__extension__ using Key = unsigned __int128;
+
+Key pack(std::uint64_t x, std::uint64_t y, std::uint64_t z) {
+  return (static_cast<Key>(x & 0xFFFFFFFFu) << 64) | (static_cast<Key>(y & 0xFFFFFFFFu) << 32) | static_cast<Key>(z & 0xFFFFFFFFu);
+}
+
+}  // namespace
+
+VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions& opts) {
+  VoxelGridResult out;
+  out.cloud.origin = in.origin;
+  const bool time = in.has(cloud::kGpsTime);
+  out.cloud.resize(0, time ? cloud::kGpsTime : cloud::kNone);
+  const std::size_t n = in.size();
+  if (n == 0) return out;
+  // Voxels sit on the absolute lattice (multiples of the size), so two clouds share voxels
+  // whatever their origins; indices are counted from the lattice cell of the minimum.
+  const cloud::Box b = in.bounds();
+  const double inv = 1.0 / opts.voxel_size_m;
+  const Eigen::Vector3d first = (b.min * inv).array().floor();
+  const Eigen::Vector3d shift = in.origin * inv - first;  // local * inv + shift = index from first
+  std::vector<std::pair<Key, std::uint32_t>> keys(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const Eigen::Vector3d q = in.xyz[i].cast<double>() * inv + shift;
+      keys[i] = {pack(static_cast<std::uint64_t>(std::max(0.0, std::floor(q.x()))), static_cast<std::uint64_t>(std::max(0.0, std::floor(q.y()))),
+                      static_cast<std::uint64_t>(std::max(0.0, std::floor(q.z())))),
+                 static_cast<std::uint32_t>(i)};
+    }
+  });
+  tbb::parallel_sort(keys.begin(), keys.end());
+  // Run boundaries, then one centroid per run (in parallel over runs).
+  std::vector<std::size_t> starts;
+  for (std::size_t i = 0; i < n; ++i)
+    if (i == 0 || keys[i].first != keys[i - 1].first) starts.push_back(i);
+  starts.push_back(n);
+  const std::size_t voxels = starts.size() - 1;
+  std::vector<Eigen::Vector3f> centroid(voxels);
+  std::vector<double> mean_time(time ? voxels : 0);
+  std::vector<std::uint32_t> count(voxels), rep(voxels);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, voxels), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t v = r.begin(); v < r.end(); ++v) {
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      double tsum = 0.0;
+      for (std::size_t k = starts[v]; k < starts[v + 1]; ++k) {
+        sum += in.xyz[keys[k].second].cast<double>();
+        if (time) tsum += in.gps_time[keys[k].second];
+      }
+      const double m = static_cast<double>(starts[v + 1] - starts[v]);
+      const Eigen::Vector3d c = sum / m;
+      double best = std::numeric_limits<double>::infinity();
+      for (std::size_t k = starts[v]; k < starts[v + 1]; ++k) {
+        const double d = (in.xyz[keys[k].second].cast<double>() - c).squaredNorm();
+        if (d < best) {
+          best = d;
+          rep[v] = keys[k].second;
+        }
+      }
+      centroid[v] = c.cast<float>();
+      if (time) mean_time[v] = tsum / m;
+      count[v] = static_cast<std::uint32_t>(m);
+    }
+  });
+  for (std::size_t v = 0; v < voxels; ++v) {
+    if (count[v] < opts.min_points) continue;
+    out.cloud.xyz.push_back(centroid[v]);
+    if (time) out.cloud.gps_time.push_back(mean_time[v]);
+    out.count.push_back(count[v]);
+    out.representative.push_back(rep[v]);
+  }
+  return out;
+}
+
+}  // namespace sscreg::preprocess

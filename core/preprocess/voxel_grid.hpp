@@ -1,0 +1,33 @@
+#pragma once
+/// \file Voxel grid downsampling [3.1] that works at UTM magnitudes and over kilometres:
+/// voxels are keyed by 64-bit integer indices (no dense index space to overflow, unlike
+/// pcl::VoxelGrid at 2 cm over 100 m) and each output point is the exact centroid of its
+/// voxel, accumulated in double.
+
+#include <cstdint>
+#include <vector>
+
+#include "core/cloud/cloud.hpp"
+
+namespace sscreg::preprocess {
+
+struct VoxelGridOptions {
+  double voxel_size_m = 0.02;  ///< edge length, m (paper: 0.02)
+  std::size_t min_points = 1;  ///< voxels with fewer points are dropped
+};
+
+struct VoxelGridResult {
+  cloud::Cloud cloud;                 ///< one point per kept voxel, xyz only (+ gps_time mean)
+  std::vector<std::uint32_t> count;   ///< points per output voxel
+  /// For each output point, the input index of the point nearest the centroid (to carry
+  /// attributes when needed).
+  std::vector<std::uint32_t> representative;
+};
+
+/// Downsamples `in` (any size, any magnitude) on the absolute lattice of `voxel_size_m`
+/// (voxel k spans [k s, (k+1) s) in absolute coordinates). Deterministic: output sorted
+/// by voxel index.
+/// Threading: uses the calling task arena (parallel sort and reduction).
+VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions& opts = {});
+
+}  // namespace sscreg::preprocess

@@ -1,0 +1,76 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "core/preprocess/voxel_grid.hpp"
+
+namespace sscreg::preprocess {
+namespace {
+
+using cloud::Cloud;
+
+TEST(VoxelGrid, ExactCentroidsAtUtmMagnitudes) {
+  // Two points per 2 cm voxel, placed symmetrically about known centres.
+  Cloud c;
+  c.origin = {691000.0, 5334000.0, 520.0};
+  c.resize(0, cloud::kGpsTime);
+  std::vector<Eigen::Vector3d> centres;
+  for (int i = 0; i < 50; ++i) {
+    const Eigen::Vector3d centre = Eigen::Vector3d(i * 0.02 + 0.01, 0.31, -0.45);
+    centres.push_back(centre);
+    for (double s : {-0.004, 0.004}) {
+      c.xyz.push_back((centre + Eigen::Vector3d(s, -s, 0.5 * s)).cast<float>());
+      c.gps_time.push_back(302400.0 + i + s);
+    }
+  }
+  const auto r = voxel_downsample(c, {0.02, 1});
+  ASSERT_EQ(r.cloud.size(), 50u);
+  for (std::size_t v = 0; v < 50; ++v) {
+    EXPECT_LT((r.cloud.xyz[v].cast<double>() - centres[v]).norm(), 2e-6) << v;
+    EXPECT_EQ(r.count[v], 2u);
+    EXPECT_NEAR(r.cloud.gps_time[v], 302400.0 + static_cast<double>(v), 1e-9);
+  }
+  EXPECT_EQ(r.cloud.origin, c.origin);
+}
+
+TEST(VoxelGrid, TwoCentimetresOverAHundredMetresReallyFilters) {
+  // pcl::VoxelGrid gives up here (index overflow) and returns its input.
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<float> u(-50.0f, 50.0f);
+  Cloud c;
+  c.origin = {691000.0, 5334000.0, 520.0};
+  c.resize(0, cloud::kNone);
+  for (int i = 0; i < 400000; ++i) c.xyz.emplace_back(u(rng), u(rng), 0.01f * u(rng));
+  // And a dense 1 m^2 patch at 1 mm spacing: 2500 voxels of 2 cm.
+  for (int x = 0; x < 1000; ++x)
+    for (int y = 0; y < 1000; y += 4) c.xyz.emplace_back(60.0f + x * 0.001f, 60.0f + y * 0.001f, 0.0f);
+  const auto r = voxel_downsample(c, {0.02, 1});
+  EXPECT_LT(r.cloud.size(), c.size());
+  std::size_t patch = 0;
+  for (const auto& p : r.cloud.xyz)
+    if (p.x() >= 59.99f) ++patch;
+  EXPECT_NEAR(static_cast<double>(patch), 2500.0, 60.0);
+  // min_points drops sparse voxels.
+  const auto dense = voxel_downsample(c, {0.02, 5});
+  for (auto n : dense.count) EXPECT_GE(n, 5u);
+  EXPECT_LT(dense.cloud.size(), r.cloud.size());
+}
+
+TEST(VoxelGrid, DeterministicAndRepresentativeIsAMember) {
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(0.0f, 3.0f);
+  Cloud c;
+  c.resize(0, cloud::kNone);
+  for (int i = 0; i < 20000; ++i) c.xyz.emplace_back(u(rng), u(rng), u(rng));
+  const auto a = voxel_downsample(c, {0.25, 1}), b = voxel_downsample(c, {0.25, 1});
+  ASSERT_EQ(a.cloud.size(), b.cloud.size());
+  for (std::size_t v = 0; v < a.cloud.size(); ++v) {
+    ASSERT_EQ(a.cloud.xyz[v], b.cloud.xyz[v]);
+    const Eigen::Vector3f p = c.xyz[a.representative[v]];
+    ASSERT_LT((p - a.cloud.xyz[v]).norm(), 0.25f * std::sqrt(3.0f));
+  }
+  EXPECT_TRUE(voxel_downsample(Cloud(), {}).cloud.empty());
+}
+
+}  // namespace
+}  // namespace sscreg::preprocess
