@@ -2,6 +2,8 @@
 add_library(sscreg_core
   base/status.cpp
   cloud/cloud.cpp
+  fine/gicp.cpp
+  fine/kdtree.cpp
   io/atomic_file.cpp
   io/byte_source.cpp
   io/field_map.cpp

@@ -127,7 +127,7 @@ Result<DriveConfig> preset(const std::string& name, std::uint64_t seed) {
     c.moving_cars = 2;
     c.pedestrians = 4;
     c.als_points_per_m2 = 10.0;
-    c.ref_mls_profile_hz = 10.0;
+    c.ref_mls_profile_hz = 40.0;
     c.ref_mls_points_per_profile = 360;
   } else if (name == "street") {
   } else if (name == "park") {
@@ -147,8 +147,6 @@ Result<DriveConfig> preset(const std::string& name, std::uint64_t seed) {
     c.pedestrians = 40;
     c.max_translation_m = 0.3;
     c.max_rotation_deg = 0.2;
-    c.ref_mls_profile_hz = 50.0;
-    c.ref_mls_points_per_profile = 1000;
   } else {
     return invalid_argument("unknown simulator preset '{}', expected one of: tiny, street, park, coarse, city", name);
   }

@@ -52,8 +52,8 @@ struct DriveConfig {
   double als_points_per_m2 = 30.0;
   double als_noise_m = 0.02;
   double ref_mls_speed_mps = 7.0;
-  double ref_mls_profile_hz = 25.0;
-  int ref_mls_points_per_profile = 600;
+  double ref_mls_profile_hz = 100.0;     ///< dense, like a Z+F profiler: 7 cm between profiles
+  int ref_mls_points_per_profile = 1000;
   double ref_mls_noise_m = 0.004;
   // Placement.
   Eigen::Vector3d utm_origin = Eigen::Vector3d(691000.0, 5334000.0, 519.0);  ///< Munich-like, UTM 32N

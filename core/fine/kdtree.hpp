@@ -1,0 +1,35 @@
+#pragma once
+/// \file A 3D kd-tree over float points (nanoflann), built once and queried from many
+/// threads: k nearest neighbours and nearest-within-radius.
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace sscreg::fine {
+
+/// Threading: immutable after construction; queries are thread-safe.
+class KdTree {
+ public:
+  /// Indexes `points` (the vector must outlive the tree and stay unchanged).
+  explicit KdTree(const std::vector<Eigen::Vector3f>& points, int leaf_size = 16);
+  ~KdTree();
+  KdTree(const KdTree&) = delete;
+  KdTree& operator=(const KdTree&) = delete;
+
+  /// The k nearest points to q (fewer if the cloud is smaller): indices and squared
+  /// distances, nearest first; returns how many were found.
+  std::size_t knn(const Eigen::Vector3f& q, std::size_t k, std::uint32_t* indices, float* sq_dists) const;
+  /// The nearest point within sqrt(max_sq_dist), or false.
+  bool nearest(const Eigen::Vector3f& q, float max_sq_dist, std::uint32_t& index, float& sq_dist) const;
+
+  std::size_t size() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace sscreg::fine

@@ -1,0 +1,135 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+
+#include "core/fine/gicp.hpp"
+#include "core/sim/urban_drive.hpp"
+
+namespace sscreg::fine {
+namespace {
+
+Eigen::Matrix4d make_T(double rx_deg, double ry_deg, double rz_deg, Eigen::Vector3d t) {
+  const double d = M_PI / 180.0;
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = (Eigen::AngleAxisd(rz_deg * d, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(ry_deg * d, Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(rx_deg * d, Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
+  T.topRightCorner<3, 1>() = t;
+  return T;
+}
+
+// Rotation angle (deg) and translation (m) of A^-1 B.
+std::pair<double, double> difference(const Eigen::Matrix4d& A, const Eigen::Matrix4d& B) {
+  const Eigen::Matrix4d D = A.inverse() * B;
+  const double angle = Eigen::AngleAxisd(Eigen::Matrix3d(D.topLeftCorner<3, 3>())).angle() * 180.0 / M_PI;
+  return {angle, D.topRightCorner<3, 1>().norm()};
+}
+
+std::vector<Eigen::Vector3f> transformed(const std::vector<Eigen::Vector3f>& p, const Eigen::Matrix4d& T) {
+  std::vector<Eigen::Vector3f> out(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i) out[i] = (T.topLeftCorner<3, 3>() * p[i].cast<double>() + T.topRightCorner<3, 1>()).cast<float>();
+  return out;
+}
+
+// A street corner: ground, a long facade and a cross facade, with 3 mm noise.
+std::vector<Eigen::Vector3f> corner(unsigned seed, int n) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-20.0f, 20.0f), h(0.0f, 12.0f);
+  std::normal_distribution<float> noise(0.0f, 0.003f);
+  std::vector<Eigen::Vector3f> p;
+  for (int i = 0; i < n; ++i) {
+    switch (i % 3) {
+      case 0: p.emplace_back(u(rng), u(rng), noise(rng)); break;
+      case 1: p.emplace_back(u(rng), 8.0f + noise(rng), h(rng)); break;
+      default: p.emplace_back(15.0f + noise(rng), 0.5f * u(rng), h(rng)); break;
+    }
+  }
+  return p;
+}
+
+TEST(Gicp, RecoversAKnownTransformOnOrthogonalPlanes) {
+  const auto target = corner(1, 60000);
+  const auto source_true = corner(2, 30000);  // other samples of the same surfaces
+  const Eigen::Matrix4d T_err = make_T(0.2, -0.1, 0.8, {0.30, -0.20, 0.05});
+  const auto source = transformed(source_true, T_err);
+  KdTree tt(target), ts(source);
+  const auto ct = estimate_covariances(target, tt), cs = estimate_covariances(source, ts);
+  GicpTarget tgt{&target, &tt, &ct};
+  const GicpResult r = gicp(source, cs, tgt, Eigen::Matrix4d::Identity());
+  EXPECT_TRUE(r.converged) << r.reason;
+  const auto [deg, m] = difference(r.T_target_source, T_err.inverse());
+  EXPECT_LT(deg, 0.003);
+  EXPECT_LT(m, 0.0005);
+  EXPECT_GT(r.fitness, 0.95);
+  EXPECT_LT(r.rmse_m, 0.2) << "different samples of the same planes: about their spacing";
+  // The serial twin computes the same.
+  GicpOptions serial;
+  serial.parallel = false;
+  const GicpResult s = gicp(source, cs, tgt, Eigen::Matrix4d::Identity(), serial);
+  EXPECT_LT((s.T_target_source - r.T_target_source).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_EQ(s.iterations, r.iterations);
+}
+
+TEST(Gicp, HessianRevealsADegenerateCorridor) {
+  // Ground and one facade only: translation along the facade is unconstrained.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-20.0f, 20.0f), h(0.0f, 12.0f);
+  std::vector<Eigen::Vector3f> target;
+  for (int i = 0; i < 40000; ++i) target.push_back(i % 2 ? Eigen::Vector3f(u(rng), u(rng), 0.0f) : Eigen::Vector3f(u(rng), 8.0f, h(rng)));
+  KdTree tree(target);
+  const auto cov = estimate_covariances(target, tree);
+  const GicpResult r = gicp(target, cov, GicpTarget{&target, &tree, &cov}, Eigen::Matrix4d::Identity());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(r.hessian);
+  const auto ev = es.eigenvalues();
+  EXPECT_LT(ev(0) / ev(5), 1e-4) << "one direction is (nearly) unobservable";
+  const Eigen::Matrix<double, 6, 1> weakest = es.eigenvectors().col(0);
+  EXPECT_GT(std::abs(weakest(3)), 0.9) << "and it is translation along x";
+}
+
+TEST(Gicp, RegistersASimulatedFragmentToItsReferenceAtUtmMagnitudes) {
+  auto cfg = sim::preset("street", 3);
+  ASSERT_TRUE(cfg.ok());
+  const sim::UrbanDrive drive(*cfg);
+  // 10 s of the drive at true positions, and the reference around it.
+  std::vector<sim::SimPoint> src, ref;
+  const std::size_t j0 = static_cast<std::size_t>(5.0 * cfg->profile_hz);
+  drive.scan_source(j0, j0 + static_cast<std::size_t>(10.0 * cfg->profile_hz), src);
+  // The reference near the fragment only (street frame x of the fragment +- 40 m).
+  const double x0 = drive.pose_at(drive.profile_time(j0)).sensor.x();
+  for (std::size_t s = 0; s < drive.als_strip_count(); ++s) {
+    const double strip_x = -20.0 + 10.0 * static_cast<double>(s);
+    if (strip_x > x0 - 50.0 && strip_x < x0 + 120.0) drive.scan_als(s, ref);
+  }
+  const std::size_t mls_end = static_cast<std::size_t>(0.4 * static_cast<double>(drive.ref_mls_profile_count()));
+  drive.scan_ref_mls(0, mls_end, ref);  // the outbound reference leg covers the fragment
+  const Eigen::Vector3d origin = src.front().true_abs.array().round();  // the job-local frame
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+  std::vector<Eigen::Vector3f> source_true, target;
+  for (std::size_t i = 0; i < src.size(); i += 2) {
+    if (sim::is_dynamic(src[i].label) || sim::is_vegetation(src[i].label)) continue;
+    source_true.push_back((src[i].true_abs - origin).cast<float>());
+    lo = lo.cwiseMin(src[i].true_abs);
+    hi = hi.cwiseMax(src[i].true_abs);
+  }
+  for (const auto& p : ref)
+    if ((p.true_abs.array() >= lo.array() - 2.0).all() && (p.true_abs.array() <= hi.array() + 2.0).all())
+      target.push_back((p.true_abs - origin).cast<float>());
+  ASSERT_GT(source_true.size(), 20000u);
+  ASSERT_GT(target.size(), 20000u);
+  EXPECT_GT(origin.y(), 5.3e6);
+  const Eigen::Matrix4d T_err = make_T(0.05, 0.05, 0.15, {0.12, -0.08, 0.04});
+  const auto source = transformed(source_true, T_err);
+  KdTree tt(target), ts(source);
+  const auto ct = estimate_covariances(target, tt), cs = estimate_covariances(source, ts);
+  const GicpResult r = gicp(source, cs, GicpTarget{&target, &tt, &ct}, Eigen::Matrix4d::Identity());
+  EXPECT_TRUE(r.converged) << r.reason;
+  const auto [deg, m] = difference(r.T_target_source, T_err.inverse());
+  EXPECT_LT(deg, 0.01) << "rotation error";
+  EXPECT_LT(m, 0.005) << "translation error";
+}
+
+}  // namespace
+}  // namespace sscreg::fine
