@@ -4,6 +4,7 @@ add_library(sscreg_core
   cloud/cloud.cpp
   fine/gicp.cpp
   fine/kdtree.cpp
+  fine/planar_voxels.cpp
   io/atomic_file.cpp
   io/byte_source.cpp
   io/field_map.cpp

@@ -80,17 +80,20 @@ Linearisation linearise(const std::vector<Eigen::Vector3f>& src, const std::vect
 
 }  // namespace
 
-std::vector<Eigen::Matrix3f> estimate_covariances(const std::vector<Eigen::Vector3f>& points, const KdTree& tree,
-                                                  const CovarianceOptions& opts) {
-  std::vector<Eigen::Matrix3f> covs(points.size());
-  const std::size_t k = static_cast<std::size_t>(std::max(3, opts.num_neighbors));
+namespace {
+
+// Calls f(i, eigenvectors) with the k-neighbourhood PCA of every point (ascending
+// eigenvalues), or f(i, nullptr) when a point has fewer than 3 neighbours.
+template <typename F>
+void for_each_local_pca(const std::vector<Eigen::Vector3f>& points, const KdTree& tree, int num_neighbors, F&& f) {
+  const std::size_t k = static_cast<std::size_t>(std::max(3, num_neighbors));
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
     std::vector<std::uint32_t> idx(k);
     std::vector<float> d2(k);
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       const std::size_t n = tree.knn(points[i], k, idx.data(), d2.data());
       if (n < 3) {
-        covs[i] = Eigen::Matrix3f::Identity();
+        f(i, static_cast<const Eigen::Matrix3d*>(nullptr));
         continue;
       }
       Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -102,15 +105,33 @@ std::vector<Eigen::Matrix3f> estimate_covariances(const std::vector<Eigen::Vecto
         C.noalias() += d * d.transpose();
       }
       C /= static_cast<double>(n);
-      // Closed-form 3x3 eigen decomposition (no iterations), then the plane model.
+      // Closed-form 3x3 eigen decomposition (no iterations).
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
       es.computeDirect(C);
-      const Eigen::Matrix3d V = es.eigenvectors();  // ascending eigenvalues
-      const Eigen::Vector3d lambda(opts.plane_epsilon, 1.0, 1.0);
-      covs[i] = (V * lambda.asDiagonal() * V.transpose()).cast<float>();
+      const Eigen::Matrix3d V = es.eigenvectors();
+      f(i, &V);
     }
   });
+}
+
+}  // namespace
+
+std::vector<Eigen::Matrix3f> estimate_covariances(const std::vector<Eigen::Vector3f>& points, const KdTree& tree,
+                                                  const CovarianceOptions& opts) {
+  std::vector<Eigen::Matrix3f> covs(points.size());
+  const Eigen::Vector3d lambda(opts.plane_epsilon, 1.0, 1.0);  // the plane model
+  for_each_local_pca(points, tree, opts.num_neighbors, [&](std::size_t i, const Eigen::Matrix3d* V) {
+    covs[i] = V ? Eigen::Matrix3f((*V * lambda.asDiagonal() * V->transpose()).cast<float>()) : Eigen::Matrix3f::Identity();
+  });
   return covs;
+}
+
+std::vector<Eigen::Vector3f> estimate_normals(const std::vector<Eigen::Vector3f>& points, const KdTree& tree, int num_neighbors) {
+  std::vector<Eigen::Vector3f> normals(points.size());
+  for_each_local_pca(points, tree, num_neighbors, [&](std::size_t i, const Eigen::Matrix3d* V) {
+    normals[i] = V ? Eigen::Vector3f(V->col(0).cast<float>()) : Eigen::Vector3f::Zero();
+  });
+  return normals;
 }
 
 GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,

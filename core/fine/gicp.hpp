@@ -24,6 +24,10 @@ struct CovarianceOptions {
 std::vector<Eigen::Matrix3f> estimate_covariances(const std::vector<Eigen::Vector3f>& points, const KdTree& tree,
                                                   const CovarianceOptions& opts = {});
 
+/// Unit normals from the same k-neighbourhood PCA (smallest eigenvector; sign arbitrary).
+std::vector<Eigen::Vector3f> estimate_normals(const std::vector<Eigen::Vector3f>& points, const KdTree& tree,
+                                              int num_neighbors = 20);
+
 /// A target prepared once (points, search structure, covariances) and reused for many
 /// registrations (the reference index keeps these).
 struct GicpTarget {
