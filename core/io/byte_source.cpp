@@ -65,7 +65,7 @@ class MemorySource final : public ByteSource {
   Result<std::size_t> read_at(std::uint64_t offset, std::span<std::byte> dst) const override {
     if (offset >= view_.size()) return std::size_t{0};
     const std::size_t n = std::min<std::uint64_t>(dst.size(), view_.size() - offset);
-    std::memcpy(dst.data(), view_.data() + offset, n);
+    if (n > 0) std::memcpy(dst.data(), view_.data() + offset, n);
     return n;
   }
 

@@ -14,6 +14,7 @@ std::string lower(std::string_view s) {
 }
 template <typename T>
 T clamp_to(double v) {
+  if (!std::isfinite(v)) return T{0};
   const double lo = static_cast<double>(std::numeric_limits<T>::min());
   const double hi = static_cast<double>(std::numeric_limits<T>::max());
   return static_cast<T>(std::clamp(std::round(v), lo, hi));

@@ -192,13 +192,17 @@ class LasWriter final : public PointWriter {
         h_.bounds.max[a] = std::max(h_.bounds.max[a], back);
       }
       std::uint16_t intensity = c.has(cloud::kIntensity) ? c.intensity[i] : 0;
-      if (intensity_scalar >= 0)
-        intensity = static_cast<std::uint16_t>(std::clamp(std::round(c.scalars[static_cast<std::size_t>(intensity_scalar)][i]), 0.0, 65535.0));
+      if (intensity_scalar >= 0) {
+        const double v = c.scalars[static_cast<std::size_t>(intensity_scalar)][i];
+        intensity = std::isfinite(v) ? static_cast<std::uint16_t>(std::clamp(std::round(v), 0.0, 65535.0)) : 0;
+      }
       store_le<std::uint16_t>(r + 12, intensity);
       const std::uint8_t ret = c.has(cloud::kReturns) ? c.returns[i] : cloud::pack_returns(1, 1);
       const std::uint8_t fl = c.has(cloud::kFlags) ? c.flags[i] : 0;
       const std::uint8_t cls = c.has(cloud::kClassification) ? c.classification[i] : 0;
-      const float angle = c.has(cloud::kScanAngle) ? c.scan_angle_deg[i] : 0.0f;
+      float angle = c.has(cloud::kScanAngle) ? c.scan_angle_deg[i] : 0.0f;
+      if (!std::isfinite(angle)) angle = 0.0f;
+      angle = std::clamp(angle, -200.0f, 200.0f);
       const std::uint8_t user = c.has(cloud::kUserData) ? c.user_data[i] : 0;
       const std::uint16_t psid = c.has(cloud::kPointSourceId) ? c.point_source_id[i] : 0;
       if (layout_.extended) {

@@ -34,7 +34,7 @@ Result<bool> LineReader::next(std::string_view& line) {
     const std::uint64_t left = src_.size() > file_pos_ ? src_.size() - file_pos_ : 0;
     const std::size_t chunk = static_cast<std::size_t>(std::min<std::uint64_t>(kChunk, left));
     std::vector<char> next_buffer(avail + chunk);
-    std::memcpy(next_buffer.data(), begin, avail);
+    if (avail > 0) std::memcpy(next_buffer.data(), begin, avail);
     auto got = src_.read_at(file_pos_, std::span<std::byte>(reinterpret_cast<std::byte*>(next_buffer.data() + avail), chunk));
     if (!got.ok()) return got.status();
     next_buffer.resize(avail + *got);

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cstdint>
 #include <cmath>
 #include <string_view>
 
@@ -15,18 +16,25 @@ inline bool parse_double(std::string_view s, double& out) {
   return r.ec == std::errc() && r.ptr == s.data() + s.size();
 }
 
+/// Parses a plain non-negative decimal integer (digits only) that fits 64 bits.
+inline bool parse_count(std::string_view s, std::uint64_t& out) {
+  if (s.empty()) return false;
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), out);
+  return r.ec == std::errc() && r.ptr == s.data() + s.size();
+}
+
 /// Decimal places a number is written with ("1.25" -> 2, "2.5e-03" -> 4, "12" -> 0).
 inline int decimals_of(std::string_view s) {
   int exponent = 0;
   const auto e = s.find_first_of("eE");
   if (e != std::string_view::npos) {
     double x = 0;
-    if (parse_double(s.substr(e + 1), x)) exponent = static_cast<int>(x);
+    if (parse_double(s.substr(e + 1), x) && std::abs(x) < 400.0) exponent = static_cast<int>(x);
     s = s.substr(0, e);
   }
   const auto dot = s.find('.');
   const int mantissa = dot == std::string_view::npos ? 0 : static_cast<int>(s.size() - dot - 1);
-  return std::max(0, mantissa - exponent);
+  return std::clamp(mantissa - exponent, 0, 400);
 }
 
 /// Splits on `delim`; delim == ' ' splits on runs of blanks and tabs.

@@ -1,5 +1,6 @@
 #include "core/io/pcd_io.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 
@@ -61,10 +62,11 @@ class PcdReader final : public PointReader {
       const std::uint64_t ln = lines.line_number();
       auto numbers = [&](std::vector<std::size_t>& out) -> Status {
         for (std::size_t k = 1; k < tok.size(); ++k) {
-          double d = 0;
-          if (!parse_double(tok[k], d) || d < 0 || d != std::floor(d))
-            return invalid_argument("{}: line {}: {} value '{}' is not a non-negative integer", file, ln, key, tok[k]);
-          out.push_back(static_cast<std::size_t>(d));
+          std::uint64_t v = 0;
+          if (!parse_count(tok[k], v) || v > (1ull << 40))
+            return invalid_argument("{}: line {}: {} value '{}' is not a non-negative integer below 2^40", file, ln, key,
+                                    tok[k]);
+          out.push_back(static_cast<std::size_t>(v));
         }
         return {};
       };
@@ -149,9 +151,12 @@ class PcdReader final : public PointReader {
     if (width && height && *width * *height != count_)
       return invalid_argument("{}: PCD header: WIDTH {} x HEIGHT {} differs from POINTS {}", file, *width, *height, count_);
 
+    if (stride_values() > 100000)
+      return invalid_argument("{}: PCD header declares {} values per point; more than 100000 is not a point cloud", file,
+                              stride_values());
+    const std::uint64_t available = src_->size() - std::min(src_->size(), data_offset_);
     if (data_ == Data::kBinary) {
-      const std::uint64_t need = count_ * stride_;
-      if (data_offset_ + need > src_->size())
+      if (stride_ > 0 && count_ > available / stride_)
         return make_status(Code::kDataLoss,
                            "{}: header declares {} points of {} bytes from byte offset {} but the file has only {} "
                            "bytes after it: truncated",
@@ -192,7 +197,14 @@ class PcdReader final : public PointReader {
     std::byte sizes[8];
     SSCREG_TRY(src_->read_exact(data_offset_, sizes, "the binary_compressed size words"));
     const auto csize = load_le<std::uint32_t>(sizes), usize = load_le<std::uint32_t>(sizes + 4);
-    if (usize != count_ * stride_)
+    if (csize > src_->size() - data_offset_ - 8)
+      return make_status(Code::kDataLoss, "{}: byte offset {}: binary_compressed size {} exceeds the {} bytes left: truncated",
+                         src_->name(), data_offset_, csize, src_->size() - data_offset_ - 8);
+    // LZF expands at most ~100x: a larger claim is corrupt (and would allocate gigabytes).
+    if (static_cast<std::uint64_t>(usize) > 300ull * csize + 1024)
+      return invalid_argument("{}: byte offset {}: binary_compressed claims {} bytes from {} compressed bytes", src_->name(),
+                              data_offset_ + 4, usize, csize);
+    if (stride_ == 0 || usize / stride_ != count_ || usize % stride_ != 0)
       return invalid_argument("{}: byte offset {}: binary_compressed uncompressed size {} != {} points x {} bytes",
                               src_->name(), data_offset_ + 4, usize, count_, stride_);
     std::vector<std::byte> packed(csize);
@@ -239,7 +251,7 @@ class PcdReader final : public PointReader {
             bad = invalid_argument("{}: line {}: field '{}' = '{}' is not a number", src_->name(), lines->line_number(), f.name, t);
           } else if (f.packed_rgb) {
             if (f.type == 'F') { const float fv = static_cast<float>(v); std::memcpy(&packed, &fv, 4); }
-            else packed = static_cast<std::uint32_t>(v);
+            else packed = std::isfinite(v) ? static_cast<std::uint32_t>(std::clamp(v, 0.0, 4294967295.0)) : 0u;
           } else {
             values[column_[field] + comp] = v;
           }

@@ -89,10 +89,9 @@ class PlyReader final : public PointReader {
         info_.format_detail = std::string(tok[1]);
       } else if (tok[0] == "element") {
         std::uint64_t count = 0;
-        double d = 0;
-        if (tok.size() != 3 || !parse_double(tok[2], d) || d < 0 || d != std::floor(d))
-          return invalid_argument("{}: line {}: expected 'element NAME COUNT'", file, lines.line_number());
-        count = static_cast<std::uint64_t>(d);
+        if (tok.size() != 3 || !parse_count(tok[2], count))
+          return invalid_argument("{}: line {}: expected 'element NAME COUNT' with a non-negative integer count", file,
+                                  lines.line_number());
         elements_.push_back({std::string(tok[1]), count, {}, lines.line_number()});
       } else if (tok[0] == "property") {
         if (elements_.empty())
@@ -153,12 +152,12 @@ class PlyReader final : public PointReader {
     pos_ = data_offset_;
     for (std::size_t e = 0; e < vi; ++e) SSCREG_TRY(skip_element(elements_[e]));
     if (encoding_ != Encoding::kAscii) {
-      const std::uint64_t need = vertex_.count * stride_;
-      if (pos_ + need > src_->size()) {
+      const std::uint64_t left = src_->size() - std::min(src_->size(), pos_);
+      if (pos_ > src_->size() || (stride_ > 0 && vertex_.count > left / stride_)) {
         return make_status(Code::kDataLoss,
-                           "{}: header declares {} vertices of {} bytes from byte offset {} ({} bytes) but the file "
-                           "has only {} bytes after it: truncated",
-                           file, vertex_.count, stride_, pos_, need, src_->size() - std::min(src_->size(), pos_));
+                           "{}: header declares {} vertices of {} bytes from byte offset {} but the file has only {} "
+                           "bytes after it: truncated",
+                           file, vertex_.count, stride_, pos_, left);
       }
     } else {
       ascii_ = std::make_unique<LineReader>(*src_, pos_, data_line_);
@@ -201,6 +200,20 @@ class PlyReader final : public PointReader {
       return {};
     }
     const bool swap = encoding_ == Encoding::kBinaryBE;
+    bool has_list = false;
+    std::uint64_t fixed = 0;
+    for (const auto& p : e.props) {
+      has_list = has_list || p.is_list;
+      fixed += scalar_size(p.type);
+    }
+    if (!has_list) {  // fixed-size records: skip them at once
+      const std::uint64_t left = src_->size() - std::min(src_->size(), pos_);
+      if (fixed > 0 && e.count > left / fixed)
+        return make_status(Code::kDataLoss, "{}: truncated in element '{}' ({} records of {} bytes)", src_->name(), e.name,
+                           e.count, fixed);
+      pos_ += e.count * fixed;
+      return {};
+    }
     for (std::uint64_t i = 0; i < e.count; ++i) {
       for (const auto& p : e.props) {
         if (!p.is_list) {

@@ -175,7 +175,8 @@ class TextReader final : public PointReader {
 class TextWriter final : public PointWriter {
  public:
   TextWriter(AtomicFile f, const WriteOptions& o) : file_(std::move(f)), opts_(o) {
-    const double s = opts_.scale ? opts_.scale->minCoeff() : 0.001;
+    double s = opts_.scale ? opts_.scale->minCoeff() : 0.001;
+    if (!(s > 0.0) || !std::isfinite(s)) s = 0.001;
     decimals_ = std::clamp(static_cast<int>(std::ceil(-std::log10(s) - 1e-9)), 0, 12);
   }
 

@@ -154,6 +154,11 @@ TEST(BadPly, HeaderAndBodyErrors) {
                {"line 9", "'y'", "not a finite number"});
   expect_error(tmp.path("noxyz.ply"), "ply\nformat ascii 1.0\nelement vertex 1\nproperty float a\nend_header\n1\n",
                {"lacks x, y and z"});
+  // Counts beyond any integer type (the fuzzer found these as float-to-integer overflows).
+  expect_error(tmp.path("huge.ply"), "ply\nformat ascii 1.0\nelement vertex 1.7e20\nproperty float x\nend_header\n",
+               {"line 3", "non-negative integer count"});
+  expect_error(tmp.path("huge2.ply"), "ply\nformat ascii 1.0\nelement vertex 99999999999999999999999\nend_header\n",
+               {"line 3"});
   // Wrong magic with a .ply name.
   expect_error(tmp.path("magic.ply"), "plx\nformat ascii 1.0\n", {"byte offset 0", "'ply'"});
 }
@@ -169,6 +174,8 @@ TEST(BadPcd, HeaderAndBodyErrors) {
   expect_error(tmp.path("lzf.pcd"), head + "DATA binary_compressed\n" + std::string("\x05\x00\x00\x00\x30\x00\x00\x00\xff\xff\xff\xff\xff", 13),
                {"LZF", "byte offset"});
   expect_error(tmp.path("nodata.pcd"), "VERSION 0.7\nFIELDS x y z\n", {"no DATA line"});
+  expect_error(tmp.path("hugesize.pcd"), "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4.2e95\n", {"line 3", "SIZE value '4.2e95'"});
+  expect_error(tmp.path("hugecount.pcd"), "VERSION 0.7\nFIELDS x\nSIZE 4\nTYPE F\nCOUNT 1099511627777\n", {"below 2^40"});
 }
 
 TEST(BadTrajectory, CsvAndSbet) {
