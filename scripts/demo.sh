@@ -9,10 +9,11 @@ OUT=${1:-out/demo}
 PRESET=${PRESET:-street}
 SEED=${SEED:-1}
 SSCREG="$BUILD_DIR/client/sscreg"
+mkdir -p "$OUT"
 echo "== simulating preset '$PRESET' (seed $SEED) into $OUT" >&2
-"$SSCREG" simulate --preset "$PRESET" --seed "$SEED" --out "$OUT" > "$OUT.summary.json" || { cat "$OUT.summary.json"; exit 1; }
+"$SSCREG" simulate --preset "$PRESET" --seed "$SEED" --out "$OUT" > "$OUT/summary.json"
 echo "== summary" >&2
-cat "$OUT.summary.json"
+cat "$OUT/summary.json"
 echo "== source drive" >&2
 "$SSCREG" info "$OUT/source.las" | grep -E '"(points|encoding)"|gps_time' -A2 | head -12
 echo "Outputs in $OUT: source.las (the drifting drive), reference.las (airborne + MLS reference)," >&2
