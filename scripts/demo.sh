@@ -14,7 +14,7 @@ echo "== simulating preset '$PRESET' (seed $SEED) into $OUT" >&2
 "$SSCREG" simulate --preset "$PRESET" --seed "$SEED" --out "$OUT" > "$OUT/summary.json"
 echo "== summary" >&2
 cat "$OUT/summary.json"
-echo "== source drive" >&2
-"$SSCREG" info "$OUT/source.las" | grep -E '"(points|encoding)"|gps_time' -A2 | head -12
+echo "== files" >&2
+"$SSCREG" info --brief "$OUT/source.las" "$OUT/reference.las"
 echo "Outputs in $OUT: source.las (the drifting drive), reference.las (airborne + MLS reference)," >&2
 echo "truth.las and truth.json (ground truth), trajectory.csv. See docs/SIMULATOR.md." >&2

@@ -11,9 +11,11 @@ Command add_info(CLI::App& app) {
   auto* sub = app.add_subcommand("info", "Print a JSON summary of point cloud files (header and recomputed figures)");
   auto files = std::make_shared<std::vector<std::string>>();
   auto columns = std::make_shared<std::string>();
+  auto brief = std::make_shared<bool>(false);
   sub->add_option("files", *files, "LAS, PLY, PCD or XYZ/CSV/TXT files")->required();
   sub->add_option("--columns", *columns, "Text files: column names, e.g. x,y,z,intensity,gps_time (- skips one)");
-  return {sub, [files, columns] {
+  sub->add_flag("--brief", *brief, "One line per file instead of JSON");
+  return {sub, [files, columns, brief] {
             int rc = kOk;
             io::ReadOptions opts;
             opts.text.columns = *columns;
@@ -27,9 +29,23 @@ Command add_info(CLI::App& app) {
                 rc = kBadInput;
                 continue;
               }
+              if (*brief) {
+                const auto& j = *info;
+                std::string line = fmt::format("{}: {} points, {} {}", f, j["points"].get<std::uint64_t>(),
+                                               j["format"].get<std::string>(), j.value("encoding", ""));
+                if (j.contains("gps_time"))
+                  line += fmt::format(", GPS time {:.3f} .. {:.3f} s", j["gps_time"]["min"].get<double>(), j["gps_time"]["max"].get<double>());
+                if (!j["bounds"].is_null())
+                  line += fmt::format(", extent {:.1f} x {:.1f} x {:.1f}",
+                                      j["bounds"]["max"][0].get<double>() - j["bounds"]["min"][0].get<double>(),
+                                      j["bounds"]["max"][1].get<double>() - j["bounds"]["min"][1].get<double>(),
+                                      j["bounds"]["max"][2].get<double>() - j["bounds"]["min"][2].get<double>());
+                if (j.value("header_bounds_match", true) == false) line += " (header bounds disagree with the points)";
+                std::printf("%s\n", line.c_str());
+              }
               all.push_back(*info);
             }
-            if (!all.empty()) std::printf("%s\n", (all.size() == 1 ? all[0] : all).dump(2).c_str());
+            if (!all.empty() && !*brief) std::printf("%s\n", (all.size() == 1 ? all[0] : all).dump(2).c_str());
             return rc;
           }};
 }
