@@ -381,7 +381,7 @@ void UrbanDrive::build_trajectory() {
 
   // Reference MLS: out and back along the other lane positions, constant speed, no stop.
   ref_traj_.clear();
-  const double ref_t0 = config_.gps_start_s - 30 * 86400.0;
+  const double ref_t0 = 200000.0;  // week seconds of another week (the reference is older)
   const double step = config_.ref_mls_speed_mps * kTrajDt;
   double rt = ref_t0;
   for (int leg = 0; leg < 2; ++leg) {
@@ -530,7 +530,7 @@ void UrbanDrive::scan_als(std::size_t strip, std::vector<SimPoint>& out) const {
   const double x0 = -20.0 + 10.0 * static_cast<double>(strip), x1 = x0 + 10.0;
   const int nx = static_cast<int>(10.0 / spacing), ny = static_cast<int>(100.0 / spacing);
   std::vector<std::vector<SimPoint>> rows(static_cast<std::size_t>(nx));
-  const double t_als = config_.gps_start_s - 60 * 86400.0;
+  const double t_als = 100000.0;  // week seconds of another week
   tbb::parallel_for(0, nx, [&](int ix) {
     for (int iy = 0; iy < ny; ++iy) {
       const std::uint64_t key = hash_keys(config_.seed, kStreamAls, strip * 1000003ull + static_cast<std::uint64_t>(ix), static_cast<std::uint64_t>(iy));
