@@ -3,6 +3,7 @@ add_library(sscreg_core
   base/status.cpp
   cloud/cloud.cpp
   fine/gicp.cpp
+  fragment/fragmenter.cpp
   fragment/ssc.cpp
   fine/kdtree.cpp
   fine/planar_voxels.cpp

@@ -1,0 +1,138 @@
+#include "core/fragment/fragmenter.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+#include <fmt/format.h>
+#include <tbb/parallel_sort.h>
+
+namespace sscreg::fragment {
+
+namespace {
+
+// Distance travelled between two keys along a polyline of (key, position) samples.
+class Path {
+ public:
+  void add(double key, const Eigen::Vector3d& p) { samples_.push_back({key, p}); }
+  double length(double k0, double k1) const {
+    double len = 0.0;
+    const Eigen::Vector3d* prev = nullptr;
+    for (const auto& [k, p] : samples_) {
+      if (k < k0 || k >= k1) continue;
+      if (prev) len += (p - *prev).head<2>().norm();
+      prev = &p;
+    }
+    return len;
+  }
+
+ private:
+  std::vector<std::pair<double, Eigen::Vector3d>> samples_;
+};
+
+}  // namespace
+
+Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io::Trajectory* trajectory,
+                                             const FragmenterOptions& opts) {
+  const std::size_t n = drive.size();
+  if (n == 0) return invalid_argument("cannot fragment an empty drive");
+  const bool by_time = drive.has(cloud::kGpsTime);
+  // The ordering key: GPS time, or the position along the main horizontal axis.
+  std::vector<double> key(n);
+  if (by_time) {
+    for (std::size_t i = 0; i < n; ++i) key[i] = drive.gps_time[i];
+  } else {
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (const auto& p : drive.xyz) mean += p.head<2>().cast<double>();
+    mean /= static_cast<double>(n);
+    Eigen::Matrix2d C = Eigen::Matrix2d::Zero();
+    for (const auto& p : drive.xyz) {
+      const Eigen::Vector2d d = p.head<2>().cast<double>() - mean;
+      C += d * d.transpose();
+    }
+    const Eigen::Vector2d axis = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(C).eigenvectors().col(1);
+    for (std::size_t i = 0; i < n; ++i) key[i] = (drive.xyz[i].head<2>().cast<double>() - mean).dot(axis);
+  }
+  std::vector<std::uint32_t> order(n);
+  for (std::size_t i = 0; i < n; ++i) order[i] = static_cast<std::uint32_t>(i);
+  tbb::parallel_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    return key[a] != key[b] ? key[a] < key[b] : a < b;
+  });
+  const double k_first = key[order.front()], k_last = key[order.back()];
+
+  // Distance travelled: from the trajectory, else from 0.5 s point centroids.
+  Path path;
+  if (by_time && trajectory && !trajectory->poses.empty()) {
+    for (double t = k_first; t <= k_last + 0.1; t += 0.1) path.add(t, trajectory->position_at(t));
+  } else if (by_time) {
+    std::size_t i = 0;
+    while (i < n) {
+      const double bin = std::floor((key[order[i]] - k_first) / 0.5);
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      std::size_t m = 0;
+      double kmid = 0;
+      for (; i < n && std::floor((key[order[i]] - k_first) / 0.5) == bin; ++i, ++m) {
+        sum += drive.xyz[order[i]].cast<double>();
+        kmid += key[order[i]];
+      }
+      path.add(kmid / static_cast<double>(m), sum / static_cast<double>(m));
+    }
+  }
+
+  const bool fixed = opts.mode == FragmenterOptions::Mode::kFixed;
+  const double frame = !by_time ? opts.frame_m : (fixed ? opts.fixed_s : opts.frame_s);
+  const std::size_t frames = static_cast<std::size_t>(std::floor((k_last - k_first) / frame)) + 1;
+  // First sorted position of each frame (frame f covers keys [k_first + f frame, + frame)).
+  std::vector<std::size_t> frame_start(frames + 1, n);
+  for (std::size_t f = 0, i = 0; f <= frames; ++f) {
+    const double k0 = k_first + static_cast<double>(f) * frame;
+    while (i < n && key[order[i]] < k0) ++i;
+    frame_start[f] = f == frames ? n : i;
+  }
+  auto k_of = [&](std::size_t f) { return f == frames ? std::nextafter(k_last, INFINITY) : k_first + static_cast<double>(f) * frame; };
+  auto length = [&](std::size_t f0, std::size_t f1) {
+    return by_time ? path.length(k_of(f0), k_of(f1)) : k_of(f1) - k_of(f0);
+  };
+
+  std::vector<Fragment> out;
+  std::size_t f = 0;
+  while (f < frames) {
+    Fragment frag;
+    std::size_t end = f + 1;
+    if (!fixed) {
+      while (length(f, end) < opts.min_length_m && end < frames) {
+        frag.log.push_back(fmt::format("trajectory {:.1f} m < {:.1f} m: appended frame {}", length(f, end), opts.min_length_m, end));
+        ++end;
+      }
+      while (true) {
+        std::vector<Eigen::Vector3f> pts;
+        pts.reserve(frame_start[end] - frame_start[f]);
+        for (std::size_t i = frame_start[f]; i < frame_start[end]; ++i) pts.push_back(drive.xyz[order[i]]);
+        frag.ssc = semi_sphere_check(pts, opts.ssc);
+        frag.ssc_accepted = frag.ssc.accepted;
+        if (frag.ssc.accepted) break;
+        if (end >= frames) {
+          frag.log.push_back(fmt::format("SSC: {}; no frames left", frag.ssc.reason));
+          break;
+        }
+        if (k_of(end + 1) - k_of(f) > opts.max_duration_s + 1e-9 && by_time) {
+          frag.log.push_back(fmt::format("SSC: {}; maximum size {:.0f} s reached", frag.ssc.reason, opts.max_duration_s));
+          break;
+        }
+        frag.log.push_back(fmt::format("SSC: {}: appended frame {}", frag.ssc.reason, end));
+        ++end;
+      }
+    }
+    frag.t_begin = k_of(f);
+    frag.t_end = k_of(end);
+    frag.by_distance = !by_time;
+    frag.frames = static_cast<int>(end - f);
+    frag.trajectory_length_m = length(f, end);
+    frag.indices.assign(order.begin() + static_cast<std::ptrdiff_t>(frame_start[f]), order.begin() + static_cast<std::ptrdiff_t>(frame_start[end]));
+    out.push_back(std::move(frag));
+    f = end;
+  }
+  return out;
+}
+
+}  // namespace sscreg::fragment

@@ -1,0 +1,48 @@
+#pragma once
+/// \file Fragmentation of a drive [3.2]: initial 10 s GPS-time frames (10 m of trajectory
+/// without time), distance validation (append frames while the trajectory is shorter than
+/// 10 m), then the Semi-sphere Check (append frames while it fails, up to a maximum). Also
+/// the fixed-interval mode of the paper's comparison. Fragments partition the drive's time.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/cloud/cloud.hpp"
+#include "core/fragment/ssc.hpp"
+#include "core/io/trajectory.hpp"
+
+namespace sscreg::fragment {
+
+struct FragmenterOptions {
+  enum class Mode { kSsc, kFixed };
+  Mode mode = Mode::kSsc;
+  double frame_s = 10.0;          ///< initial frame length, s (paper: 10 s)
+  double frame_m = 10.0;          ///< without GPS time: frame length along the drive, m
+  double fixed_s = 30.0;          ///< kFixed: fragment length, s (paper's comparison: 30 s)
+  double min_length_m = 10.0;     ///< distance validation: trajectory per fragment at least this
+  double max_duration_s = 60.0;   ///< SSC stops growing a fragment here
+  SscOptions ssc;
+};
+
+/// One fragment and how it came to be.
+struct Fragment {
+  double t_begin = 0.0, t_end = 0.0;  ///< [t_begin, t_end) GPS time (or metres along the drive, see by_distance)
+  bool by_distance = false;           ///< no GPS time: the key is the distance along the main axis
+  std::vector<std::uint32_t> indices; ///< points of the drive in this fragment
+  double trajectory_length_m = 0.0;
+  int frames = 0;                     ///< initial frames merged
+  bool ssc_accepted = false;          ///< kFixed: not checked (false)
+  SscResult ssc;                      ///< the last check
+  std::vector<std::string> log;       ///< why it grew ("distance 6.2 m < 10 m: +1 frame", ...)
+};
+
+/// Splits `drive` into fragments. With GPS time the trajectory, when given, measures the
+/// distance travelled, otherwise it is estimated from the points (per 0.5 s centroids).
+/// Without GPS time the points are ordered by their position along the cloud's main
+/// horizontal axis and framed every `frame_m` (straight streets; a curved drive without
+/// time needs its trajectory).
+Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io::Trajectory* trajectory,
+                                             const FragmenterOptions& opts = {});
+
+}  // namespace sscreg::fragment

@@ -1,0 +1,138 @@
+#include <gtest/gtest.h>
+
+#include <numeric>
+
+#include "core/fragment/fragmenter.hpp"
+#include "core/sim/urban_drive.hpp"
+
+namespace sscreg::fragment {
+namespace {
+
+// The tiny drive (140 m street, U-turn) with a 25 s stop, static surfaces, as one cloud.
+sim::DriveConfig config() {
+  sim::DriveConfig c = *sim::preset("tiny", 2);
+  c.stop_s = 25.0;
+  return c;
+}
+
+struct Drive {
+  sim::DriveConfig cfg = config();
+  sim::UrbanDrive d{cfg};
+  cloud::Cloud cloud;
+  io::Trajectory traj;
+  Drive() {
+    std::vector<sim::SimPoint> pts;
+    d.scan_source(0, d.profile_count(), pts);
+    cloud.origin = pts.front().true_abs.array().round();
+    cloud.resize(0, cloud::kGpsTime);
+    for (const auto& p : pts) {
+      if (sim::is_dynamic(p.label) || sim::is_vegetation(p.label)) continue;
+      cloud.xyz.push_back((p.recorded_abs - cloud.origin).cast<float>());
+      cloud.gps_time.push_back(p.t);
+    }
+    for (const auto& s : d.trajectory()) {
+      io::Pose pose;
+      pose.time_s = s.t;
+      pose.position = (d.T_abs_local() * s.sensor.homogeneous()).head<3>() - cloud.origin;
+      traj.poses.push_back(pose);
+    }
+  }
+};
+
+const Drive& drive() {
+  static const Drive d;
+  return d;
+}
+
+void expect_partition(const std::vector<Fragment>& f, std::size_t n) {
+  ASSERT_FALSE(f.empty());
+  std::vector<int> seen(n, 0);
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    if (i > 0) {
+      EXPECT_EQ(f[i].t_begin, f[i - 1].t_end) << "no gap, no overlap at fragment " << i;
+    }
+    EXPECT_LT(f[i].t_begin, f[i].t_end);
+    for (auto k : f[i].indices) ++seen[k];
+  }
+  for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(seen[k], 1) << "point " << k;
+}
+
+TEST(Fragmenter, SscFragmentsPartitionTheDriveAndRecordTheirDecisions) {
+  const Drive& dr = drive();
+  auto f = fragment_drive(dr.cloud, &dr.traj);
+  ASSERT_TRUE(f.ok()) << f.status().to_string();
+  expect_partition(*f, dr.cloud.size());
+  std::size_t accepted = 0;
+  for (const auto& x : *f) {
+    EXPECT_GE(x.trajectory_length_m, 10.0 - 1e-9) << "distance validation";
+    EXPECT_GE(x.frames, 1);
+    EXPECT_GT(x.ssc.normals, 0u);
+    if (x.ssc_accepted) ++accepted;
+    // Every grown fragment says why.
+    EXPECT_EQ(x.log.size() + 1 >= static_cast<std::size_t>(x.frames), true);
+  }
+  EXPECT_GE(accepted, f->size() - 1) << "only the last, cut-off fragment may fail";
+  // A fragment that grew says why, frame by frame.
+  for (const auto& x : *f)
+    if (x.frames > 1) {
+      EXPECT_FALSE(x.log.empty());
+    }
+}
+
+TEST(Fragmenter, DistanceValidationMergesTheFramesOfAStop) {
+  const Drive& dr = drive();
+  FragmenterOptions o;
+  o.ssc.min_seed_points = 0;  // accept every SSC: only the distance rule merges frames
+  o.ssc.min_seed_share = 0.0;
+  o.ssc.max_mean_displacement = 10.0;
+  auto f = fragment_drive(dr.cloud, &dr.traj, o);
+  ASSERT_TRUE(f.ok());
+  expect_partition(*f, dr.cloud.size());
+  const auto [s0, s1] = dr.d.stop_interval();
+  bool merged_at_stop = false;
+  for (const auto& x : *f) {
+    EXPECT_GE(x.trajectory_length_m, 10.0 - 1e-9);
+    const bool overlaps_stop = x.t_begin < s1 && x.t_end > s0;
+    if (overlaps_stop && x.frames > 1) merged_at_stop = true;
+    if (!overlaps_stop && x.t_end < dr.d.t_end() - 10.0) {
+      EXPECT_EQ(x.frames, 1) << "moving: one 10 s frame is enough";
+    }
+  }
+  EXPECT_TRUE(merged_at_stop);
+}
+
+TEST(Fragmenter, EstimatedTrajectoryAgreesWithTheGivenOne) {
+  const Drive& dr = drive();
+  auto with = fragment_drive(dr.cloud, &dr.traj);
+  auto without = fragment_drive(dr.cloud, nullptr);
+  ASSERT_TRUE(with.ok() && without.ok());
+  expect_partition(*without, dr.cloud.size());
+  double a = 0, b = 0;
+  for (const auto& x : *with) a += x.trajectory_length_m;
+  for (const auto& x : *without) b += x.trajectory_length_m;
+  EXPECT_NEAR(b / a, 1.0, 0.25) << "point centroids follow the platform roughly";
+}
+
+TEST(Fragmenter, FixedIntervalsAndDistanceFrames) {
+  const Drive& dr = drive();
+  FragmenterOptions fixed;
+  fixed.mode = FragmenterOptions::Mode::kFixed;
+  fixed.fixed_s = 30.0;
+  auto f = fragment_drive(dr.cloud, &dr.traj, fixed);
+  ASSERT_TRUE(f.ok());
+  expect_partition(*f, dr.cloud.size());
+  for (std::size_t i = 0; i + 1 < f->size(); ++i) EXPECT_NEAR((*f)[i].t_end - (*f)[i].t_begin, 30.0, 1e-6);
+  EXPECT_FALSE((*f)[0].ssc_accepted) << "fixed intervals are not checked";
+  // Without GPS time: 10 m frames along the main axis.
+  cloud::Cloud no_time = dr.cloud;
+  no_time.resize(no_time.size(), cloud::kNone);
+  auto g = fragment_drive(no_time, nullptr);
+  ASSERT_TRUE(g.ok()) << g.status().to_string();
+  expect_partition(*g, no_time.size());
+  EXPECT_TRUE((*g)[0].by_distance);
+  EXPECT_GE((*g)[0].t_end - (*g)[0].t_begin, 10.0 - 1e-9);
+  EXPECT_FALSE(fragment_drive(cloud::Cloud(), nullptr).ok());
+}
+
+}  // namespace
+}  // namespace sscreg::fragment
