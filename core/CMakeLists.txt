@@ -7,6 +7,7 @@ add_library(sscreg_core
   fragment/ssc.cpp
   fine/kdtree.cpp
   fine/planar_voxels.cpp
+  fine/pv_gicp.cpp
   io/atomic_file.cpp
   io/byte_source.cpp
   io/field_map.cpp
