@@ -4,7 +4,7 @@ include(GoogleTest)
 # Real scans live beside the repository (../shared/data/real); override with -DSSCREG_REAL_DATA_DIR.
 set(SSCREG_REAL_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data/real" CACHE PATH "Real test scans")
 
-add_library(sscreg_test_support STATIC support/test_support.cpp)
+add_library(sscreg_test_support STATIC support/test_support.cpp support/sim_fragment.cpp)
 target_include_directories(sscreg_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sscreg_test_support PUBLIC sscreg_core GTest::gtest GTest::gmock)
 target_compile_definitions(sscreg_test_support PUBLIC

@@ -6,7 +6,7 @@
 #include <Eigen/Geometry>
 
 #include "core/fine/gicp.hpp"
-#include "core/sim/urban_drive.hpp"
+#include "tests/support/sim_fragment.hpp"
 
 namespace sscreg::fine {
 namespace {
@@ -90,36 +90,13 @@ TEST(Gicp, HessianRevealsADegenerateCorridor) {
 }
 
 TEST(Gicp, RegistersASimulatedFragmentToItsReferenceAtUtmMagnitudes) {
-  auto cfg = sim::preset("street", 3);
-  ASSERT_TRUE(cfg.ok());
-  const sim::UrbanDrive drive(*cfg);
-  // 10 s of the drive at true positions, and the reference around it.
-  std::vector<sim::SimPoint> src, ref;
-  const std::size_t j0 = static_cast<std::size_t>(5.0 * cfg->profile_hz);
-  drive.scan_source(j0, j0 + static_cast<std::size_t>(10.0 * cfg->profile_hz), src);
-  // The reference near the fragment only (street frame x of the fragment +- 40 m).
-  const double x0 = drive.pose_at(drive.profile_time(j0)).sensor.x();
-  for (std::size_t s = 0; s < drive.als_strip_count(); ++s) {
-    const double strip_x = -20.0 + 10.0 * static_cast<double>(s);
-    if (strip_x > x0 - 50.0 && strip_x < x0 + 120.0) drive.scan_als(s, ref);
-  }
-  const std::size_t mls_end = static_cast<std::size_t>(0.4 * static_cast<double>(drive.ref_mls_profile_count()));
-  drive.scan_ref_mls(0, mls_end, ref);  // the outbound reference leg covers the fragment
-  const Eigen::Vector3d origin = src.front().true_abs.array().round();  // the job-local frame
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
-  std::vector<Eigen::Vector3f> source_true, target;
-  for (std::size_t i = 0; i < src.size(); i += 2) {
-    if (sim::is_dynamic(src[i].label) || sim::is_vegetation(src[i].label)) continue;
-    source_true.push_back((src[i].true_abs - origin).cast<float>());
-    lo = lo.cwiseMin(src[i].true_abs);
-    hi = hi.cwiseMax(src[i].true_abs);
-  }
-  for (const auto& p : ref)
-    if ((p.true_abs.array() >= lo.array() - 2.0).all() && (p.true_abs.array() <= hi.array() + 2.0).all())
-      target.push_back((p.true_abs - origin).cast<float>());
+  const test::SimFragment frag = test::sim_fragment("street", 3, 5.0, 10.0);
+  std::vector<Eigen::Vector3f> source_true;
+  for (std::size_t i = 0; i < frag.truth.size(); i += 2) source_true.push_back(frag.truth[i]);
+  const std::vector<Eigen::Vector3f>& target = frag.target;
   ASSERT_GT(source_true.size(), 20000u);
   ASSERT_GT(target.size(), 20000u);
-  EXPECT_GT(origin.y(), 5.3e6);
+  EXPECT_GT(frag.origin.y(), 5.3e6);
   const Eigen::Matrix4d T_err = make_T(0.05, 0.05, 0.15, {0.12, -0.08, 0.04});
   const auto source = transformed(source_true, T_err);
   KdTree tt(target), ts(source);

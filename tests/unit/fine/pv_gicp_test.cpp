@@ -3,7 +3,7 @@
 #include <Eigen/Geometry>
 
 #include "core/fine/pv_gicp.hpp"
-#include "core/sim/urban_drive.hpp"
+#include "tests/support/sim_fragment.hpp"
 
 namespace sscreg::fine {
 namespace {
@@ -14,22 +14,8 @@ struct Fragment {
 };
 
 Fragment make_fragment() {
-  auto cfg = sim::preset("street", 1);
-  const sim::UrbanDrive d(*cfg);
-  std::vector<sim::SimPoint> src, ref;
-  const std::size_t j0 = static_cast<std::size_t>(5.0 * cfg->profile_hz);
-  d.scan_source(j0, j0 + static_cast<std::size_t>(10.0 * cfg->profile_hz), src);
-  const double x0 = d.pose_at(d.profile_time(j0)).sensor.x();
-  for (std::size_t s = 0; s < d.als_strip_count(); ++s) {
-    const double strip_x = -20.0 + 10.0 * static_cast<double>(s);
-    if (strip_x > x0 - 50.0 && strip_x < x0 + 120.0) d.scan_als(s, ref);
-  }
-  d.scan_ref_mls(0, static_cast<std::size_t>(0.4 * static_cast<double>(d.ref_mls_profile_count())), ref);
-  const Eigen::Vector3d origin = src.front().true_abs.array().round();
-  Fragment f;
-  for (const auto& p : src)
-    if (!sim::is_dynamic(p.label) && !sim::is_vegetation(p.label)) f.source.push_back((p.true_abs - origin).cast<float>());
-  for (const auto& p : ref) f.target.push_back((p.true_abs - origin).cast<float>());
+  test::SimFragment sim = test::sim_fragment("street", 1, 5.0, 10.0);
+  Fragment f{std::move(sim.truth), std::move(sim.target), {}};
   KdTree tree(f.target);
   f.target_normals = estimate_normals(f.target, tree);
   return f;
