@@ -28,7 +28,6 @@ def las(minor, fmt, n=4, extra=0, vlrs=(), evlrs=()):
     h = bytearray(hsize)
     h[0:4] = b"LASF"
     h[24] = 1; h[25] = minor
-    struct.pack_into("<HHIIBHI", h, 94, hsize, 0, 0, 0, 0, 0, 0)  # placeholder
     struct.pack_into("<H", h, 94, hsize)
     struct.pack_into("<I", h, 96, offset)
     struct.pack_into("<I", h, 100, len(vlrs))
