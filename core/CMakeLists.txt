@@ -20,8 +20,11 @@ add_library(sscreg_core
   io/point_io.cpp
   io/text_io.cpp
   io/trajectory.cpp
+  pipeline/register.cpp
   preprocess/voxel_grid.cpp
+  reference/reference_index.cpp
   sim/drift.cpp
+  sim/evaluate.cpp
   sim/scene.cpp
   sim/urban_drive.cpp
 )

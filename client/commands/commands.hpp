@@ -20,6 +20,8 @@ struct Command {
 Command add_info(CLI::App& app);
 Command add_convert(CLI::App& app);
 Command add_simulate(CLI::App& app);
+Command add_register(CLI::App& app);
+Command add_evaluate(CLI::App& app);
 
 /// Prints "sscreg: <message>" on stderr.
 void print_error(const std::string& message);

@@ -1,0 +1,91 @@
+// sscreg register: the whole pipeline in-process on local files; sscreg evaluate: its
+// accuracy against a simulated drive's truth.
+#include <cstdio>
+#include <fstream>
+
+#include "client/commands/commands.hpp"
+#include "core/pipeline/register.hpp"
+#include "core/sim/evaluate.hpp"
+
+namespace sscreg::cli {
+
+namespace {
+struct RegisterArgs {
+  pipeline::RegisterInput in;
+  std::string fragmentation = "ssc";
+  bool plain_gicp = false;
+};
+
+int run_register(const RegisterArgs& a) {
+  pipeline::RegisterOptions opts;
+  if (a.fragmentation.rfind("fixed:", 0) == 0) {
+    opts.fragmenter.mode = fragment::FragmenterOptions::Mode::kFixed;
+    try {
+      opts.fragmenter.fixed_s = std::stod(a.fragmentation.substr(6));
+    } catch (...) {
+      print_error("--fragmentation fixed:SECONDS needs a number, got '" + a.fragmentation + "'");
+      return kUsage;
+    }
+  } else if (a.fragmentation != "ssc") {
+    print_error("--fragmentation must be ssc or fixed:SECONDS, got '" + a.fragmentation + "'");
+    return kUsage;
+  }
+  opts.fine.planar_only = !a.plain_gicp;
+  const bool tty = stderr_is_tty();
+  auto progress = [tty](const std::string& stage, std::size_t done, std::size_t total) {
+    if (tty) std::fprintf(stderr, "\r%-10s %zu/%zu   ", stage.c_str(), done, total);
+  };
+  auto rep = pipeline::register_drive(a.in, opts, progress);
+  if (tty) std::fprintf(stderr, "\n");
+  if (!rep.ok()) {
+    print_error(rep.status().message());
+    return rep.status().code() == Code::kInvalidArgument || rep.status().code() == Code::kDataLoss ? kBadInput : kFailure;
+  }
+  std::printf("%s\n", (*rep)["summary"].dump(2).c_str());
+  std::fprintf(stderr, "sscreg: report in %s/report.json, corrected drive in %s/registered.las\n", a.in.out_dir.c_str(),
+               a.in.out_dir.c_str());
+  return kOk;
+}
+}  // namespace
+
+Command add_register(CLI::App& app) {
+  auto* sub = app.add_subcommand("register", "Register a drive to the reference: SSC fragments, PV-GICP per fragment");
+  auto a = std::make_shared<RegisterArgs>();
+  sub->add_option("--source", a->in.source, "The drive (LAS with GPS time)")->required();
+  sub->add_option("--reference", a->in.references, "Reference cloud file(s)")->required();
+  sub->add_option("--trajectory", a->in.trajectory, "Trajectory (CSV or SBET)");
+  sub->add_option("--out", a->in.out_dir, "Output directory (report.json, registered.las)")->required();
+  sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS")->capture_default_str();
+  sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels (comparison)");
+  return {sub, [a] { return run_register(*a); }};
+}
+
+Command add_evaluate(CLI::App& app) {
+  auto* sub = app.add_subcommand("evaluate", "Accuracy of a registration of a simulated drive against its truth");
+  auto sim_dir = std::make_shared<std::string>(), out = std::make_shared<std::string>();
+  sub->add_option("--truth", *sim_dir, "The simulator's output directory (source.las, truth.las)")->required();
+  sub->add_option("--out", *out, "The registration's output directory (report.json)")->required();
+  return {sub, [sim_dir, out] {
+            std::ifstream f(*out + "/report.json");
+            if (!f) {
+              print_error(*out + "/report.json: cannot open");
+              return static_cast<int>(kBadInput);
+            }
+            nlohmann::json rep;
+            try {
+              rep = nlohmann::json::parse(f);
+            } catch (const std::exception& e) {
+              print_error(*out + "/report.json: not JSON: " + e.what());
+              return static_cast<int>(kBadInput);
+            }
+            auto ev = sim::evaluate_report(*sim_dir, rep);
+            if (!ev.ok()) {
+              print_error(ev.status().message());
+              return static_cast<int>(kBadInput);
+            }
+            std::printf("%s\n", ev->dump(2).c_str());
+            return static_cast<int>(kOk);
+          }};
+}
+
+}  // namespace sscreg::cli

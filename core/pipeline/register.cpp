@@ -1,0 +1,253 @@
+#include "core/pipeline/register.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <tbb/parallel_for.h>
+
+#include "core/io/atomic_file.hpp"
+#include "core/io/las_header.hpp"
+#include "core/io/point_io.hpp"
+#include "core/io/trajectory.hpp"
+#include "core/preprocess/voxel_grid.hpp"
+
+namespace sscreg::pipeline {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+bool static_class(std::uint8_t c) { return c == 0 || c == 1 || c == 2 || c == 6 || c == 11; }
+
+// local-frame transform -> absolute: T_abs = Shift(o) T Shift(-o)
+Eigen::Matrix4d to_absolute(const Eigen::Matrix4d& T, const Eigen::Vector3d& o) {
+  Eigen::Matrix4d A = T;
+  A.topRightCorner<3, 1>() = T.topRightCorner<3, 1>() + o - T.topLeftCorner<3, 3>() * o;
+  return A;
+}
+
+Eigen::Matrix4d blend(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b, double w) {
+  const Eigen::Quaterniond qa(Eigen::Matrix3d(a.topLeftCorner<3, 3>())), qb(Eigen::Matrix3d(b.topLeftCorner<3, 3>()));
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = qa.slerp(w, qb).toRotationMatrix();
+  T.topRightCorner<3, 1>() = (1 - w) * a.topRightCorner<3, 1>() + w * b.topRightCorner<3, 1>();
+  return T;
+}
+
+nlohmann::json ssc_json(const fragment::Fragment& f) {
+  nlohmann::json seeds = nlohmann::json::array();
+  static const char* names[5] = {"+X", "-X", "+Y", "-Y", "+Z"};
+  for (std::size_t k = 0; k < 5; ++k) {
+    const auto& s = f.ssc.seeds[k];
+    seeds.push_back({{"seed", names[k]},
+                     {"converged", {s.converged.x(), s.converged.y(), s.converged.z()}},
+                     {"population", s.population},
+                     {"displacement", s.displacement},
+                     {"populated", s.populated}});
+  }
+  return {{"accepted", f.ssc_accepted}, {"reason", f.ssc.reason},     {"normals", f.ssc.normals},
+          {"seeds", seeds},             {"mean_displacement", f.ssc.mean_displacement},
+          {"std_displacement", f.ssc.std_displacement}, {"frames", f.frames},
+          {"trajectory_length_m", f.trajectory_length_m}, {"log", f.log}};
+}
+
+}  // namespace
+
+Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOptions& opts, const Progress& progress) {
+  const auto t_total = Clock::now();
+  auto report = [&](const std::string& stage, std::size_t done, std::size_t total) {
+    if (progress) progress(stage, done, total);
+  };
+  std::error_code ec;
+  std::filesystem::create_directories(in.out_dir, ec);
+  if (ec) return make_status(Code::kPermissionDenied, "{}: cannot create the output directory: {}", in.out_dir, ec.message());
+
+  // 1. The drive (all points; registration works on the static ones).
+  auto t = Clock::now();
+  report("read", 0, 1);
+  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud drive, io::read_cloud(in.source));
+  if (drive.empty()) return invalid_argument("{}: the source drive has no points", in.source);
+  if (!drive.has(cloud::kGpsTime))
+    return invalid_argument("{}: the source has no GPS time; registration by distance frames is not available yet", in.source);
+  std::optional<io::Trajectory> traj;
+  if (!in.trajectory.empty()) {
+    SSCREG_ASSIGN_OR_RETURN(io::Trajectory tr, io::read_trajectory(in.trajectory));
+    io::project_to_utm(tr);
+    for (auto& p : tr.poses) p.position -= drive.origin;
+    traj = std::move(tr);
+  }
+  const bool classified = opts.use_classification && drive.has(cloud::kClassification) &&
+                          std::any_of(drive.classification.begin(), drive.classification.end(), [](std::uint8_t c) { return c > 1; });
+  cloud::Cloud work;
+  work.origin = drive.origin;
+  work.resize(0, cloud::kGpsTime);
+  std::vector<std::uint32_t> work_to_drive;
+  for (std::size_t i = 0; i < drive.size(); ++i) {
+    if (classified && !static_class(drive.classification[i])) continue;
+    work.xyz.push_back(drive.xyz[i]);
+    work.gps_time.push_back(drive.gps_time[i]);
+    work_to_drive.push_back(static_cast<std::uint32_t>(i));
+  }
+  const double read_s = since(t);
+
+  // 2. The reference, in the drive's frame.
+  t = Clock::now();
+  report("reference", 0, 1);
+  SSCREG_ASSIGN_OR_RETURN(auto ref, reference::ReferenceIndex::build(in.references, drive.origin, opts.reference));
+  const double reference_s = since(t);
+
+  // 3. Fragments.
+  t = Clock::now();
+  report("fragment", 0, 1);
+  SSCREG_ASSIGN_OR_RETURN(std::vector<fragment::Fragment> frags,
+                          fragment::fragment_drive(work, traj ? &*traj : nullptr, opts.fragmenter));
+  const double fragment_s = since(t);
+
+  // 4. Fine registration per fragment, fragments in parallel.
+  t = Clock::now();
+  std::vector<fine::PvGicpResult> fine(frags.size());
+  std::atomic<std::size_t> done{0};
+  tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
+    std::vector<Eigen::Vector3f> pts;
+    pts.reserve(frags[k].indices.size());
+    for (auto i : frags[k].indices) pts.push_back(work.xyz[i]);
+    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), Eigen::Matrix4d::Identity(), opts.fine);
+    report("fine", ++done, frags.size());
+  });
+  const double fine_s = since(t);
+
+  // 5. Status, transforms (failed fragments take their neighbours' blend), report.
+  std::vector<bool> ok(frags.size());
+  std::vector<std::string> reason(frags.size());
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto& g = fine[k].gicp;
+    if (fine[k].source_points < 100) reason[k] = fmt::format("too few planar points ({})", fine[k].source_points);
+    else if (g.fitness < opts.min_fitness) reason[k] = fmt::format("fitness {:.2f} below {:.2f}", g.fitness, opts.min_fitness);
+    else if (!g.T_target_source.allFinite()) reason[k] = "GICP diverged";
+    ok[k] = reason[k].empty();
+  }
+  std::vector<Eigen::Matrix4d> T_abs(frags.size(), Eigen::Matrix4d::Identity());
+  for (std::size_t k = 0; k < frags.size(); ++k)
+    if (ok[k]) T_abs[k] = to_absolute(fine[k].gicp.T_target_source, drive.origin);
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    if (ok[k]) continue;
+    std::ptrdiff_t a = static_cast<std::ptrdiff_t>(k) - 1, b = static_cast<std::ptrdiff_t>(k) + 1;
+    while (a >= 0 && !ok[static_cast<std::size_t>(a)]) --a;
+    while (b < static_cast<std::ptrdiff_t>(frags.size()) && !ok[static_cast<std::size_t>(b)]) ++b;
+    const bool ha = a >= 0, hb = b < static_cast<std::ptrdiff_t>(frags.size());
+    if (ha && hb) {
+      const double ta = 0.5 * (frags[static_cast<std::size_t>(a)].t_begin + frags[static_cast<std::size_t>(a)].t_end);
+      const double tb = 0.5 * (frags[static_cast<std::size_t>(b)].t_begin + frags[static_cast<std::size_t>(b)].t_end);
+      const double tk = 0.5 * (frags[k].t_begin + frags[k].t_end);
+      T_abs[k] = blend(T_abs[static_cast<std::size_t>(a)], T_abs[static_cast<std::size_t>(b)], (tk - ta) / (tb - ta));
+    } else if (ha) {
+      T_abs[k] = T_abs[static_cast<std::size_t>(a)];
+    } else if (hb) {
+      T_abs[k] = T_abs[static_cast<std::size_t>(b)];
+    }
+  }
+
+  // 6. registered.las: every input point, corrected by its fragment (piecewise).
+  t = Clock::now();
+  report("write", 0, 1);
+  {
+    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(in.source));
+    const io::CloudInfo& info = reader->info();
+    io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
+                                         : io::las::choose_layout(info.attrs, (info.origin / 1000.0).array().round() * 1000.0);
+    SSCREG_ASSIGN_OR_RETURN(auto writer, io::open_writer(in.out_dir + "/registered.las",
+                                                         [&] {
+                                                           io::WriteOptions o;
+                                                           o.format = io::Format::kLas;
+                                                           o.las = layout;
+                                                           return o;
+                                                         }()));
+    std::vector<double> starts;
+    for (const auto& f : frags) starts.push_back(f.t_begin);
+    cloud::Cloud batch;
+    while (true) {
+      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
+      if (n == 0) break;
+      const Eigen::Vector3d o = batch.origin;
+      for (std::size_t i = 0; i < n; ++i) {
+        const auto it = std::upper_bound(starts.begin(), starts.end(), batch.gps_time[i]);
+        const std::size_t k = it == starts.begin() ? 0 : static_cast<std::size_t>(it - starts.begin() - 1);
+        const Eigen::Matrix4d& T = T_abs[k];
+        const Eigen::Vector3d p = T.topLeftCorner<3, 3>() * (o + batch.xyz[i].cast<double>()) + T.topRightCorner<3, 1>();
+        batch.xyz[i] = (p - o).cast<float>();
+      }
+      SSCREG_TRY(writer->write(batch));
+    }
+    SSCREG_TRY(writer->close());
+  }
+  const double write_s = since(t);
+
+  nlohmann::json fragments = nlohmann::json::array();
+  std::size_t n_ok = 0;
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto& f = frags[k];
+    const auto& r = fine[k];
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(r.gicp.hessian);
+    const auto ev = es.eigenvalues();
+    nlohmann::json degenerate = nlohmann::json::array();
+    for (int e = 0; e < 6; ++e)
+      if (ev(5) > 0 && ev(e) / ev(5) < 1e-3) degenerate.push_back(e);
+    n_ok += ok[k];
+    fragments.push_back(
+        {{"index", k},
+         {"gps_time", {f.t_begin, f.t_end}},
+         {"points", f.indices.size()},
+         {"status", ok[k] ? "ok" : "failed"},
+         {"reason", ok[k] ? "" : reason[k] + "; transform interpolated from the neighbouring fragments"},
+         {"transform", cloud::to_row_major(T_abs[k])},
+         {"ssc", ssc_json(f)},
+         {"coarse", {{"method", "identity"}, {"note", "coarse registration (ISS + FPFH + GROR) is not available yet"}}},
+         {"fine",
+          {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
+           {"iterations", r.gicp.iterations},
+           {"converged", r.gicp.converged},
+           {"stop_reason", r.gicp.reason},
+           {"correspondences", r.gicp.correspondences},
+           {"rmse_m", r.gicp.rmse_m},
+           {"fitness", r.gicp.fitness},
+           {"source_points", r.source_points},
+           {"target_points", r.target_points},
+           {"planar_voxels", r.voxels.voxels_planar},
+           {"considered_voxels", r.voxels.voxels_considered},
+           {"planar_share", r.voxels.planar_share()},
+           {"hessian_eigenvalues", std::vector<double>(ev.data(), ev.data() + 6)},
+           {"degenerate_eigen_directions", degenerate},
+           {"seconds", r.seconds_selection + r.seconds_gicp}}}});
+  }
+  nlohmann::json rep = {{"schema", "sscreg.report/1"},
+                        {"source", in.source},
+                        {"references", in.references},
+                        {"fragments", fragments},
+                        {"summary",
+                         {{"fragments", frags.size()},
+                          {"ok", n_ok},
+                          {"failed", frags.size() - n_ok},
+                          {"source_points", drive.size()},
+                          {"static_points", work.size()},
+                          {"classification_filter", classified},
+                          {"reference_points", ref->input_points()},
+                          {"reference_working_points", ref->points().size()}}},
+                        {"timing",
+                         {{"read_s", read_s},
+                          {"reference_s", reference_s},
+                          {"fragment_s", fragment_s},
+                          {"fine_s", fine_s},
+                          {"write_s", write_s},
+                          {"total_s", since(t_total)}}}};
+  SSCREG_ASSIGN_OR_RETURN(io::AtomicFile f, io::AtomicFile::create(in.out_dir + "/report.json"));
+  SSCREG_TRY(f.write(rep.dump(2) + "\n"));
+  SSCREG_TRY(f.commit());
+  report("done", 1, 1);
+  return rep;
+}
+
+}  // namespace sscreg::pipeline

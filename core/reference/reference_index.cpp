@@ -1,0 +1,39 @@
+#include "core/reference/reference_index.hpp"
+
+#include <chrono>
+
+#include "core/fine/gicp.hpp"
+#include "core/io/point_io.hpp"
+#include "core/preprocess/voxel_grid.hpp"
+
+namespace sscreg::reference {
+
+Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::vector<std::string>& files,
+                                                                    const Eigen::Vector3d& origin,
+                                                                    const ReferenceOptions& opts) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto index = std::make_shared<ReferenceIndex>();
+  index->origin_ = origin;
+  cloud::Cloud all;
+  all.origin = origin;
+  all.resize(0, cloud::kNone);
+  for (const auto& f : files) {
+    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
+    cloud::Cloud batch;
+    while (true) {
+      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
+      if (n == 0) break;
+      index->input_points_ += n;
+      const Eigen::Vector3d shift = batch.origin - origin;
+      for (const auto& p : batch.xyz) all.xyz.push_back((p.cast<double>() + shift).cast<float>());
+    }
+  }
+  if (all.empty()) return invalid_argument("the reference files hold no points");
+  index->points_ = preprocess::voxel_downsample(all, {opts.voxel_size_m, 1}).cloud.xyz;
+  index->tree_ = std::make_unique<fine::KdTree>(index->points_);
+  index->normals_ = fine::estimate_normals(index->points_, *index->tree_, opts.normal_neighbors);
+  index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return std::shared_ptr<const ReferenceIndex>(std::move(index));
+}
+
+}  // namespace sscreg::reference

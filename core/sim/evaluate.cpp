@@ -1,0 +1,82 @@
+#include "core/sim/evaluate.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+#include "core/cloud/cloud.hpp"
+#include "core/io/point_io.hpp"
+
+namespace sscreg::sim {
+
+namespace {
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = q * static_cast<double>(v.size() - 1);
+  const auto i = static_cast<std::size_t>(pos);
+  const double w = pos - static_cast<double>(i);
+  return i + 1 < v.size() ? (1 - w) * v[i] + w * v[i + 1] : v[i];
+}
+}  // namespace
+
+Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohmann::json& report) {
+  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud rec, io::read_cloud(sim_dir + "/source.las"));
+  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud tru, io::read_cloud(sim_dir + "/truth.las"));
+  if (rec.size() != tru.size()) return invalid_argument("{}: source.las and truth.las differ in size", sim_dir);
+  const Eigen::Vector3d o = tru.origin;
+  nlohmann::json rows = nlohmann::json::array();
+  std::vector<double> excess, errors, floors;
+  for (const auto& f : report.at("fragments")) {
+    const double t0 = f.at("gps_time")[0], t1 = f.at("gps_time")[1];
+    std::array<double, 16> m{};
+    for (std::size_t k = 0; k < 16; ++k) m[k] = f.at("transform")[k];
+    const Eigen::Matrix4d T = cloud::from_row_major(m);
+    std::vector<Eigen::Vector3d> a, b;
+    for (std::size_t i = 0; i < rec.size(); ++i) {
+      if (rec.gps_time[i] < t0 || rec.gps_time[i] >= t1) continue;
+      const std::uint8_t c = tru.classification[i];
+      if (c != 2 && c != 6 && c != 11) continue;  // static surfaces (docs/SIMULATOR.md)
+      a.push_back(rec.absolute(i) - o);
+      b.push_back(tru.absolute(i) - o);
+    }
+    if (a.size() < 10) continue;
+    Eigen::Matrix3Xd A(3, a.size()), B(3, b.size());
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      A.col(static_cast<Eigen::Index>(i)) = a[i];
+      B.col(static_cast<Eigen::Index>(i)) = b[i];
+    }
+    const Eigen::Matrix4d best = Eigen::umeyama(A, B, false);
+    // Our transform is absolute; in the frame of o: T_o = Shift(-o) T Shift(o).
+    Eigen::Matrix4d To = T;
+    To.topRightCorner<3, 1>() = T.topLeftCorner<3, 3>() * o + T.topRightCorner<3, 1>() - o;
+    auto rms = [&](const Eigen::Matrix4d& X) {
+      double e = 0;
+      for (std::size_t i = 0; i < a.size(); ++i) e += ((X * a[i].homogeneous()).head<3>() - b[i]).squaredNorm();
+      return std::sqrt(e / static_cast<double>(a.size()));
+    };
+    const double fl = rms(best), ours = rms(To), ident = rms(Eigen::Matrix4d::Identity());
+    floors.push_back(fl);
+    errors.push_back(ours);
+    excess.push_back(ours - fl);
+    rows.push_back({{"index", f.at("index")}, {"status", f.at("status")}, {"points", a.size()}, {"floor_m", fl},
+                    {"error_m", ours}, {"excess_m", ours - fl}, {"identity_m", ident}});
+  }
+  auto mean = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return v.empty() ? 0.0 : s / static_cast<double>(v.size());
+  };
+  return nlohmann::json{{"fragments", rows},
+                        {"summary",
+                         {{"error_mean_m", mean(errors)},
+                          {"error_p90_m", percentile(errors, 0.9)},
+                          {"error_max_m", errors.empty() ? 0.0 : *std::max_element(errors.begin(), errors.end())},
+                          {"floor_mean_m", mean(floors)},
+                          {"excess_mean_m", mean(excess)},
+                          {"excess_p90_m", percentile(excess, 0.9)},
+                          {"excess_max_m", excess.empty() ? 0.0 : *std::max_element(excess.begin(), excess.end())}}}};
+}
+
+}  // namespace sscreg::sim

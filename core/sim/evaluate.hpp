@@ -1,0 +1,19 @@
+#pragma once
+/// \file Accuracy of a registration report against the simulator's truth: per fragment the
+/// floor (RMS residual of the best rigid transform for its recorded points: drift varies
+/// inside a fragment, so no rigid transform reaches zero) and our error (RMS distance of
+/// the recorded points moved by the reported transform to their true positions).
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/status.hpp"
+
+namespace sscreg::sim {
+
+/// `sim_dir` holds source.las and truth.las (same points, same order); `report` is a
+/// report.json of a registration of source.las. Static surfaces only (truth classes).
+Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohmann::json& report);
+
+}  // namespace sscreg::sim

@@ -1,0 +1,75 @@
+// sscreg register end to end on a simulated drive: report contract, every point written,
+// and registration moving every fragment towards the truth.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/io/point_io.hpp"
+#include "core/pipeline/register.hpp"
+#include "core/sim/evaluate.hpp"
+#include "core/sim/urban_drive.hpp"
+#include "tests/support/test_support.hpp"
+
+namespace sscreg {
+namespace {
+
+TEST(Register, TinyDriveReportAndCorrectedCloud) {
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim"), out = tmp.path("out");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 4), sim_dir).ok());
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out};
+  auto rep = pipeline::register_drive(in);
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  std::ifstream f(out + "/report.json");
+  const auto j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["schema"], "sscreg.report/1");
+  const auto& frags = j["fragments"];
+  ASSERT_GE(frags.size(), 2u);
+  std::size_t points = 0;
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto& fr = frags[k];
+    EXPECT_EQ(fr["index"], k);
+    EXPECT_EQ(fr["transform"].size(), 16u);
+    EXPECT_TRUE(fr["status"] == "ok" || fr["status"] == "failed");
+    if (k > 0) {
+      EXPECT_EQ(fr["gps_time"][0].get<double>(), frags[k - 1]["gps_time"][1].get<double>()) << "no gaps";
+    }
+    for (const char* key : {"ssc", "coarse", "fine"}) EXPECT_TRUE(fr.contains(key)) << key;
+    points += fr["points"].get<std::size_t>();
+  }
+  // Every input point comes out, attributes kept.
+  auto src = io::read_cloud(sim_dir + "/source.las");
+  auto reg = io::read_cloud(out + "/registered.las");
+  ASSERT_TRUE(src.ok() && reg.ok());
+  ASSERT_EQ(reg->size(), src->size());
+  EXPECT_EQ(points, src->size());
+  EXPECT_EQ(reg->attrs, src->attrs);
+  for (std::size_t i = 0; i < src->size(); i += 101) {
+    ASSERT_EQ(reg->gps_time[i], src->gps_time[i]);
+    ASSERT_EQ(reg->intensity[i], src->intensity[i]);
+  }
+  // Accuracy against the truth: registered fragments are closer to it than the drive was.
+  auto ev = sim::evaluate_report(sim_dir, j);
+  ASSERT_TRUE(ev.ok()) << ev.status().to_string();
+  double err = 0, ident = 0;
+  for (const auto& r : (*ev)["fragments"]) {
+    if (r["status"] != "ok") continue;
+    err += r["error_m"].get<double>();
+    ident += r["identity_m"].get<double>();
+  }
+  EXPECT_LT(err, 0.6 * ident) << ev->dump(2);
+}
+
+TEST(Register, BadInputsAreNamed) {
+  test::TempDir tmp;
+  test::write_file(tmp.path("bad.las"), "not a las file at all");
+  pipeline::RegisterInput in{tmp.path("bad.las"), {tmp.path("bad.las")}, "", tmp.path("out")};
+  auto r = pipeline::register_drive(in);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("bad.las"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace sscreg
