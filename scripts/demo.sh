@@ -16,5 +16,11 @@ echo "== summary" >&2
 cat "$OUT/summary.json"
 echo "== files" >&2
 "$SSCREG" info --brief "$OUT/source.las" "$OUT/reference.las"
-echo "Outputs in $OUT: source.las (the drifting drive), reference.las (airborne + MLS reference)," >&2
-echo "truth.las and truth.json (ground truth), trajectory.csv. See docs/SIMULATOR.md." >&2
+echo "== registering the drive to the reference (SSC fragments, PV-GICP)" >&2
+"$SSCREG" register --source "$OUT/source.las" --reference "$OUT/reference.las" \
+  --trajectory "$OUT/trajectory.csv" --out "$OUT/registration"
+echo "== accuracy against the simulator's truth (per-fragment RMS error, m)" >&2
+"$SSCREG" evaluate --truth "$OUT" --out "$OUT/registration" > "$OUT/registration/evaluation.json"
+grep -A8 '"summary"' "$OUT/registration/evaluation.json"
+echo "Outputs in $OUT: source.las (the drifting drive), reference.las, truth.las/truth.json (ground" >&2
+echo "truth, docs/SIMULATOR.md); registration/report.json, registration/registered.las." >&2
