@@ -129,7 +129,19 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
     frag.frames = static_cast<int>(end - f);
     frag.trajectory_length_m = length(f, end);
     frag.indices.assign(order.begin() + static_cast<std::ptrdiff_t>(frame_start[f]), order.begin() + static_cast<std::ptrdiff_t>(frame_start[end]));
-    out.push_back(std::move(frag));
+    // The drive's tail that cannot pass on its own (no frames left) joins the previous fragment.
+    const bool tail = !fixed && !frag.ssc_accepted && end >= frames && !out.empty() && out.back().ssc_accepted;
+    if (tail) {
+      Fragment& prev = out.back();
+      prev.log.push_back(fmt::format("tail [{:.1f}, {:.1f}) failed SSC with no frames left ({}): merged here",
+                                     frag.t_begin, frag.t_end, frag.ssc.reason));
+      prev.t_end = frag.t_end;
+      prev.frames += frag.frames;
+      prev.trajectory_length_m += frag.trajectory_length_m;
+      prev.indices.insert(prev.indices.end(), frag.indices.begin(), frag.indices.end());
+    } else {
+      out.push_back(std::move(frag));
+    }
     f = end;
   }
   return out;

@@ -37,7 +37,8 @@ struct Fragment {
   std::vector<std::string> log;       ///< why it grew ("distance 6.2 m < 10 m: +1 frame", ...)
 };
 
-/// Splits `drive` into fragments. With GPS time the trajectory, when given, measures the
+/// Splits `drive` into fragments. A tail at the end of the drive that fails the SSC with no
+/// frames left is merged into the fragment before it (and the merge logged there). With GPS time the trajectory, when given, measures the
 /// distance travelled, otherwise it is estimated from the points (per 0.5 s centroids).
 /// Without GPS time the points are ordered by their position along the cloud's main
 /// horizontal axis and framed every `frame_m` (straight streets; a curved drive without
