@@ -20,7 +20,9 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   const std::string sim_dir = tmp.path("sim"), out = tmp.path("out");
   ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 4), sim_dir).ok());
   pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out};
-  auto rep = pipeline::register_drive(in);
+  pipeline::RegisterOptions opts;
+  opts.fragmenter.max_duration_s = 20.0;  // the tiny street is short: several fragments still
+  auto rep = pipeline::register_drive(in, opts);
   ASSERT_TRUE(rep.ok()) << rep.status().to_string();
   std::ifstream f(out + "/report.json");
   const auto j = nlohmann::json::parse(f);
