@@ -134,6 +134,19 @@ std::vector<Eigen::Vector3f> estimate_normals(const std::vector<Eigen::Vector3f>
   return normals;
 }
 
+void estimate_normals_and_covariances(const std::vector<Eigen::Vector3f>& points, const KdTree& tree,
+                                      const CovarianceOptions& opts, std::vector<Eigen::Vector3f>& normals,
+                                      std::vector<Eigen::Matrix3f>& covariances) {
+  normals.assign(points.size(), Eigen::Vector3f::Zero());
+  covariances.assign(points.size(), Eigen::Matrix3f::Identity());
+  const Eigen::Vector3d lambda(opts.plane_epsilon, 1.0, 1.0);
+  for_each_local_pca(points, tree, opts.num_neighbors, [&](std::size_t i, const Eigen::Matrix3d* V) {
+    if (!V) return;
+    normals[i] = V->col(0).cast<float>();
+    covariances[i] = (*V * lambda.asDiagonal() * V->transpose()).cast<float>();
+  });
+}
+
 GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                 const GicpTarget& target, const Eigen::Matrix4d& initial, const GicpOptions& opts) {
   GicpResult res;

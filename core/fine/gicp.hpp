@@ -28,6 +28,11 @@ std::vector<Eigen::Matrix3f> estimate_covariances(const std::vector<Eigen::Vecto
 std::vector<Eigen::Vector3f> estimate_normals(const std::vector<Eigen::Vector3f>& points, const KdTree& tree,
                                               int num_neighbors = 20);
 
+/// Both from one PCA pass (what the reference index keeps).
+void estimate_normals_and_covariances(const std::vector<Eigen::Vector3f>& points, const KdTree& tree,
+                                      const CovarianceOptions& opts, std::vector<Eigen::Vector3f>& normals,
+                                      std::vector<Eigen::Matrix3f>& covariances);
+
 /// A target prepared once (points, search structure, covariances) and reused for many
 /// registrations (the reference index keeps these).
 struct GicpTarget {

@@ -15,7 +15,7 @@ double since(std::chrono::steady_clock::time_point t0) {
 
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
-                     const PvGicpOptions& opts) {
+                     const PvGicpOptions& opts, const std::vector<Eigen::Matrix3f>* target_covariances) {
   PvGicpResult res;
   const auto t0 = std::chrono::steady_clock::now();
   // The fragment at its working resolution, placed by the initial pose.
@@ -44,6 +44,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     tgt_n[k] = target_normals[crop[k]];
   }
   std::vector<Eigen::Vector3f> src_sel = src, tgt_sel = tgt;
+  std::vector<std::uint32_t> tgt_sel_index = crop;  // into `target`
   if (opts.planar_only) {
     KdTree placed_tree(placed);
     const auto src_normals = estimate_normals(placed, placed_tree, opts.normal_neighbors);
@@ -51,7 +52,11 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     src_sel.clear();
     tgt_sel.clear();
     for (auto i : res.voxels.source_indices) src_sel.push_back(src[i]);
-    for (auto i : res.voxels.target_indices) tgt_sel.push_back(tgt[i]);
+    tgt_sel_index.clear();
+    for (auto i : res.voxels.target_indices) {
+      tgt_sel.push_back(tgt[i]);
+      tgt_sel_index.push_back(crop[i]);
+    }
   }
   res.seconds_selection = since(t0);
   const auto t1 = std::chrono::steady_clock::now();
@@ -65,7 +70,13 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   }
   KdTree ts(src_sel), tt(tgt_sel);
   const auto cs = estimate_covariances(src_sel, ts, opts.covariance);
-  const auto ct = estimate_covariances(tgt_sel, tt, opts.covariance);
+  std::vector<Eigen::Matrix3f> ct;
+  if (target_covariances) {  // prebuilt on the whole reference: reuse
+    ct.reserve(tgt_sel_index.size());
+    for (auto i : tgt_sel_index) ct.push_back((*target_covariances)[i]);
+  } else {
+    ct = estimate_covariances(tgt_sel, tt, opts.covariance);
+  }
   res.gicp = gicp(src_sel, cs, GicpTarget{&tgt_sel, &tt, &ct}, initial, opts.gicp);
   res.seconds_gicp = since(t1);
   return res;

@@ -32,9 +32,10 @@ struct PvGicpResult {
 };
 
 /// Registers `source` to `target` (same local frame; target normals precomputed, e.g. by
-/// the reference index) from `initial`.
+/// the reference index, and its covariances too when `target_covariances` is given) from
+/// `initial`.
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
-                     const PvGicpOptions& opts = {});
+                     const PvGicpOptions& opts = {}, const std::vector<Eigen::Matrix3f>* target_covariances = nullptr);
 
 }  // namespace sscreg::fine

@@ -115,7 +115,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     std::vector<Eigen::Vector3f> pts;
     pts.reserve(frags[k].indices.size());
     for (auto i : frags[k].indices) pts.push_back(work.xyz[i]);
-    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), Eigen::Matrix4d::Identity(), opts.fine);
+    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), Eigen::Matrix4d::Identity(), opts.fine, &ref->covariances());
     report("fine", ++done, frags.size());
   });
   const double fine_s = since(t);

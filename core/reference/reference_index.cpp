@@ -31,7 +31,9 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
   if (all.empty()) return invalid_argument("the reference files hold no points");
   index->points_ = preprocess::voxel_downsample(all, {opts.voxel_size_m, 1}).cloud.xyz;
   index->tree_ = std::make_unique<fine::KdTree>(index->points_);
-  index->normals_ = fine::estimate_normals(index->points_, *index->tree_, opts.normal_neighbors);
+  fine::CovarianceOptions cov;
+  cov.num_neighbors = opts.normal_neighbors;
+  fine::estimate_normals_and_covariances(index->points_, *index->tree_, cov, index->normals_, index->covariances_);
   index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return std::shared_ptr<const ReferenceIndex>(std::move(index));
 }
