@@ -67,6 +67,7 @@ SscResult semi_sphere_check(const std::vector<Eigen::Vector3f>& points, const Ss
     res.reason = fmt::format("only {} normals (need {} for five populated seeds)", n.size(), 5 * opts.min_seed_points);
     return res;
   }
+  // (The area floor is applied below, per seed.)
 
   std::array<std::size_t, 5> pop{};
   std::array<Eigen::Vector3d, 5> centre;
@@ -105,7 +106,9 @@ SscResult semi_sphere_check(const std::vector<Eigen::Vector3f>& points, const Ss
     }
   }
 
-  const std::size_t min_pop = std::max(opts.min_seed_points, static_cast<std::size_t>(opts.min_seed_share * static_cast<double>(n.size())));
+  const auto area_points = static_cast<std::size_t>(opts.min_seed_area_m2 / (opts.voxel_size_m * opts.voxel_size_m));
+  const std::size_t min_pop = std::max({opts.min_seed_points, area_points,
+                                        static_cast<std::size_t>(opts.min_seed_share * static_cast<double>(n.size()))});
   std::vector<std::string> empty;
   double sum_d = 0.0, sum_d2 = 0.0;
   int populated = 0;
@@ -116,8 +119,8 @@ SscResult semi_sphere_check(const std::vector<Eigen::Vector3f>& points, const Ss
     s.displacement = (centre[k] - s.initial).norm();
     s.populated = pop[k] >= min_pop;
     if (!s.populated) {
-      empty.push_back(fmt::format("{} ({:.1f}% of normals, need {:.1f}%)", kSeedNames[k], 100.0 * static_cast<double>(pop[k]) / static_cast<double>(n.size()),
-                                  100.0 * static_cast<double>(min_pop) / static_cast<double>(n.size())));
+      empty.push_back(fmt::format("{} ({} normals, {:.1f} m2, need {})", kSeedNames[k], pop[k],
+                                  static_cast<double>(pop[k]) * opts.voxel_size_m * opts.voxel_size_m, min_pop));
       continue;
     }
     ++populated;

@@ -18,9 +18,13 @@ struct SscOptions {
   int normal_neighbors = 20;
   int max_iterations = 50;           ///< K-means
   double max_mean_displacement = 0.25;  ///< accepted when the seeds moved less than this on average
-  /// Density-aware minimum population [5.2]: a seed needs this share of all normals ...
-  double min_seed_share = 0.02;
-  std::size_t min_seed_points = 30;  ///< ... and at least this many
+  /// Minimum population of a seed [5.2], density-aware: normals come from points thinned to
+  /// `voxel_size_m`, so a count is a surface area whatever the scan density. A seed needs
+  /// this much surface ...
+  double min_seed_area_m2 = 10.0;
+  /// ... and this share of all normals (so that a huge fragment still needs real facades) ...
+  double min_seed_share = 0.005;
+  std::size_t min_seed_points = 30;  ///< ... and at least this many normals
   /// Axis-band variant: instead of K-means, count normals within `band_angle_deg` of +-X,
   /// +-Y and +Z (same population test, displacement not used).
   bool axis_band = false;
