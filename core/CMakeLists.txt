@@ -21,6 +21,7 @@ add_library(sscreg_core
   io/text_io.cpp
   io/trajectory.cpp
   pipeline/register.cpp
+  preprocess/static_filter.cpp
   preprocess/voxel_grid.cpp
   reference/reference_index.cpp
   sim/drift.cpp

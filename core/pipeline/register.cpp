@@ -12,6 +12,7 @@
 #include "core/io/las_header.hpp"
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
+#include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
 namespace sscreg::pipeline {
@@ -99,6 +100,24 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   report("reference", 0, 1);
   SSCREG_ASSIGN_OR_RETURN(auto ref, reference::ReferenceIndex::build(in.references, drive.origin, opts.reference));
   const double reference_s = since(t);
+
+  // Without classes, the geometric filter (not in the reference; foliage scatter).
+  preprocess::StaticFilterStats filter_stats;
+  if (!classified && opts.geometric_filter) {
+    const auto mask = preprocess::geometric_static_mask(work.xyz, ref->tree(), opts.static_filter, &filter_stats);
+    cloud::Cloud kept;
+    kept.origin = work.origin;
+    kept.resize(0, cloud::kGpsTime);
+    std::vector<std::uint32_t> kept_to_drive;
+    for (std::size_t i = 0; i < work.size(); ++i) {
+      if (!mask[i]) continue;
+      kept.xyz.push_back(work.xyz[i]);
+      kept.gps_time.push_back(work.gps_time[i]);
+      kept_to_drive.push_back(work_to_drive[i]);
+    }
+    work = std::move(kept);
+    work_to_drive = std::move(kept_to_drive);
+  }
 
   // 3. Fragments.
   t = Clock::now();
@@ -234,6 +253,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"source_points", drive.size()},
                           {"static_points", work.size()},
                           {"classification_filter", classified},
+                          {"geometric_filter",
+                           {{"applied", !classified && opts.geometric_filter},
+                            {"removed_far_from_reference", filter_stats.far_from_reference},
+                            {"removed_scattered", filter_stats.scattered}}},
                           {"reference_points", ref->input_points()},
                           {"reference_working_points", ref->points().size()}}},
                         {"timing",

@@ -12,6 +12,7 @@
 #include "core/base/status.hpp"
 #include "core/fine/pv_gicp.hpp"
 #include "core/fragment/fragmenter.hpp"
+#include "core/preprocess/static_filter.hpp"
 #include "core/reference/reference_index.hpp"
 
 namespace sscreg::pipeline {
@@ -23,6 +24,9 @@ struct RegisterOptions {
   /// Use the ASPRS classification, when the file has one, to keep only static classes
   /// (ground 2, building 6, road 11, and unclassified 0/1).
   bool use_classification = true;
+  /// Without usable classes: drop points far from the reference and foliage scatter.
+  bool geometric_filter = true;
+  preprocess::StaticFilterOptions static_filter;
   double min_fitness = 0.3;  ///< below: the fragment failed
 };
 

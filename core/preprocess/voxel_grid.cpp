@@ -76,8 +76,11 @@ VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions&
       count[v] = static_cast<std::uint32_t>(m);
     }
   });
+  if (opts.record_membership) out.voxel_of.assign(n, UINT32_MAX);
   for (std::size_t v = 0; v < voxels; ++v) {
     if (count[v] < opts.min_points) continue;
+    if (opts.record_membership)
+      for (std::size_t k = starts[v]; k < starts[v + 1]; ++k) out.voxel_of[keys[k].second] = static_cast<std::uint32_t>(out.count.size());
     out.cloud.xyz.push_back(centroid[v]);
     if (time) out.cloud.gps_time.push_back(mean_time[v]);
     out.count.push_back(count[v]);

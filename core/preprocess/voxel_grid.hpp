@@ -14,6 +14,7 @@ namespace sscreg::preprocess {
 struct VoxelGridOptions {
   double voxel_size_m = 0.02;  ///< edge length, m (paper: 0.02)
   std::size_t min_points = 1;  ///< voxels with fewer points are dropped
+  bool record_membership = false;  ///< fill VoxelGridResult::voxel_of
 };
 
 struct VoxelGridResult {
@@ -22,6 +23,9 @@ struct VoxelGridResult {
   /// For each output point, the input index of the point nearest the centroid (to carry
   /// attributes when needed).
   std::vector<std::uint32_t> representative;
+  /// With record_membership: the output index of each input point's voxel (UINT32_MAX
+  /// when its voxel was dropped by min_points).
+  std::vector<std::uint32_t> voxel_of;
 };
 
 /// Downsamples `in` (any size, any magnitude) on the absolute lattice of `voxel_size_m`
