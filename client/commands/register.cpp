@@ -14,7 +14,7 @@ struct RegisterArgs {
   pipeline::RegisterInput in;
   std::string fragmentation = "ssc";
   bool plain_gicp = false;
-  bool no_static_filter = false;
+  bool static_filter = false;
 };
 
 int run_register(const RegisterArgs& a) {
@@ -32,7 +32,7 @@ int run_register(const RegisterArgs& a) {
     return kUsage;
   }
   opts.fine.planar_only = !a.plain_gicp;
-  opts.geometric_filter = !a.no_static_filter;
+  opts.geometric_filter = a.static_filter;
   const bool tty = stderr_is_tty();
   auto progress = [tty](const std::string& stage, std::size_t done, std::size_t total) {
     if (tty) std::fprintf(stderr, "\r%-10s %zu/%zu   ", stage.c_str(), done, total);
@@ -59,8 +59,8 @@ Command add_register(CLI::App& app) {
   sub->add_option("--out", a->in.out_dir, "Output directory (report.json, registered.las)")->required();
   sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS")->capture_default_str();
   sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels (comparison)");
-  sub->add_flag("--no-static-filter", a->no_static_filter,
-                "Without ASPRS classes, do not drop points far from the reference and foliage scatter");
+  sub->add_flag("--static-filter", a->static_filter,
+                "Without ASPRS classes, drop points far from the reference and foliage scatter (geometric filter)");
   return {sub, [a] { return run_register(*a); }};
 }
 

@@ -205,6 +205,16 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   }
   const double write_s = since(t);
 
+  // All drive points per fragment (registration used the static subset in `indices`).
+  std::vector<std::size_t> all_points(frags.size(), 0);
+  {
+    std::vector<double> starts;
+    for (const auto& f : frags) starts.push_back(f.t_begin);
+    for (double t : drive.gps_time) {
+      const auto it = std::upper_bound(starts.begin(), starts.end(), t);
+      ++all_points[it == starts.begin() ? 0 : static_cast<std::size_t>(it - starts.begin() - 1)];
+    }
+  }
   nlohmann::json fragments = nlohmann::json::array();
   std::size_t n_ok = 0;
   for (std::size_t k = 0; k < frags.size(); ++k) {
@@ -219,7 +229,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     fragments.push_back(
         {{"index", k},
          {"gps_time", {f.t_begin, f.t_end}},
-         {"points", f.indices.size()},
+         {"points", all_points[k]},
+         {"static_points", f.indices.size()},
          {"status", ok[k] ? "ok" : "failed"},
          {"reason", ok[k] ? "" : reason[k] + "; transform interpolated from the neighbouring fragments"},
          {"transform", cloud::to_row_major(T_abs[k])},

@@ -24,8 +24,10 @@ struct RegisterOptions {
   /// Use the ASPRS classification, when the file has one, to keep only static classes
   /// (ground 2, building 6, road 11, and unclassified 0/1).
   bool use_classification = true;
-  /// Without usable classes: drop points far from the reference and foliage scatter.
-  bool geometric_filter = true;
+  /// Without usable classes: drop points far from the reference and foliage scatter. Off by
+  /// default: it lowers the error above the floor but makes SSC grow longer fragments, and
+  /// the absolute error rises (docs/BENCHMARKS.md).
+  bool geometric_filter = false;
   preprocess::StaticFilterOptions static_filter;
   double min_fitness = 0.3;  ///< below: the fragment failed
 };
