@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
   bool verbose = false;
   app.add_flag("-v,--verbose", verbose, "Debug logging on stderr");
   std::vector<Command> commands;
-  for (auto add : {add_info, add_convert, add_simulate, add_register, add_evaluate}) commands.push_back(add(app));
+  for (auto add : {add_info, add_convert, add_simulate, add_register, add_evaluate, add_align}) commands.push_back(add(app));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

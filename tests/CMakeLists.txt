@@ -35,7 +35,7 @@ sscreg_add_test(fragment unit/fragment/ssc_test.cpp unit/fragment/fragmenter_tes
 sscreg_add_test(sim unit/sim/sim_test.cpp)
 
 # End to end: the binaries as users run them.
-sscreg_add_test(e2e e2e/cli_test.cpp e2e/register_test.cpp)
+sscreg_add_test(e2e e2e/cli_test.cpp e2e/register_test.cpp e2e/align_test.cpp)
 target_compile_definitions(test_e2e PRIVATE SSCREG_CLI="$<TARGET_FILE:sscreg>")
 add_dependencies(test_e2e sscreg)
 

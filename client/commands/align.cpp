@@ -1,0 +1,87 @@
+// sscreg align --source A --target B: one scan pair, no fragmentation; JSON on stdout.
+#include <cstdio>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include "client/commands/commands.hpp"
+#include "core/fine/gicp.hpp"
+#include "core/io/point_io.hpp"
+#include "core/preprocess/voxel_grid.hpp"
+
+namespace sscreg::cli {
+
+namespace {
+struct AlignArgs {
+  std::string source, target;
+  double voxel_m = 0.0;
+  std::vector<double> schedule = {2.0, 1.0, 0.5, 0.25};
+};
+
+// Median nearest-neighbour spacing of a cloud (sampled): the density the defaults follow.
+double spacing(const std::vector<Eigen::Vector3f>& p, const fine::KdTree& tree) {
+  std::vector<float> d;
+  std::uint32_t idx[2];
+  float d2[2];
+  for (std::size_t i = 0; i < p.size(); i += std::max<std::size_t>(1, p.size() / 2000))
+    if (tree.knn(p[i], 2, idx, d2) == 2) d.push_back(std::sqrt(d2[1]));
+  if (d.empty()) return 0.1;
+  std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
+  return d[d.size() / 2];
+}
+
+int run_align(const AlignArgs& a) {
+  auto src = io::read_cloud(a.source);
+  auto tgt = io::read_cloud(a.target);
+  if (!src.ok() || !tgt.ok()) {
+    print_error((src.ok() ? tgt.status() : src.status()).message());
+    return kBadInput;
+  }
+  // One frame: the target's origin.
+  src->rebase(tgt->origin);
+  fine::KdTree probe(tgt->xyz);
+  // Density-aware working resolution: twice the target's median point spacing, at least 5 cm.
+  const double voxel = a.voxel_m > 0 ? a.voxel_m : std::max(0.05, 2.0 * spacing(tgt->xyz, probe));
+  const auto s = preprocess::voxel_downsample(*src, {voxel, 1}).cloud.xyz;
+  const auto t = preprocess::voxel_downsample(*tgt, {voxel, 1}).cloud.xyz;
+  fine::KdTree ts(s), tt(t);
+  const auto cs = fine::estimate_covariances(s, ts), ct = fine::estimate_covariances(t, tt);
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  fine::GicpResult r;
+  int iterations = 0;
+  for (double d : a.schedule) {  // coarse to fine correspondence distances
+    fine::GicpOptions o;
+    o.max_correspondence_distance_m = d;
+    r = fine::gicp(s, cs, fine::GicpTarget{&t, &tt, &ct}, T, o);
+    T = r.T_target_source;
+    iterations += r.iterations;
+  }
+  // Back to absolute: T_abs = Shift(o) T Shift(-o).
+  const Eigen::Vector3d o = tgt->origin;
+  Eigen::Matrix4d Ta = T;
+  Ta.topRightCorner<3, 1>() = T.topRightCorner<3, 1>() + o - T.topLeftCorner<3, 3>() * o;
+  nlohmann::json j = {{"transform", cloud::to_row_major(Ta)},
+                      {"fitness", r.fitness},
+                      {"rmse_m", r.rmse_m},
+                      {"iterations", iterations},
+                      {"converged", r.converged},
+                      {"voxel_m", voxel},
+                      {"source_points", s.size()},
+                      {"target_points", t.size()},
+                      {"rotation_deg", Eigen::AngleAxisd(Eigen::Matrix3d(Ta.topLeftCorner<3, 3>())).angle() * 180.0 / M_PI},
+                      {"translation_m", Ta.topRightCorner<3, 1>().norm()}};
+  std::printf("%s\n", j.dump(2).c_str());
+  return kOk;
+}
+}  // namespace
+
+Command add_align(CLI::App& app) {
+  auto* sub = app.add_subcommand("align", "Register one scan pair (GICP, no fragmentation); JSON with the 4x4 transform A->B");
+  auto a = std::make_shared<AlignArgs>();
+  sub->add_option("--source", a->source, "Scan A")->required();
+  sub->add_option("--target", a->target, "Scan B")->required();
+  sub->add_option("--voxel", a->voxel_m, "Working resolution, m (default: twice the median spacing of B, >= 5 cm)");
+  return {sub, [a] { return run_align(*a); }};
+}
+
+}  // namespace sscreg::cli
