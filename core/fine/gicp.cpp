@@ -1,5 +1,7 @@
 #include "core/fine/gicp.hpp"
 
+#include "core/fine/local_pca.hpp"
+
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
@@ -80,47 +82,11 @@ Linearisation linearise(const std::vector<Eigen::Vector3f>& src, const std::vect
 
 }  // namespace
 
-namespace {
-
-// Calls f(i, eigenvectors) with the k-neighbourhood PCA of every point (ascending
-// eigenvalues), or f(i, nullptr) when a point has fewer than 3 neighbours.
-template <typename F>
-void for_each_local_pca(const std::vector<Eigen::Vector3f>& points, const KdTree& tree, int num_neighbors, F&& f) {
-  const std::size_t k = static_cast<std::size_t>(std::max(3, num_neighbors));
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
-    std::vector<std::uint32_t> idx(k);
-    std::vector<float> d2(k);
-    for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      const std::size_t n = tree.knn(points[i], k, idx.data(), d2.data());
-      if (n < 3) {
-        f(i, static_cast<const Eigen::Matrix3d*>(nullptr));
-        continue;
-      }
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      for (std::size_t m = 0; m < n; ++m) mean += points[idx[m]].cast<double>();
-      mean /= static_cast<double>(n);
-      Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-      for (std::size_t m = 0; m < n; ++m) {
-        const Eigen::Vector3d d = points[idx[m]].cast<double>() - mean;
-        C.noalias() += d * d.transpose();
-      }
-      C /= static_cast<double>(n);
-      // Closed-form 3x3 eigen decomposition (no iterations).
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-      es.computeDirect(C);
-      const Eigen::Matrix3d V = es.eigenvectors();
-      f(i, &V);
-    }
-  });
-}
-
-}  // namespace
-
 std::vector<Eigen::Matrix3f> estimate_covariances(const std::vector<Eigen::Vector3f>& points, const KdTree& tree,
                                                   const CovarianceOptions& opts) {
   std::vector<Eigen::Matrix3f> covs(points.size());
   const Eigen::Vector3d lambda(opts.plane_epsilon, 1.0, 1.0);  // the plane model
-  for_each_local_pca(points, tree, opts.num_neighbors, [&](std::size_t i, const Eigen::Matrix3d* V) {
+  for_each_local_pca(points, tree, opts.num_neighbors, [&](std::size_t i, const Eigen::Vector3d*, const Eigen::Matrix3d* V) {
     covs[i] = V ? Eigen::Matrix3f((*V * lambda.asDiagonal() * V->transpose()).cast<float>()) : Eigen::Matrix3f::Identity();
   });
   return covs;
@@ -128,7 +94,7 @@ std::vector<Eigen::Matrix3f> estimate_covariances(const std::vector<Eigen::Vecto
 
 std::vector<Eigen::Vector3f> estimate_normals(const std::vector<Eigen::Vector3f>& points, const KdTree& tree, int num_neighbors) {
   std::vector<Eigen::Vector3f> normals(points.size());
-  for_each_local_pca(points, tree, num_neighbors, [&](std::size_t i, const Eigen::Matrix3d* V) {
+  for_each_local_pca(points, tree, num_neighbors, [&](std::size_t i, const Eigen::Vector3d*, const Eigen::Matrix3d* V) {
     normals[i] = V ? Eigen::Vector3f(V->col(0).cast<float>()) : Eigen::Vector3f::Zero();
   });
   return normals;
@@ -140,7 +106,7 @@ void estimate_normals_and_covariances(const std::vector<Eigen::Vector3f>& points
   normals.assign(points.size(), Eigen::Vector3f::Zero());
   covariances.assign(points.size(), Eigen::Matrix3f::Identity());
   const Eigen::Vector3d lambda(opts.plane_epsilon, 1.0, 1.0);
-  for_each_local_pca(points, tree, opts.num_neighbors, [&](std::size_t i, const Eigen::Matrix3d* V) {
+  for_each_local_pca(points, tree, opts.num_neighbors, [&](std::size_t i, const Eigen::Vector3d*, const Eigen::Matrix3d* V) {
     if (!V) return;
     normals[i] = V->col(0).cast<float>();
     covariances[i] = (*V * lambda.asDiagonal() * V->transpose()).cast<float>();

@@ -5,6 +5,7 @@
 #include <Eigen/Eigenvalues>
 #include <tbb/parallel_for.h>
 
+#include "core/fine/local_pca.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
 namespace sscreg::preprocess {
@@ -23,32 +24,13 @@ std::vector<bool> geometric_static_mask(const std::vector<Eigen::Vector3f>& poin
   fine::KdTree tree(tp);
   const float max_d2 = static_cast<float>(opts.max_reference_distance_m * opts.max_reference_distance_m);
   std::vector<std::uint8_t> voxel_class(tp.size(), 0);  // 0 static, 1 far, 2 scattered
-  const std::size_t k = static_cast<std::size_t>(std::max(4, opts.neighbors));
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tp.size(), 512), [&](const tbb::blocked_range<std::size_t>& r) {
-    std::vector<std::uint32_t> idx(k);
-    std::vector<float> d2(k);
-    for (std::size_t v = r.begin(); v < r.end(); ++v) {
-      std::uint32_t j = 0;
-      float dd = 0;
-      if (!reference.nearest(tp[v], max_d2, j, dd)) {
-        voxel_class[v] = 1;
-        continue;
-      }
-      const std::size_t m = tree.knn(tp[v], k, idx.data(), d2.data());
-      if (m < 4) continue;
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      for (std::size_t q = 0; q < m; ++q) mean += tp[idx[q]].cast<double>();
-      mean /= static_cast<double>(m);
-      Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-      for (std::size_t q = 0; q < m; ++q) {
-        const Eigen::Vector3d d = tp[idx[q]].cast<double>() - mean;
-        C += d * d.transpose();
-      }
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-      es.computeDirect(C, Eigen::EigenvaluesOnly);
-      const auto ev = es.eigenvalues();
-      if (ev(2) > 0 && ev(0) / ev(2) > opts.max_scattering) voxel_class[v] = 2;
-    }
+  tbb::parallel_for(std::size_t(0), tp.size(), [&](std::size_t v) {
+    std::uint32_t j = 0;
+    float dd = 0;
+    if (!reference.nearest(tp[v], max_d2, j, dd)) voxel_class[v] = 1;
+  });
+  fine::for_each_local_pca(tp, tree, opts.neighbors, [&](std::size_t v, const Eigen::Vector3d* ev, const Eigen::Matrix3d*) {
+    if (voxel_class[v] == 0 && ev && (*ev)(2) > 0 && (*ev)(0) / (*ev)(2) > opts.max_scattering) voxel_class[v] = 2;
   });
   // Back to every point through its voxel.
   std::vector<bool> mask(n, true);
