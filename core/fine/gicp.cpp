@@ -3,6 +3,7 @@
 #include "core/fine/local_pca.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -123,10 +124,28 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   }
   const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
   Linearisation lin;
+  // Correspondence changes can leave Gauss-Newton in a limit cycle of tiny updates: stop
+  // when the mean cost has not improved for `kStall` iterations and keep the best pose.
+  constexpr int kStall = 5;
+  double best_mean = std::numeric_limits<double>::infinity();
+  Eigen::Matrix4d best_T = res.T_target_source;
+  int stall = 0;
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
     lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel);
     if (lin.count < 6) {
       res.reason = "fewer than 6 correspondences";
+      break;
+    }
+    const double mean = lin.error / static_cast<double>(lin.count);
+    if (mean < best_mean * (1.0 - 1e-9)) {
+      best_mean = mean;
+      best_T = res.T_target_source;
+      stall = 0;
+    } else if (++stall >= kStall) {
+      res.T_target_source = best_T;
+      res.converged = true;
+      res.reason = "cost stalled: no decrease in 5 iterations (best pose kept)";
+      lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel);
       break;
     }
     const Eigen::Matrix<double, 6, 1> delta = lin.H.ldlt().solve(-lin.g);
