@@ -222,6 +222,15 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     const auto& r = fine[k];
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(r.gicp.hessian);
     const auto ev = es.eigenvalues();
+    // Translation information with the rotation marginalised (Schur complement): how well
+    // each direction of the shift is constrained, scale-free as min/max eigenvalue.
+    const Eigen::Matrix<double, 6, 6>& H = r.gicp.hessian;
+    const Eigen::Matrix3d Hrr = H.topLeftCorner<3, 3>(), Htt = H.bottomRightCorner<3, 3>(), Hrt = H.topRightCorner<3, 3>();
+    const Eigen::Matrix3d It = Htt - Hrt.transpose() * Hrr.ldlt().solve(Hrt);
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> est(It);
+    const Eigen::Vector3d tev = est.eigenvalues();
+    const Eigen::Vector3d weakest = est.eigenvectors().col(0);
+    const double t_ratio = tev(2) > 0 ? tev(0) / tev(2) : 0.0;
     nlohmann::json degenerate = nlohmann::json::array();
     for (int e = 0; e < 6; ++e)
       if (ev(5) > 0 && ev(e) / ev(5) < 1e-3) degenerate.push_back(e);
@@ -250,6 +259,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"considered_voxels", r.voxels.voxels_considered},
            {"planar_share", r.voxels.planar_share()},
            {"hessian_eigenvalues", std::vector<double>(ev.data(), ev.data() + 6)},
+           {"translation_information_ratio", t_ratio},
+           {"weak_translation", t_ratio < opts.weak_translation_ratio},
+           {"weakest_translation_direction", {weakest.x(), weakest.y(), weakest.z()}},
            {"degenerate_eigen_directions", degenerate},
            {"seconds", r.seconds_selection + r.seconds_gicp}}}});
   }

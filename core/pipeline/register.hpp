@@ -30,6 +30,9 @@ struct RegisterOptions {
   bool geometric_filter = false;
   preprocess::StaticFilterOptions static_filter;
   double min_fitness = 0.3;  ///< below: the fragment failed
+  /// A fragment whose translation information (rotation marginalised) has min/max eigenvalue
+  /// below this is flagged `weak_translation` (e.g. a park: nothing constrains across the street).
+  double weak_translation_ratio = 0.005;
 };
 
 struct RegisterInput {

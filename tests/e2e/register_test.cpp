@@ -4,6 +4,7 @@
 
 #include <fstream>
 
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include "core/io/point_io.hpp"
@@ -39,6 +40,11 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
       EXPECT_EQ(fr["gps_time"][0].get<double>(), frags[k - 1]["gps_time"][1].get<double>()) << "no gaps";
     }
     for (const char* key : {"ssc", "coarse", "fine"}) EXPECT_TRUE(fr.contains(key)) << key;
+    const double ratio = fr["fine"]["translation_information_ratio"].get<double>();
+    EXPECT_GE(ratio, 0.0);
+    EXPECT_LE(ratio, 1.0 + 1e-9);
+    EXPECT_EQ(fr["fine"]["weak_translation"].get<bool>(), ratio < 0.005);
+    EXPECT_NEAR(Eigen::Map<const Eigen::Vector3d>(fr["fine"]["weakest_translation_direction"].get<std::vector<double>>().data()).norm(), 1.0, 1e-6);
     points += fr["points"].get<std::size_t>();
   }
   // Every input point comes out, attributes kept.
