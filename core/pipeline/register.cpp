@@ -263,7 +263,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"weak_translation", t_ratio < opts.weak_translation_ratio},
            {"weakest_translation_direction", {weakest.x(), weakest.y(), weakest.z()}},
            {"degenerate_eigen_directions", degenerate},
-           {"seconds", r.seconds_selection + r.seconds_gicp}}}});
+           {"seconds", r.seconds_selection + r.seconds_gicp},
+           {"seconds_selection", r.seconds_selection},
+           {"seconds_gicp", r.seconds_gicp}}}});
   }
   nlohmann::json rep = {{"schema", "sscreg.report/1"},
                         {"source", in.source},
