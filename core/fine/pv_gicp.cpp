@@ -45,13 +45,28 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   }
   std::vector<Eigen::Vector3f> src_sel = src, tgt_sel = tgt;
   std::vector<std::uint32_t> tgt_sel_index = crop;  // into `target`
+  // Source normals and covariances from one PCA pass over the whole fragment (neighbourhoods
+  // do not depend on the pose); the planar subset reuses them.
+  std::vector<Eigen::Vector3f> src_normals;
+  std::vector<Eigen::Matrix3f> src_covs;
+  {
+    KdTree src_tree(src);
+    CovarianceOptions cov = opts.covariance;
+    cov.num_neighbors = opts.normal_neighbors;
+    estimate_normals_and_covariances(src, src_tree, cov, src_normals, src_covs);
+  }
+  std::vector<Eigen::Matrix3f> cs = src_covs;
   if (opts.planar_only) {
-    KdTree placed_tree(placed);
-    const auto src_normals = estimate_normals(placed, placed_tree, opts.normal_neighbors);
-    res.voxels = select_planar_voxels(placed, src_normals, tgt, tgt_n, opts.voxels);
+    std::vector<Eigen::Vector3f> placed_normals(src_normals.size());
+    for (std::size_t i = 0; i < src_normals.size(); ++i) placed_normals[i] = R0 * src_normals[i];
+    res.voxels = select_planar_voxels(placed, placed_normals, tgt, tgt_n, opts.voxels);
     src_sel.clear();
     tgt_sel.clear();
-    for (auto i : res.voxels.source_indices) src_sel.push_back(src[i]);
+    cs.clear();
+    for (auto i : res.voxels.source_indices) {
+      src_sel.push_back(src[i]);
+      cs.push_back(src_covs[i]);
+    }
     tgt_sel_index.clear();
     for (auto i : res.voxels.target_indices) {
       tgt_sel.push_back(tgt[i]);
@@ -68,8 +83,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     res.seconds_gicp = since(t1);
     return res;
   }
-  KdTree ts(src_sel), tt(tgt_sel);
-  const auto cs = estimate_covariances(src_sel, ts, opts.covariance);
+  KdTree tt(tgt_sel);
   std::vector<Eigen::Matrix3f> ct;
   if (target_covariances) {  // prebuilt on the whole reference: reuse
     ct.reserve(tgt_sel_index.size());
