@@ -56,10 +56,7 @@ int run_align(const AlignArgs& a) {
     T = r.T_target_source;
     iterations += r.iterations;
   }
-  // Back to absolute: T_abs = Shift(o) T Shift(-o).
-  const Eigen::Vector3d o = tgt->origin;
-  Eigen::Matrix4d Ta = T;
-  Ta.topRightCorner<3, 1>() = T.topRightCorner<3, 1>() + o - T.topLeftCorner<3, 3>() * o;
+  const Eigen::Matrix4d Ta = cloud::local_to_absolute(T, tgt->origin);
   nlohmann::json j = {{"transform", cloud::to_row_major(Ta)},
                       {"fitness", r.fitness},
                       {"rmse_m", r.rmse_m},

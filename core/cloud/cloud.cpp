@@ -164,6 +164,18 @@ void transform_cloud(Cloud& cloud, const Transform& T) {
   cloud.origin = new_origin;
 }
 
+Transform local_to_absolute(const Transform& T, const Eigen::Vector3d& o) {
+  Transform A = T;
+  A.topRightCorner<3, 1>() = T.topRightCorner<3, 1>() + o - T.topLeftCorner<3, 3>() * o;
+  return A;
+}
+
+Transform absolute_to_local(const Transform& T, const Eigen::Vector3d& o) {
+  Transform L = T;
+  L.topRightCorner<3, 1>() = T.topLeftCorner<3, 3>() * o + T.topRightCorner<3, 1>() - o;
+  return L;
+}
+
 std::array<double, 16> to_row_major(const Transform& T) {
   std::array<double, 16> m{};
   for (int r = 0; r < 4; ++r)

@@ -145,6 +145,11 @@ void transform_cloud(Cloud& cloud, const Transform& T);
 /// (zero for an empty box).
 Eigen::Vector3d origin_for(const Box& bounds);
 
+/// A transform between frames whose zero is at `origin` (T_local) as the same motion in
+/// absolute coordinates: Shift(origin) T_local Shift(-origin); and back.
+Transform local_to_absolute(const Transform& T_local, const Eigen::Vector3d& origin);
+Transform absolute_to_local(const Transform& T_abs, const Eigen::Vector3d& origin);
+
 /// Row-major 16 doubles of T (the report's and the API's layout).
 std::array<double, 16> to_row_major(const Transform& T);
 Transform from_row_major(const std::array<double, 16>& m);

@@ -24,13 +24,6 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 
 bool static_class(std::uint8_t c) { return c == 0 || c == 1 || c == 2 || c == 6 || c == 11; }
 
-// local-frame transform -> absolute: T_abs = Shift(o) T Shift(-o)
-Eigen::Matrix4d to_absolute(const Eigen::Matrix4d& T, const Eigen::Vector3d& o) {
-  Eigen::Matrix4d A = T;
-  A.topRightCorner<3, 1>() = T.topRightCorner<3, 1>() + o - T.topLeftCorner<3, 3>() * o;
-  return A;
-}
-
 Eigen::Matrix4d blend(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b, double w) {
   const Eigen::Quaterniond qa(Eigen::Matrix3d(a.topLeftCorner<3, 3>())), qb(Eigen::Matrix3d(b.topLeftCorner<3, 3>()));
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
@@ -151,7 +144,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   }
   std::vector<Eigen::Matrix4d> T_abs(frags.size(), Eigen::Matrix4d::Identity());
   for (std::size_t k = 0; k < frags.size(); ++k)
-    if (ok[k]) T_abs[k] = to_absolute(fine[k].gicp.T_target_source, drive.origin);
+    if (ok[k]) T_abs[k] = cloud::local_to_absolute(fine[k].gicp.T_target_source, drive.origin);
   for (std::size_t k = 0; k < frags.size(); ++k) {
     if (ok[k]) continue;
     std::ptrdiff_t a = static_cast<std::ptrdiff_t>(k) - 1, b = static_cast<std::ptrdiff_t>(k) + 1;

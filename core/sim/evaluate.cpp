@@ -48,9 +48,7 @@ Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohman
       B.col(static_cast<Eigen::Index>(i)) = b[i];
     }
     const Eigen::Matrix4d best = Eigen::umeyama(A, B, false);
-    // Our transform is absolute; in the frame of o: T_o = Shift(-o) T Shift(o).
-    Eigen::Matrix4d To = T;
-    To.topRightCorner<3, 1>() = T.topLeftCorner<3, 3>() * o + T.topRightCorner<3, 1>() - o;
+    const Eigen::Matrix4d To = cloud::absolute_to_local(T, o);  // our transform in the frame of o
     auto rms = [&](const Eigen::Matrix4d& X) {
       double e = 0;
       for (std::size_t i = 0; i < a.size(); ++i) e += ((X * a[i].homogeneous()).head<3>() - b[i]).squaredNorm();

@@ -109,5 +109,17 @@ TEST(Cloud, BoundsAndRowMajor) {
   EXPECT_EQ(origin_for(b), Eigen::Vector3d(std::round(b.center().x()), std::round(b.center().y()), std::round(b.center().z())));
 }
 
+TEST(Cloud, LocalAndAbsoluteTransformsDescribeTheSameMotion) {
+  Transform T = Transform::Identity();
+  T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.2, Eigen::Vector3d(0.1, 0.2, 1.0).normalized()).toRotationMatrix();
+  T.topRightCorner<3, 1>() = Eigen::Vector3d(0.3, -0.2, 0.05);
+  const Eigen::Vector3d o = kUtm.array().round();
+  const Transform A = local_to_absolute(T, o);
+  const Eigen::Vector3d local(12.5, -3.25, 1.0);
+  const Eigen::Vector3d moved_local = (T * local.homogeneous()).head<3>();
+  EXPECT_LT(((A * (o + local).homogeneous()).head<3>() - (o + moved_local)).norm(), 1e-6);
+  EXPECT_LT((absolute_to_local(A, o) - T).cwiseAbs().maxCoeff(), 1e-9);
+}
+
 }  // namespace
 }  // namespace sscreg::cloud
