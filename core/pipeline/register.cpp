@@ -163,6 +163,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     }
   }
 
+  // The fragment holding GPS time t (fragments partition the drive's time).
+  std::vector<double> starts;
+  for (const auto& f : frags) starts.push_back(f.t_begin);
+  auto fragment_of = [&](double t) {
+    const auto it = std::upper_bound(starts.begin(), starts.end(), t);
+    return it == starts.begin() ? std::size_t{0} : static_cast<std::size_t>(it - starts.begin() - 1);
+  };
+  // All drive points per fragment, counted while writing (registration used the static
+  // subset in `indices`).
+  std::vector<std::size_t> all_points(frags.size(), 0);
+
   // 6. registered.las: every input point, corrected by its fragment (piecewise).
   t = Clock::now();
   report("write", 0, 1);
@@ -178,16 +189,14 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                                                            o.las = layout;
                                                            return o;
                                                          }()));
-    std::vector<double> starts;
-    for (const auto& f : frags) starts.push_back(f.t_begin);
     cloud::Cloud batch;
     while (true) {
       SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
       if (n == 0) break;
       const Eigen::Vector3d o = batch.origin;
       for (std::size_t i = 0; i < n; ++i) {
-        const auto it = std::upper_bound(starts.begin(), starts.end(), batch.gps_time[i]);
-        const std::size_t k = it == starts.begin() ? 0 : static_cast<std::size_t>(it - starts.begin() - 1);
+        const std::size_t k = fragment_of(batch.gps_time[i]);
+        ++all_points[k];
         const Eigen::Matrix4d& T = T_abs[k];
         const Eigen::Vector3d p = T.topLeftCorner<3, 3>() * (o + batch.xyz[i].cast<double>()) + T.topRightCorner<3, 1>();
         batch.xyz[i] = (p - o).cast<float>();
@@ -198,16 +207,6 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   }
   const double write_s = since(t);
 
-  // All drive points per fragment (registration used the static subset in `indices`).
-  std::vector<std::size_t> all_points(frags.size(), 0);
-  {
-    std::vector<double> starts;
-    for (const auto& f : frags) starts.push_back(f.t_begin);
-    for (double t : drive.gps_time) {
-      const auto it = std::upper_bound(starts.begin(), starts.end(), t);
-      ++all_points[it == starts.begin() ? 0 : static_cast<std::size_t>(it - starts.begin() - 1)];
-    }
-  }
   nlohmann::json fragments = nlohmann::json::array();
   std::size_t n_ok = 0;
   for (std::size_t k = 0; k < frags.size(); ++k) {
