@@ -1,6 +1,9 @@
 # sscreg_core: the pipeline as a library (no gRPC, no server types).
 add_library(sscreg_core
   base/status.cpp
+  coarse/coarse.cpp
+  coarse/features.cpp
+  coarse/gror.cpp
   cloud/cloud.cpp
   fine/gicp.cpp
   fragment/fragmenter.cpp

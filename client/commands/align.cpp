@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "client/commands/commands.hpp"
+#include "core/coarse/coarse.hpp"
 #include "core/fine/gicp.hpp"
 #include "core/io/point_io.hpp"
 #include "core/preprocess/voxel_grid.hpp"
@@ -15,6 +16,8 @@ namespace {
 struct AlignArgs {
   std::string source, target;
   double voxel_m = 0.0;
+  double coarse_voxel_m = 0.0;
+  std::string coarse = "auto";
   std::vector<double> schedule = {2.0, 1.0, 0.5, 0.25};
 };
 
@@ -46,7 +49,32 @@ int run_align(const AlignArgs& a) {
   const auto t = preprocess::voxel_downsample(*tgt, {voxel, 1}).cloud.xyz;
   fine::KdTree ts(s), tt(t);
   const auto cs = fine::estimate_covariances(s, ts), ct = fine::estimate_covariances(t, tt);
+
+  // Coarse stage: identity (the scans' own frames) against ISS + FPFH + GROR, chosen by
+  // overlap after a short GICP at the coarse resolution.
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  nlohmann::json coarse_json = {{"mode", a.coarse}};
+  if (a.coarse != "off") {
+    coarse::CoarseOptions co;
+    co.voxel_m = a.coarse_voxel_m > 0 ? a.coarse_voxel_m : std::max(0.3, 3.0 * voxel);
+    const coarse::Thinned cs_thin = coarse::thin(s, co.voxel_m), ct_thin = coarse::thin(t, co.voxel_m);
+    const coarse::CoarseResult cr = coarse::coarse_register(cs_thin, ct_thin, co);
+    coarse_json.update({{"voxel_m", co.voxel_m},
+                        {"found", cr.found},
+                        {"reason", cr.reason},
+                        {"keypoints", {cr.source_keypoints, cr.target_keypoints}},
+                        {"correspondences", cr.gror.correspondences},
+                        {"inliers", cr.gror.inliers},
+                        {"overlap", cr.overlap},
+                        {"seconds", cr.seconds}});
+    std::vector<coarse::Candidate> cands = {{"identity", Eigen::Matrix4d::Identity()}};
+    if (cr.found) cands.push_back({"coarse", cr.T_target_source});
+    if (a.coarse == "force" && cr.found) cands.erase(cands.begin());
+    const coarse::Choice ch = coarse::choose_initial(cs_thin, ct_thin, cands, co);
+    T = ch.candidates[ch.winner].refined;
+    coarse_json["chosen"] = ch.candidates[ch.winner].name;
+    coarse_json["why"] = ch.why;
+  }
   fine::GicpResult r;
   int iterations = 0;
   for (double d : a.schedule) {  // coarse to fine correspondence distances
@@ -65,6 +93,7 @@ int run_align(const AlignArgs& a) {
                       {"voxel_m", voxel},
                       {"source_points", s.size()},
                       {"target_points", t.size()},
+                      {"coarse", coarse_json},
                       {"rotation_deg", Eigen::AngleAxisd(Eigen::Matrix3d(Ta.topLeftCorner<3, 3>())).angle() * 180.0 / M_PI},
                       {"translation_m", Ta.topRightCorner<3, 1>().norm()}};
   std::printf("%s\n", j.dump(2).c_str());
@@ -78,6 +107,10 @@ Command add_align(CLI::App& app) {
   sub->add_option("--source", a->source, "Scan A")->required();
   sub->add_option("--target", a->target, "Scan B")->required();
   sub->add_option("--voxel", a->voxel_m, "Working resolution, m (default: twice the median spacing of B, >= 5 cm)");
+  sub->add_option("--coarse", a->coarse,
+                  "auto: choose between identity and ISS+FPFH+GROR by overlap (default); force: the coarse pose when found; off")
+      ->check(CLI::IsMember({"auto", "force", "off"}));
+  sub->add_option("--coarse-voxel", a->coarse_voxel_m, "Coarse working resolution, m (default: 3x the fine one, >= 0.3 m)");
   return {sub, [a] { return run_align(*a); }};
 }
 

@@ -53,4 +53,16 @@ bool KdTree::nearest(const Eigen::Vector3f& q, float max_sq_dist, std::uint32_t&
   return true;
 }
 
+std::size_t KdTree::radius(const Eigen::Vector3f& q, float radius, std::vector<std::uint32_t>& indices) const {
+  indices.clear();
+  if (size() == 0) return 0;
+  // nanoflann 1.4 radius result set: squared radius, matches as (index, sq distance).
+  std::vector<std::pair<std::uint32_t, float>> matches;
+  nanoflann::RadiusResultSet<float, std::uint32_t> rs(radius * radius, matches);
+  impl_->tree.findNeighbors(rs, q.data(), nanoflann::SearchParams());
+  indices.reserve(matches.size());
+  for (const auto& m : matches) indices.push_back(m.first);
+  return indices.size();
+}
+
 }  // namespace sscreg::fine

@@ -25,6 +25,10 @@ class KdTree {
   /// The nearest point within sqrt(max_sq_dist), or false.
   bool nearest(const Eigen::Vector3f& q, float max_sq_dist, std::uint32_t& index, float& sq_dist) const;
 
+  /// Every point within `radius` of q (unsorted), appended to `indices` after clearing it;
+  /// returns how many.
+  std::size_t radius(const Eigen::Vector3f& q, float radius, std::vector<std::uint32_t>& indices) const;
+
   std::size_t size() const;
 
  private:
