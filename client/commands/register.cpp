@@ -15,6 +15,7 @@ struct RegisterArgs {
   std::string fragmentation = "ssc";
   bool plain_gicp = false;
   bool static_filter = false;
+  std::string coarse = "auto";
 };
 
 int run_register(const RegisterArgs& a) {
@@ -33,6 +34,8 @@ int run_register(const RegisterArgs& a) {
   }
   opts.fine.planar_only = !a.plain_gicp;
   opts.geometric_filter = a.static_filter;
+  using Mode = pipeline::CoarseStageOptions::Mode;
+  opts.coarse.mode = a.coarse == "off" ? Mode::kOff : a.coarse == "always" ? Mode::kAlways : Mode::kAuto;
   const bool tty = stderr_is_tty();
   auto progress = [tty](const std::string& stage, std::size_t done, std::size_t total) {
     if (tty) std::fprintf(stderr, "\r%-10s %zu/%zu   ", stage.c_str(), done, total);
@@ -51,7 +54,8 @@ int run_register(const RegisterArgs& a) {
 }  // namespace
 
 Command add_register(CLI::App& app) {
-  auto* sub = app.add_subcommand("register", "Register a drive to the reference: SSC fragments, PV-GICP per fragment");
+  auto* sub = app.add_subcommand("register",
+                                 "Register a drive to the reference: SSC fragments, coarse where the georeference fails, PV-GICP");
   auto a = std::make_shared<RegisterArgs>();
   sub->add_option("--source", a->in.source, "The drive (LAS with GPS time)")->required();
   sub->add_option("--reference", a->in.references, "Reference cloud file(s)")->required();
@@ -61,6 +65,10 @@ Command add_register(CLI::App& app) {
   sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels (comparison)");
   sub->add_flag("--static-filter", a->static_filter,
                 "Without ASPRS classes, drop points far from the reference and foliage scatter (geometric filter)");
+  sub->add_option("--coarse", a->coarse,
+                  "auto: keep each fragment's georeference when it lies on the reference, else ISS+FPFH+GROR "
+                  "(default); always: coarse for every fragment, the better pose by overlap; off")
+      ->check(CLI::IsMember({"auto", "always", "off"}));
   return {sub, [a] { return run_register(*a); }};
 }
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <unordered_map>
 
 #include <fmt/format.h>
@@ -47,6 +48,31 @@ Thinned thin(const std::vector<Eigen::Vector3f>& points, double voxel_m, int nor
   co.num_neighbors = normal_neighbors;
   fine::estimate_normals_and_covariances(t.points, *t.tree, co, t.normals, t.covariances);
   return t;
+}
+
+Thinned crop(const Thinned& from, const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
+  Thinned t;
+  for (std::size_t i = 0; i < from.points.size(); ++i) {
+    const auto& p = from.points[i];
+    if ((p.array() < lo.array()).any() || (p.array() > hi.array()).any()) continue;
+    t.points.push_back(p);
+    t.normals.push_back(from.normals[i]);
+    t.covariances.push_back(from.covariances[i]);
+  }
+  t.tree = std::make_unique<fine::KdTree>(t.points);
+  return t;
+}
+
+void placed_bounds(const std::vector<Eigen::Vector3f>& points, const Eigen::Matrix4d& T, Eigen::Vector3f& lo, Eigen::Vector3f& hi) {
+  const Eigen::Matrix3f R = T.topLeftCorner<3, 3>().cast<float>();
+  const Eigen::Vector3f t = T.topRightCorner<3, 1>().cast<float>();
+  lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max());
+  hi = -lo;
+  for (const auto& p : points) {
+    const Eigen::Vector3f q = R * p + t;
+    lo = lo.cwiseMin(q);
+    hi = hi.cwiseMax(q);
+  }
 }
 
 double overlap(const std::vector<Eigen::Vector3f>& source, const fine::KdTree& target, const Eigen::Matrix4d& T,

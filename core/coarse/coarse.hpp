@@ -42,6 +42,12 @@ struct Thinned {
 /// Voxel centroids of `points` at `voxel_m` (a local-frame lattice) with tree, normals, covariances.
 Thinned thin(const std::vector<Eigen::Vector3f>& points, double voxel_m, int normal_neighbors = 15);
 
+/// The part of `from` inside the box [lo, hi] (normals and covariances carried, a new tree).
+Thinned crop(const Thinned& from, const Eigen::Vector3f& lo, const Eigen::Vector3f& hi);
+
+/// The axis-aligned box of `points` under T.
+void placed_bounds(const std::vector<Eigen::Vector3f>& points, const Eigen::Matrix4d& T, Eigen::Vector3f& lo, Eigen::Vector3f& hi);
+
 struct CoarseResult {
   Eigen::Matrix4d T_target_source = Eigen::Matrix4d::Identity();
   bool found = false;       ///< GROR found a pose and it passed verification

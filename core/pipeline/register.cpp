@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <mutex>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -119,15 +120,113 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           fragment::fragment_drive(work, traj ? &*traj : nullptr, opts.fragmenter));
   const double fragment_s = since(t);
 
-  // 4. Fine registration per fragment, fragments in parallel.
+  // 4. Initial poses. The drive prior first, when the drive as a whole is off the reference.
   t = Clock::now();
+  const auto& cs = opts.coarse;
+  const Eigen::Matrix4d I = Eigen::Matrix4d::Identity();
+  Eigen::Matrix4d prior = I;
+  bool has_prior = false;
+  nlohmann::json drive_coarse = {{"applied", false}};
+  if (cs.mode != CoarseStageOptions::Mode::kOff) {
+    report("coarse", 0, 1);
+    const auto& d = cs.drive;
+    const coarse::Thinned drive_thin = coarse::thin(work.xyz, d.voxel_m);
+    const double ov = coarse::overlap(drive_thin.points, ref->tree(), I, d.overlap_voxels * d.voxel_m);
+    drive_coarse["identity_overlap"] = ov;
+    if (ov < cs.accept_overlap) {
+      Eigen::Vector3f lo, hi;
+      coarse::placed_bounds(drive_thin.points, I, lo, hi);
+      lo.array() -= static_cast<float>(cs.drive_margin_m);
+      hi.array() += static_cast<float>(cs.drive_margin_m);
+      std::vector<Eigen::Vector3f> near;
+      for (const auto& p : ref->points())
+        if ((p.array() >= lo.array()).all() && (p.array() <= hi.array()).all()) near.push_back(p);
+      const coarse::Thinned rt = coarse::thin(near, d.voxel_m);
+      const coarse::CoarseResult cr = coarse::coarse_register(drive_thin, rt, d);
+      std::vector<coarse::Candidate> cands = {{"identity", I}};
+      if (cr.found) cands.push_back({"coarse", cr.T_target_source});
+      const coarse::Choice ch = coarse::choose_initial(drive_thin, rt, cands, d);
+      prior = ch.candidates[ch.winner].refined;
+      has_prior = ch.candidates[ch.winner].name != "identity";
+      drive_coarse = {{"applied", true},
+                      {"identity_overlap", ov},
+                      {"found", cr.found},
+                      {"reason", cr.reason},
+                      {"keypoints", {cr.source_keypoints, cr.target_keypoints}},
+                      {"correspondences", cr.gror.correspondences},
+                      {"inliers", cr.gror.inliers},
+                      {"chosen", ch.candidates[ch.winner].name},
+                      {"why", ch.why},
+                      {"prior", cloud::to_row_major(cloud::local_to_absolute(prior, drive.origin))},
+                      {"seconds", cr.seconds}};
+    }
+  }
+  const double drive_coarse_s = since(t);
+
+  // Per fragment: check the prior; coarse where it fails; then PV-GICP from the winner.
+  t = Clock::now();
+  std::once_flag ref_thin_once;
+  coarse::Thinned ref_thin;
   std::vector<fine::PvGicpResult> fine(frags.size());
+  std::vector<nlohmann::json> coarse_json(frags.size());
+  std::vector<std::string> coarse_failure(frags.size());
   std::atomic<std::size_t> done{0};
+  const std::string prior_name = has_prior ? "drive-prior" : "identity";
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
     std::vector<Eigen::Vector3f> pts;
     pts.reserve(frags[k].indices.size());
     for (auto i : frags[k].indices) pts.push_back(work.xyz[i]);
-    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), Eigen::Matrix4d::Identity(), opts.fine, &ref->covariances());
+    Eigen::Matrix4d initial = prior;
+    nlohmann::json& cj = coarse_json[k];
+    if (cs.mode == CoarseStageOptions::Mode::kOff) {
+      cj = {{"method", "identity"}, {"why", "coarse stage off"}};
+    } else {
+      const auto& fo = cs.fragment;
+      const double tol = fo.overlap_voxels * fo.voxel_m;
+      const coarse::Thinned ft = coarse::thin(pts, fo.voxel_m);
+      const double ov = coarse::overlap(ft.points, ref->tree(), prior, tol);
+      cj = {{"check_overlap", ov}, {"accept_overlap", cs.accept_overlap}};
+      if (cs.mode == CoarseStageOptions::Mode::kAuto && ov >= cs.accept_overlap) {
+        cj["method"] = prior_name;
+        cj["why"] = fmt::format("{} kept: {:.2f} of the fragment lies within {:.2f} m of the reference (accepted at {:.2f})",
+                                prior_name, ov, tol, cs.accept_overlap);
+      } else {
+        std::call_once(ref_thin_once, [&] { ref_thin = coarse::thin(ref->points(), fo.voxel_m); });
+        Eigen::Vector3f lo, hi;
+        coarse::placed_bounds(ft.points, prior, lo, hi);
+        lo.array() -= static_cast<float>(cs.search_margin_m);
+        hi.array() += static_cast<float>(cs.search_margin_m);
+        const coarse::Thinned rc = coarse::crop(ref_thin, lo, hi);
+        const coarse::CoarseResult cr = coarse::coarse_register(ft, rc, fo);
+        std::vector<coarse::Candidate> cands = {{prior_name, prior}};
+        if (has_prior) cands.push_back({"identity", I});
+        if (cr.found) cands.push_back({"coarse", cr.T_target_source});
+        const coarse::Choice ch = coarse::choose_initial(ft, rc, cands, fo);
+        const auto& win = ch.candidates[ch.winner];
+        initial = win.refined;
+        nlohmann::json cl = nlohmann::json::array();
+        for (const auto& c : ch.candidates)
+          cl.push_back({{"name", c.name}, {"overlap_initial", c.overlap_initial}, {"overlap_refined", c.overlap_refined}});
+        cj.update({{"method", win.name},
+                   {"why", ch.why},
+                   {"candidates", cl},
+                   {"coarse",
+                    {{"found", cr.found},
+                     {"reason", cr.reason},
+                     {"voxel_m", cr.voxel_m},
+                     {"keypoints", {cr.source_keypoints, cr.target_keypoints}},
+                     {"correspondences", cr.gror.correspondences},
+                     {"gror_kept", cr.gror.kept},
+                     {"inliers", cr.gror.inliers},
+                     {"overlap", cr.overlap},
+                     {"seconds", cr.seconds}}}});
+        if (win.overlap_refined < cs.min_overlap)
+          coarse_failure[k] = fmt::format("no initial pose: the best ({}) leaves overlap {:.2f} below {:.2f}", win.name,
+                                          win.overlap_refined, cs.min_overlap);
+      }
+    }
+    cj["initial_transform"] = cloud::to_row_major(cloud::local_to_absolute(initial, drive.origin));
+    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, opts.fine, &ref->covariances());
     report("fine", ++done, frags.size());
   });
   const double fine_s = since(t);
@@ -137,7 +236,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<std::string> reason(frags.size());
   for (std::size_t k = 0; k < frags.size(); ++k) {
     const auto& g = fine[k].gicp;
-    if (fine[k].source_points < 100) reason[k] = fmt::format("too few planar points ({})", fine[k].source_points);
+    if (!coarse_failure[k].empty()) reason[k] = coarse_failure[k];
+    else if (fine[k].source_points < 100) reason[k] = fmt::format("too few planar points ({})", fine[k].source_points);
     else if (g.fitness < opts.min_fitness) reason[k] = fmt::format("fitness {:.2f} below {:.2f}", g.fitness, opts.min_fitness);
     else if (!g.T_target_source.allFinite()) reason[k] = "GICP diverged";
     ok[k] = reason[k].empty();
@@ -236,7 +336,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"reason", ok[k] ? "" : reason[k] + "; transform interpolated from the neighbouring fragments"},
          {"transform", cloud::to_row_major(T_abs[k])},
          {"ssc", ssc_json(f)},
-         {"coarse", {{"method", "identity"}, {"note", "coarse registration (ISS + FPFH + GROR) is not available yet"}}},
+         {"coarse", coarse_json[k]},
          {"fine",
           {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
            {"iterations", r.gicp.iterations},
@@ -274,12 +374,14 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                            {{"applied", !classified && opts.geometric_filter},
                             {"removed_far_from_reference", filter_stats.far_from_reference},
                             {"removed_scattered", filter_stats.scattered}}},
+                          {"drive_coarse", drive_coarse},
                           {"reference_points", ref->input_points()},
                           {"reference_working_points", ref->points().size()}}},
                         {"timing",
                          {{"read_s", read_s},
                           {"reference_s", reference_s},
                           {"fragment_s", fragment_s},
+                          {"drive_coarse_s", drive_coarse_s},
                           {"fine_s", fine_s},
                           {"write_s", write_s},
                           {"total_s", since(t_total)}}}};

@@ -1,7 +1,7 @@
 #pragma once
-/// \file One registration job from files: read the drive, fragment it (SSC), register every
-/// fragment to the reference (PV-GICP), write report.json and registered.las. The coarse
-/// stage is not in yet: every fragment starts from identity (the drive is georeferenced).
+/// \file One registration job from files: read the drive, fragment it (SSC), find each
+/// fragment's initial pose (the georeference, checked; ISS + FPFH + GROR where it fails),
+/// register it to the reference (PV-GICP), write report.json and registered.las.
 
 #include <functional>
 #include <string>
@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/base/status.hpp"
+#include "core/coarse/coarse.hpp"
 #include "core/fine/pv_gicp.hpp"
 #include "core/fragment/fragmenter.hpp"
 #include "core/preprocess/static_filter.hpp"
@@ -17,7 +18,30 @@
 
 namespace sscreg::pipeline {
 
+/// How each fragment finds its initial pose. Drives arrive georeferenced, so the georeference
+/// (identity) is checked first: it is kept when enough of the fragment lies on the reference.
+/// Otherwise coarse registration runs against the reference crop around the fragment and the
+/// candidates (identity, the drive prior, the coarse pose) compete by overlap after a short
+/// GICP at the coarse resolution. When the whole drive is off (most fragments fail the check),
+/// a drive-level coarse registration first gives every fragment a prior.
+struct CoarseStageOptions {
+  enum class Mode { kAuto, kAlways, kOff };
+  Mode mode = Mode::kAuto;         ///< always: coarse for every fragment (the choice still decides); off: identity only
+  coarse::CoarseOptions fragment;  ///< per fragment (0.3 m)
+  coarse::CoarseOptions drive = [] {
+    coarse::CoarseOptions o;
+    o.voxel_m = 0.6;
+    o.max_keypoints = 5000;
+    return o;
+  }();
+  double accept_overlap = 0.5;     ///< identity (or the prior) kept without coarse at or above
+  double search_margin_m = 10.0;   ///< reference crop around a fragment for its coarse stage
+  double drive_margin_m = 80.0;    ///< reference crop around the drive for the drive prior
+  double min_overlap = 0.3;        ///< below, after the choice: the fragment failed
+};
+
 struct RegisterOptions {
+  CoarseStageOptions coarse;
   fragment::FragmenterOptions fragmenter;
   fine::PvGicpOptions fine;
   reference::ReferenceOptions reference;

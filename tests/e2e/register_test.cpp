@@ -70,6 +70,41 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   EXPECT_LT(err, 0.6 * ident) << ev->dump(2);
 }
 
+TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
+  // The tiny drive turned by 25 deg and shifted by 42 m (the coarse preset's offset): the
+  // drive-level coarse registration gives every fragment its prior; with the coarse stage
+  // off the same drive fails.
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("tiny", 5);
+  cfg.global_offset = true;
+  ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out")};
+  pipeline::RegisterOptions opts;
+  opts.fragmenter.max_duration_s = 20.0;
+  auto rep = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  const auto& dc = (*rep)["summary"]["drive_coarse"];
+  EXPECT_TRUE(dc["applied"].get<bool>());
+  EXPECT_EQ(dc["chosen"], "coarse") << dc.dump();
+  EXPECT_LT(dc["identity_overlap"].get<double>(), 0.2);
+  auto ev = sim::evaluate_report(sim_dir, *rep);
+  ASSERT_TRUE(ev.ok()) << ev.status().to_string();
+  for (const auto& r : (*ev)["fragments"]) {
+    EXPECT_EQ(r["status"], "ok");
+    EXPECT_GT(r["identity_m"].get<double>(), 10.0);
+    EXPECT_LT(r["error_m"].get<double>(), 0.05) << ev->dump(2);
+  }
+
+  in.out_dir = tmp.path("off");
+  opts.coarse.mode = pipeline::CoarseStageOptions::Mode::kOff;
+  auto off = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(off.ok()) << off.status().to_string();
+  auto ev_off = sim::evaluate_report(sim_dir, *off);
+  ASSERT_TRUE(ev_off.ok());
+  EXPECT_GT((*ev_off)["summary"]["error_mean_m"].get<double>(), 1.0) << "without coarse the drive cannot be registered";
+}
+
 TEST(Register, BadInputsAreNamed) {
   test::TempDir tmp;
   test::write_file(tmp.path("bad.las"), "not a las file at all");
