@@ -20,22 +20,11 @@ struct RegisterArgs {
 
 int run_register(const RegisterArgs& a) {
   pipeline::RegisterOptions opts;
-  if (a.fragmentation.rfind("fixed:", 0) == 0) {
-    opts.fragmenter.mode = fragment::FragmenterOptions::Mode::kFixed;
-    try {
-      opts.fragmenter.fixed_s = std::stod(a.fragmentation.substr(6));
-    } catch (...) {
-      print_error("--fragmentation fixed:SECONDS needs a number, got '" + a.fragmentation + "'");
-      return kUsage;
-    }
-  } else if (a.fragmentation != "ssc") {
-    print_error("--fragmentation must be ssc or fixed:SECONDS, got '" + a.fragmentation + "'");
+  if (const Status st = pipeline::apply_job_flags(a.fragmentation, a.coarse, a.plain_gicp, opts); !st.ok()) {
+    print_error("--" + st.message());
     return kUsage;
   }
-  opts.fine.planar_only = !a.plain_gicp;
   opts.geometric_filter = a.static_filter;
-  using Mode = pipeline::CoarseStageOptions::Mode;
-  opts.coarse.mode = a.coarse == "off" ? Mode::kOff : a.coarse == "always" ? Mode::kAlways : Mode::kAuto;
   const bool tty = stderr_is_tty();
   auto progress = [tty](const std::string& stage, std::size_t done, std::size_t total) {
     if (tty) std::fprintf(stderr, "\r%-10s %zu/%zu   ", stage.c_str(), done, total);

@@ -52,8 +52,37 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
 
 }  // namespace
 
-Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOptions& opts, const Progress& progress) {
+Status apply_job_flags(const std::string& fragmentation, const std::string& coarse, bool plain_gicp, RegisterOptions& opts) {
+  if (fragmentation.rfind("fixed:", 0) == 0) {
+    double s = 0;
+    try {
+      std::size_t used = 0;
+      s = std::stod(fragmentation.substr(6), &used);
+      if (used != fragmentation.size() - 6) throw std::invalid_argument("trailing");
+    } catch (...) {
+      return invalid_argument("fragmentation 'fixed:SECONDS' needs a number of seconds, got '{}'", fragmentation);
+    }
+    if (!(s > 0)) return invalid_argument("fragmentation 'fixed:SECONDS' needs a positive duration, got '{}'", fragmentation);
+    opts.fragmenter.mode = fragment::FragmenterOptions::Mode::kFixed;
+    opts.fragmenter.fixed_s = s;
+  } else if (fragmentation == "ssc" || fragmentation.empty()) {
+    opts.fragmenter.mode = fragment::FragmenterOptions::Mode::kSsc;
+  } else {
+    return invalid_argument("fragmentation must be 'ssc' or 'fixed:SECONDS', got '{}'", fragmentation);
+  }
+  using Mode = CoarseStageOptions::Mode;
+  if (coarse == "auto" || coarse.empty()) opts.coarse.mode = Mode::kAuto;
+  else if (coarse == "always") opts.coarse.mode = Mode::kAlways;
+  else if (coarse == "off") opts.coarse.mode = Mode::kOff;
+  else return invalid_argument("coarse must be 'auto', 'always' or 'off', got '{}'", coarse);
+  opts.fine.planar_only = !plain_gicp;
+  return {};
+}
+
+Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOptions& opts, const Progress& progress,
+                                      std::stop_token stop) {
   const auto t_total = Clock::now();
+  const Status cancelled(Code::kCancelled, "the job was cancelled");
   auto report = [&](const std::string& stage, std::size_t done, std::size_t total) {
     if (progress) progress(stage, done, total);
   };
@@ -68,6 +97,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   if (drive.empty()) return invalid_argument("{}: the source drive has no points", in.source);
   if (!drive.has(cloud::kGpsTime))
     return invalid_argument("{}: the source has no GPS time; registration by distance frames is not available yet", in.source);
+  // The job frame: the prebuilt reference's, else the drive's own origin.
+  if (in.reference) drive.rebase(in.reference->origin());
   std::optional<io::Trajectory> traj;
   if (!in.trajectory.empty()) {
     SSCREG_ASSIGN_OR_RETURN(io::Trajectory tr, io::read_trajectory(in.trajectory));
@@ -88,12 +119,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     work_to_drive.push_back(static_cast<std::uint32_t>(i));
   }
   const double read_s = since(t);
+  if (stop.stop_requested()) return cancelled;
 
   // 2. The reference, in the drive's frame.
   t = Clock::now();
   report("reference", 0, 1);
-  SSCREG_ASSIGN_OR_RETURN(auto ref, reference::ReferenceIndex::build(in.references, drive.origin, opts.reference));
+  std::shared_ptr<const reference::ReferenceIndex> ref = in.reference;
+  if (!ref) {
+    SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, drive.origin, opts.reference));
+  }
   const double reference_s = since(t);
+  if (stop.stop_requested()) return cancelled;
 
   // Without classes, the geometric filter (not in the reference; foliage scatter).
   preprocess::StaticFilterStats filter_stats;
@@ -119,6 +155,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   SSCREG_ASSIGN_OR_RETURN(std::vector<fragment::Fragment> frags,
                           fragment::fragment_drive(work, traj ? &*traj : nullptr, opts.fragmenter));
   const double fragment_s = since(t);
+  if (stop.stop_requested()) return cancelled;
 
   // 4. Initial poses. The drive prior first, when the drive as a whole is off the reference.
   t = Clock::now();
@@ -173,6 +210,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::atomic<std::size_t> done{0};
   const std::string prior_name = has_prior ? "drive-prior" : "identity";
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
+    if (stop.stop_requested()) return;
     std::vector<Eigen::Vector3f> pts;
     pts.reserve(frags[k].indices.size());
     for (auto i : frags[k].indices) pts.push_back(work.xyz[i]);
@@ -230,6 +268,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     report("fine", ++done, frags.size());
   });
   const double fine_s = since(t);
+  if (stop.stop_requested()) return cancelled;
 
   // 5. Status, transforms (failed fragments take their neighbours' blend), report.
   std::vector<bool> ok(frags.size());

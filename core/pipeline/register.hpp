@@ -4,6 +4,8 @@
 /// register it to the reference (PV-GICP), write report.json and registered.las.
 
 #include <functional>
+#include <memory>
+#include <stop_token>
 #include <string>
 #include <vector>
 
@@ -64,13 +66,22 @@ struct RegisterInput {
   std::vector<std::string> references;
   std::string trajectory;  ///< optional
   std::string out_dir;
+  /// A reference index already built (the daemon keeps one in memory): used instead of
+  /// reading `references`, and the job runs in its frame.
+  std::shared_ptr<const reference::ReferenceIndex> reference;
 };
+
+/// Applies the job flags users give (CLI and API alike): fragmentation "ssc" | "fixed:SECONDS",
+/// coarse "auto" | "always" | "off" ("" keeps the defaults), plain GICP. Errors name the flag.
+Status apply_job_flags(const std::string& fragmentation, const std::string& coarse, bool plain_gicp, RegisterOptions& opts);
 
 /// Progress: (stage, done, total).
 using Progress = std::function<void(const std::string&, std::size_t, std::size_t)>;
 
-/// Runs the job; returns the report (also written to out_dir/report.json).
+/// Runs the job; returns the report (also written to out_dir/report.json). A stop request
+/// is honoured between stages and fragments: the result is then Code::kCancelled and
+/// nothing is written to out_dir but partial temporaries that are removed.
 Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOptions& opts = {},
-                                      const Progress& progress = {});
+                                      const Progress& progress = {}, std::stop_token stop = {});
 
 }  // namespace sscreg::pipeline

@@ -14,6 +14,7 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
   const auto t0 = std::chrono::steady_clock::now();
   auto index = std::make_shared<ReferenceIndex>();
   index->origin_ = origin;
+  index->files_ = files;
   cloud::Cloud all;
   all.origin = origin;
   all.resize(0, cloud::kNone);
@@ -36,6 +37,36 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
   fine::estimate_normals_and_covariances(index->points_, *index->tree_, cov, index->normals_, index->covariances_);
   index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return std::shared_ptr<const ReferenceIndex>(std::move(index));
+}
+
+Result<Eigen::Vector3d> ReferenceIndex::origin_for_files(const std::vector<std::string>& files) {
+  cloud::Box box;
+  for (const auto& f : files) {
+    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
+    if (reader->info().header_bounds && !reader->info().header_bounds->empty()) {
+      box.add(*reader->info().header_bounds);
+      continue;
+    }
+    cloud::Cloud batch;
+    while (true) {
+      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
+      if (n == 0) break;
+      box.add(batch.bounds());
+    }
+  }
+  if (box.empty()) return invalid_argument("the reference files hold no points");
+  return cloud::origin_for(box);
+}
+
+cloud::Box ReferenceIndex::bounds() const {
+  cloud::Box b;
+  for (const auto& p : points_) b.add(origin_ + p.cast<double>());
+  return b;
+}
+
+std::size_t ReferenceIndex::memory_bytes() const {
+  // points + normals (12 B each), covariances (36 B), kd-tree (~ index + nodes, ~8 B/point).
+  return points_.size() * (12 + 12 + 36 + 8);
 }
 
 }  // namespace sscreg::reference

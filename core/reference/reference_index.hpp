@@ -28,7 +28,17 @@ class ReferenceIndex {
                                                              const Eigen::Vector3d& origin,
                                                              const ReferenceOptions& opts = {});
 
+  /// A frame for `files`: the centre of their declared bounds (read when a header has
+  /// none), rounded to whole metres.
+  static Result<Eigen::Vector3d> origin_for_files(const std::vector<std::string>& files);
+
   const Eigen::Vector3d& origin() const { return origin_; }
+  /// The files it was built from.
+  const std::vector<std::string>& files() const { return files_; }
+  /// Bounds of the working points, absolute.
+  cloud::Box bounds() const;
+  /// Memory held by the points, normals, covariances and tree (estimate), bytes.
+  std::size_t memory_bytes() const;
   const std::vector<Eigen::Vector3f>& points() const { return points_; }
   const std::vector<Eigen::Vector3f>& normals() const { return normals_; }
   const std::vector<Eigen::Matrix3f>& covariances() const { return covariances_; }
@@ -38,6 +48,7 @@ class ReferenceIndex {
 
  private:
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
+  std::vector<std::string> files_;
   std::vector<Eigen::Vector3f> points_, normals_;
   std::vector<Eigen::Matrix3f> covariances_;
   std::unique_ptr<fine::KdTree> tree_;
