@@ -1,0 +1,128 @@
+#include "server/daemon.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <future>
+#include <sstream>
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <spdlog/spdlog.h>
+
+#include "server/registration_service.hpp"
+
+namespace sscreg::server {
+
+struct Daemon::Impl {
+  ServerOptions opts;
+  std::unique_ptr<JobStore> store;
+  std::unique_ptr<DirBlobStore> blobs;
+  std::shared_ptr<const TokenAuth> auth = std::make_shared<TokenAuth>();
+  JobHub hub;
+  ReferenceHolder reference;
+  std::unique_ptr<JobScheduler> scheduler;
+  std::unique_ptr<ServiceCore> core;
+  std::unique_ptr<RegistrationService> service;
+  std::unique_ptr<grpc::Server> server;
+  int port = 0;
+  std::promise<Status> loaded;
+  std::shared_future<Status> loaded_future = loaded.get_future().share();
+  std::jthread loader;
+  bool stopped = false;
+};
+
+namespace {
+Result<std::string> slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return not_found("{}: cannot read", path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+}  // namespace
+
+Daemon::Daemon(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Daemon::~Daemon() { shutdown(0.0); }
+int Daemon::port() const { return impl_->port; }
+Status Daemon::wait_reference() { return impl_->loaded_future.get(); }
+
+Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
+  SSCREG_TRY(validate(opts));
+  if (opts.references.empty()) return invalid_argument("no reference: give --reference FILE (or 'references' in the config)");
+  auto d = std::make_unique<Impl>();
+  d->opts = opts;
+  std::error_code ec;
+  std::filesystem::create_directories(opts.data_dir, ec);
+  if (ec) return make_status(Code::kPermissionDenied, "{}: cannot create the data directory: {}", opts.data_dir, ec.message());
+  SSCREG_ASSIGN_OR_RETURN(d->store, open_sqlite_job_store(opts.data_dir + "/jobs.db"));
+  SSCREG_ASSIGN_OR_RETURN(d->blobs, DirBlobStore::open(opts.data_dir + "/blobs"));
+  if (!opts.tokens_file.empty()) {
+    SSCREG_ASSIGN_OR_RETURN(d->auth, TokenAuth::load(opts.tokens_file));
+  }
+  SSCREG_ASSIGN_OR_RETURN(std::size_t requeued, d->store->requeue_interrupted());
+  if (requeued > 0) spdlog::warn("{} job(s) interrupted by the previous daemon re-queued", requeued);
+  if (d->blobs->removed_partials() > 0) spdlog::warn("{} partial upload(s) of the previous daemon removed", d->blobs->removed_partials());
+  d->scheduler = std::make_unique<JobScheduler>(*d->store, *d->blobs, d->reference, d->hub, opts.workers, opts.threads);
+  d->core = std::unique_ptr<ServiceCore>(new ServiceCore{*d->store, *d->blobs, *d->auth, *d->scheduler, d->hub, d->reference, opts.limits, {}, {}});
+  d->service = std::make_unique<RegistrationService>(*d->core);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder b;
+  std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
+  if (!opts.tls_cert.empty()) {
+    SSCREG_ASSIGN_OR_RETURN(std::string cert, slurp(opts.tls_cert));
+    SSCREG_ASSIGN_OR_RETURN(std::string key, slurp(opts.tls_key));
+    grpc::SslServerCredentialsOptions so;
+    so.pem_key_cert_pairs.push_back({key, cert});
+    creds = grpc::SslServerCredentials(so);
+  }
+  b.AddListeningPort(opts.listen, creds, &d->port);
+  b.RegisterService(d->service.get());
+  b.SetMaxReceiveMessageSize(opts.max_message_bytes);
+  b.SetMaxSendMessageSize(opts.max_message_bytes);
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 60'000);
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20'000);
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  b.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10'000);
+  d->server = b.BuildAndStart();
+  if (!d->server || d->port == 0) return make_status(Code::kUnavailable, "cannot listen on {}", opts.listen);
+  d->server->GetHealthCheckService()->SetServingStatus(false);
+  if (opts.tokens_file.empty())
+    spdlog::warn("no tokens file: every caller is tenant 'local' with the admin role; listening on loopback only");
+  spdlog::info("listening on {} (port {}){}", opts.listen, d->port, opts.tls_cert.empty() ? "" : " with TLS");
+  d->scheduler->start();
+
+  Impl* raw = d.get();
+  d->loader = std::jthread([raw] {
+    const auto& refs = raw->opts.references;
+    spdlog::info("loading the reference: {} file(s)", refs.size());
+    auto origin = reference::ReferenceIndex::origin_for_files(refs);
+    Result<std::shared_ptr<const reference::ReferenceIndex>> idx =
+        origin.ok() ? reference::ReferenceIndex::build(refs, *origin) : Result<std::shared_ptr<const reference::ReferenceIndex>>(origin.status());
+    if (!idx.ok()) {
+      spdlog::error("the reference did not load: {}", idx.status().message());
+      raw->reference.set_error(idx.status().message());
+      raw->loaded.set_value(idx.status());
+      return;
+    }
+    spdlog::info("reference loaded: {} points read, {} kept, {:.1f} s", (*idx)->input_points(), (*idx)->points().size(),
+                 (*idx)->build_seconds());
+    raw->reference.set(*idx);
+    raw->server->GetHealthCheckService()->SetServingStatus(true);
+    raw->loaded.set_value(Status{});
+  });
+  return std::unique_ptr<Daemon>(new Daemon(std::move(d)));
+}
+
+void Daemon::shutdown(double grace_s) {
+  if (!impl_ || impl_->stopped) return;
+  impl_->stopped = true;
+  impl_->server->GetHealthCheckService()->SetServingStatus(false);
+  // New calls are refused at once; streams in flight get the grace period.
+  impl_->server->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(static_cast<int>(1000 * std::min(grace_s, 5.0))));
+  impl_->scheduler->stop(grace_s);
+  impl_->loader = {};  // joins (a reference still loading finishes first)
+}
+
+}  // namespace sscreg::server

@@ -1,0 +1,173 @@
+#include "server/jobs/job_scheduler.hpp"
+
+#include <chrono>
+#include <exception>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "core/pipeline/register.hpp"
+
+namespace sscreg::server {
+
+namespace {
+
+// Rough share of a job's time per stage (street preset timings), for the percent shown.
+double percent_of(const std::string& stage, std::size_t done, std::size_t total) {
+  const double f = total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 0.0;
+  if (stage == "read") return 2.0;
+  if (stage == "reference") return 5.0;
+  if (stage == "fragment") return 8.0 + 7.0 * f;
+  if (stage == "coarse") return 15.0;
+  if (stage == "fine") return 20.0 + 70.0 * f;
+  if (stage == "write") return 92.0;
+  if (stage == "done") return 99.0;
+  return 0.0;
+}
+
+}  // namespace
+
+JobScheduler::JobScheduler(JobStore& store, DirBlobStore& blobs, ReferenceHolder& reference, JobHub& hub, int workers,
+                           int threads)
+    : store_(store),
+      blobs_(blobs),
+      reference_(reference),
+      hub_(hub),
+      workers_(workers),
+      arena_(threads > 0 ? threads : tbb::task_arena::automatic) {}
+
+JobScheduler::~JobScheduler() { stop(0.0); }
+
+void JobScheduler::start() {
+  for (int i = 0; i < workers_; ++i) threads_.emplace_back([this](std::stop_token st) { worker_loop(st); });
+}
+
+void JobScheduler::notify() {
+  {
+    std::lock_guard lock(mu_);
+    ++wakeups_;
+  }
+  cv_.notify_all();
+}
+
+bool JobScheduler::cancel_running(const std::string& id) {
+  std::lock_guard lock(mu_);
+  const auto it = running_.find(id);
+  if (it == running_.end()) return false;
+  it->second.request_stop();
+  return true;
+}
+
+void JobScheduler::stop(double grace_s) {
+  if (threads_.empty()) return;
+  draining_ = true;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(grace_s);
+  // Let running jobs finish within the grace period.
+  while (std::chrono::steady_clock::now() < until) {
+    {
+      std::lock_guard lock(mu_);
+      if (running_.empty()) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  for (auto& t : threads_) t.request_stop();
+  cv_.notify_all();
+  threads_.clear();  // joins; stopped jobs were re-queued by their workers
+}
+
+void JobScheduler::worker_loop(std::stop_token st) {
+  while (!st.stop_requested()) {
+    std::uint64_t seen;
+    {
+      std::lock_guard lock(mu_);
+      seen = wakeups_;
+    }
+    if (!draining_) {
+      auto claimed = store_.claim_next();
+      if (!claimed.ok()) {
+        spdlog::error("claiming a job: {}", claimed.status().to_string());
+      } else if (claimed->has_value()) {
+        run(std::move(**claimed), st);
+        continue;
+      }
+    }
+    std::unique_lock lock(mu_);
+    cv_.wait_for(lock, st, std::chrono::milliseconds(500), [&] { return wakeups_ != seen; });
+  }
+}
+
+void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
+  std::stop_source ss;
+  {
+    std::lock_guard lock(mu_);
+    running_[job.id] = ss;
+  }
+  std::stop_callback on_shutdown(worker_stop, [&] { ss.request_stop(); });
+  if (job.cancel_requested) ss.request_stop();
+  spdlog::info("job {} ({}, tenant {}): attempt {} started", job.id, job.name, job.tenant, job.attempts);
+  hub_.publish(job);
+
+  Result<nlohmann::json> result = Status(Code::kCancelled, "the job was cancelled");
+  pipeline::RegisterOptions opts;
+  Status options_ok;
+  {
+    const auto o = nlohmann::json::parse(job.options_json, nullptr, false);
+    options_ok = pipeline::apply_job_flags(o.value("fragmentation", ""), o.value("coarse", ""), o.value("plain_gicp", false), opts);
+  }
+  if (!options_ok.ok()) result = options_ok;
+  auto ref = options_ok.ok() ? reference_.wait(ss.get_token()) : nullptr;
+  if (ref) {
+    pipeline::RegisterInput in{job.source_path, ref->files(), job.trajectory_path, blobs_.output_dir(job.id), ref};
+    std::mutex pm;
+    std::string last_stage;
+    std::size_t best_done = 0;
+    auto progress = [&](const std::string& stage, std::size_t done, std::size_t total) {
+      std::lock_guard lock(pm);
+      if (stage == last_stage && done <= best_done) return;  // fragments report out of order
+      if (stage != last_stage) best_done = 0;
+      last_stage = stage;
+      best_done = std::max(best_done, done);
+      const double pct = percent_of(stage, best_done, total);
+      (void)store_.update_progress(job.id, stage, static_cast<std::uint32_t>(best_done), static_cast<std::uint32_t>(total), pct);
+      JobRecord snap = job;
+      snap.state = JobState::kRunning;
+      snap.stage = stage;
+      snap.fragments_done = static_cast<std::uint32_t>(stage == "fine" ? best_done : 0);
+      snap.fragments_total = static_cast<std::uint32_t>(stage == "fine" ? total : 0);
+      snap.percent = pct;
+      hub_.publish(snap);
+    };
+    arena_.execute([&] {
+      try {
+        result = pipeline::register_drive(in, opts, progress, ss.get_token());
+      } catch (const std::exception& e) {
+        result = internal_error("the pipeline failed: {}", e.what());
+      }
+    });
+  }
+  {
+    std::lock_guard lock(mu_);
+    running_.erase(job.id);
+  }
+  // A client's cancel wins over a shutdown that happened meanwhile.
+  bool client_cancel = false;
+  if (auto now = store_.get(job.id); now.ok()) client_cancel = now->cancel_requested;
+  Status fin;
+  if (result.ok()) {
+    fin = store_.finish(job.id, JobState::kSucceeded, "", (*result)["timing"].dump());
+  } else if (result.status().code() == Code::kCancelled && worker_stop.stop_requested() && !client_cancel) {
+    fin = store_.requeue(job.id);  // shutdown, not a client: it runs again
+    spdlog::info("job {}: stopped by shutdown, re-queued", job.id);
+  } else if (result.status().code() == Code::kCancelled) {
+    fin = store_.finish(job.id, JobState::kCancelled, "cancelled by a client", "{}");
+  } else {
+    fin = store_.finish(job.id, JobState::kFailed, result.status().message(), "{}");
+  }
+  if (!fin.ok()) spdlog::error("job {}: recording the outcome: {}", job.id, fin.to_string());
+  if (auto j = store_.get(job.id); j.ok()) {
+    spdlog::info("job {}: {}{}", job.id, job_state_name(j->state), j->error.empty() ? "" : " (" + j->error + ")");
+    hub_.publish(*j);
+  }
+}
+
+}  // namespace sscreg::server

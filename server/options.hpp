@@ -1,0 +1,44 @@
+#pragma once
+/// \file Everything sscregd can be told, with defaults; from a YAML config file and flags
+/// (flags win). docs: deploy/README.md lists every key.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/base/status.hpp"
+
+namespace sscreg::server {
+
+struct LimitOptions {
+  std::uint64_t max_upload_bytes = 16ull << 30;    ///< per upload
+  std::uint64_t max_points = 2'000'000'000;         ///< per upload (declared by the file header)
+  std::size_t max_concurrent_uploads = 4;           ///< per tenant
+  std::size_t max_active_jobs = 100;                ///< queued + running, per tenant
+};
+
+struct ServerOptions {
+  std::string listen = "127.0.0.1:50051";  ///< host:port; port 0 picks a free one
+  std::string data_dir = "sscreg-data";     ///< jobs.db, uploads/, jobs/
+  std::vector<std::string> references;      ///< reference cloud files, loaded at start
+  int workers = 1;                          ///< jobs run at once
+  int threads = 0;                          ///< compute threads shared by the jobs (0: all cores)
+  std::string tokens_file;                  ///< empty: no auth, loopback only
+  std::string tls_cert, tls_key;            ///< both set: TLS
+  bool insecure = false;                    ///< allow a non-loopback address without tokens
+  LimitOptions limits;
+  int max_message_bytes = 8 << 20;          ///< gRPC max receive/send message
+  double drain_timeout_s = 30.0;            ///< SIGTERM: running jobs get this long, then re-queue
+};
+
+/// Reads a YAML config (keys as the fields above; limits nested). Unknown keys are errors
+/// naming the key, so a typo does not silently fall back to a default.
+Result<ServerOptions> load_config(const std::string& path, ServerOptions base = {});
+
+/// Refuses unsafe or inconsistent settings (non-loopback without tokens, half a TLS pair).
+Status validate(const ServerOptions& o);
+
+/// True for 127.0.0.0/8, ::1 and localhost addresses.
+bool is_loopback(const std::string& listen);
+
+}  // namespace sscreg::server

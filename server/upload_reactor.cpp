@@ -1,0 +1,233 @@
+// Submit: a JobSpec, then file chunks or point batches streamed to the blob store, verified
+// (size, SHA-256, readable format with GPS time) before the job is queued.
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <random>
+
+#include "core/io/point_io.hpp"
+#include "core/pipeline/register.hpp"
+#include "server/proto_convert.hpp"
+#include "server/registration_service.hpp"
+#include "server/status_mapping.hpp"
+
+namespace sscreg::server {
+
+namespace {
+
+constexpr std::size_t kMaxChunk = 1u << 20;
+
+std::string new_job_id() {
+  static std::mutex mu;
+  static std::mt19937_64 rng(std::random_device{}());
+  std::lock_guard lock(mu);
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+  return fmt::format("{:011x}{:05x}", static_cast<std::uint64_t>(ms), rng() & 0xFFFFF);
+}
+
+const char* extension(v1::FileFormat f) {
+  switch (f) {
+    case v1::FILE_FORMAT_LAS: return "las";
+    case v1::FILE_FORMAT_PLY: return "ply";
+    case v1::FILE_FORMAT_PCD: return "pcd";
+    case v1::FILE_FORMAT_TEXT: return "txt";
+    default: return "bin";
+  }
+}
+
+class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
+ public:
+  UploadReactor(ServiceCore& core, Caller caller, v1::Job* response) : core_(core), caller_(std::move(caller)), response_(response) {
+    if (Status s = core_.acquire_upload(caller_.tenant); !s.ok()) {
+      Finish(to_grpc(s));
+      return;
+    }
+    holding_slot_ = true;
+    auto active = core_.store.count_active(caller_.tenant);
+    if (!active.ok()) {
+      Finish(to_grpc(active.status()));
+      return;
+    }
+    if (*active >= core_.limits.max_active_jobs) {
+      Finish(to_grpc(make_status(Code::kResourceExhausted, "tenant '{}' has {} queued or running jobs (limit {})", caller_.tenant,
+                                 *active, core_.limits.max_active_jobs)));
+      return;
+    }
+    id_ = new_job_id();
+    StartRead(&req_);
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {
+      complete();
+      return;
+    }
+    if (Status s = consume(); !s.ok()) {
+      Finish(to_grpc(s));
+      return;
+    }
+    ++messages_;
+    StartRead(&req_);
+  }
+
+  void OnDone() override {
+    if (holding_slot_) core_.release_upload(caller_.tenant);
+    file_.reset();  // an uncommitted upload leaves nothing
+    points_.reset();
+    if (!accepted_ && !id_.empty()) core_.blobs.remove(id_);
+    delete this;
+  }
+
+ private:
+  Status consume() {
+    if (messages_ == 0) {
+      if (!req_.has_spec()) return invalid_argument("message 0: the first message of Submit must be a JobSpec");
+      return take_spec(req_.spec());
+    }
+    if (req_.has_spec()) return invalid_argument("message {}: a second JobSpec (only the first message carries one)", messages_);
+    if (req_.has_chunk()) return take_chunk(req_.chunk());
+    if (req_.has_points()) return take_points(req_.points());
+    return invalid_argument("message {}: empty SubmitRequest (expected chunk or points)", messages_);
+  }
+
+  Status take_spec(const v1::JobSpec& s) {
+    spec_ = s;
+    pipeline::RegisterOptions probe;
+    if (Status st = pipeline::apply_job_flags(s.options().fragmentation(), s.options().coarse(), s.options().plain_gicp(), probe); !st.ok())
+      return invalid_argument("JobSpec.options: {}", st.message());
+    if (!v1::FileFormat_IsValid(s.format())) return invalid_argument("JobSpec.format: unknown value {}", static_cast<int>(s.format()));
+    if (s.sha256().size() != 64 || s.sha256().find_first_not_of("0123456789abcdef") != std::string::npos)
+      return invalid_argument("JobSpec.sha256: expected 64 lower-case hex digits, got '{}'", s.sha256());
+    if (s.expected_size() > core_.limits.max_upload_bytes)
+      return make_status(Code::kResourceExhausted, "JobSpec.expected_size {} bytes exceeds the upload limit of {} bytes",
+                         s.expected_size(), core_.limits.max_upload_bytes);
+    if (!s.trajectory_csv().empty()) SSCREG_TRY(core_.blobs.put(id_, "trajectory.csv", s.trajectory_csv()));
+    return {};
+  }
+
+  Status take_chunk(const std::string& data) {
+    if (points_) return invalid_argument("message {}: file bytes after point batches (one upload is one or the other)", messages_);
+    if (data.size() > kMaxChunk) return invalid_argument("message {}: chunk of {} bytes exceeds 1 MiB", messages_, data.size());
+    if (!file_) {
+      SSCREG_ASSIGN_OR_RETURN(file_, core_.blobs.begin_upload(id_, std::string("source.") + extension(spec_.format())));
+    }
+    if (file_->bytes() + data.size() > spec_.expected_size())
+      return invalid_argument("message {}: {} bytes received, more than JobSpec.expected_size {}", messages_,
+                              file_->bytes() + data.size(), spec_.expected_size());
+    return file_->append(data.data(), data.size());
+  }
+
+  Status take_points(const v1::PointBatch& b) {
+    if (file_) return invalid_argument("message {}: point batch after file bytes (one upload is one or the other)", messages_);
+    if (b.xyz().size() % 12 != 0)
+      return invalid_argument("message {}: PointBatch.xyz holds {} bytes, not a multiple of 12 (3 x float32)", messages_, b.xyz().size());
+    const std::size_t n = b.xyz().size() / 12;
+    if (b.gps_time().size() != 8 * n)
+      return invalid_argument("message {}: PointBatch.gps_time holds {} bytes, expected {} (8 per point)", messages_,
+                              b.gps_time().size(), 8 * n);
+    point_count_ += n;
+    if (point_count_ > core_.limits.max_points)
+      return make_status(Code::kResourceExhausted, "upload exceeds the limit of {} points", core_.limits.max_points);
+    if (!points_) {
+      points_path_ = core_.blobs.job_dir(id_) + "/source.las";
+      std::error_code ec;
+      std::filesystem::create_directories(core_.blobs.job_dir(id_), ec);
+      SSCREG_ASSIGN_OR_RETURN(points_, io::open_writer(points_path_));
+    }
+    hash_.update(b.xyz().data(), b.xyz().size());
+    hash_.update(b.gps_time().data(), b.gps_time().size());
+    cloud::Cloud c;
+    c.origin = Eigen::Vector3d(b.origin_x(), b.origin_y(), b.origin_z());
+    c.resize(n, cloud::kGpsTime);
+    std::memcpy(static_cast<void*>(c.xyz.data()), b.xyz().data(), b.xyz().size());
+    std::memcpy(c.gps_time.data(), b.gps_time().data(), b.gps_time().size());
+    return points_->write(c);
+  }
+
+  void complete() {
+    if (Status s = finish_upload(); !s.ok()) {
+      Finish(to_grpc(s));
+      return;
+    }
+    accepted_ = true;
+    Finish(grpc::Status::OK);
+  }
+
+  Status finish_upload() {
+    if (messages_ == 0) return invalid_argument("the upload carried no JobSpec");
+    std::string source;
+    std::uint64_t bytes = 0;
+    if (file_) {
+      bytes = file_->bytes();
+      if (bytes != spec_.expected_size())
+        return invalid_argument("upload incomplete: received {} bytes, JobSpec.expected_size is {}", bytes, spec_.expected_size());
+      const std::string got = file_->sha256();
+      if (got != spec_.sha256())
+        return invalid_argument("checksum mismatch: the received bytes have SHA-256 {}, JobSpec.sha256 is {}", got, spec_.sha256());
+      SSCREG_TRY(file_->commit());
+      source = file_->final_path();
+    } else if (points_) {
+      const std::string got = hash_.hex();
+      if (got != spec_.sha256())
+        return invalid_argument("checksum mismatch: the point payloads have SHA-256 {}, JobSpec.sha256 is {}", got, spec_.sha256());
+      SSCREG_TRY(points_->close());
+      points_.reset();
+      source = points_path_;
+      bytes = std::filesystem::file_size(source);
+    } else {
+      return invalid_argument("the upload carried a JobSpec but no file bytes or points");
+    }
+    // The drive must be readable and registrable before it is accepted.
+    auto reader = io::open_reader(source);
+    if (!reader.ok()) {
+      // Name the upload as the client knows it, not our blob path.
+      std::string m = reader.status().message();
+      for (std::size_t p; (p = m.find(source)) != std::string::npos;) m.replace(p, source.size(), "upload '" + spec_.name() + "'");
+      return invalid_argument("the uploaded drive is not readable: {}", m);
+    }
+    const auto& info = (*reader)->info();
+    if (!(info.attrs & cloud::kGpsTime)) return invalid_argument("the uploaded drive ({}) has no GPS time: registration needs it",
+                                                                 io::format_name(info.format));
+    if (info.point_count && *info.point_count > core_.limits.max_points)
+      return make_status(Code::kResourceExhausted, "the drive declares {} points, above the limit of {}", *info.point_count,
+                         core_.limits.max_points);
+    JobRecord j;
+    j.id = id_;
+    j.tenant = caller_.tenant;
+    j.name = spec_.name().empty() ? id_ : spec_.name();
+    j.options_json = options_json(spec_.options());
+    j.priority = spec_.options().priority();
+    j.source_path = source;
+    if (!spec_.trajectory_csv().empty()) j.trajectory_path = core_.blobs.job_dir(id_) + "/trajectory.csv";
+    j.created_at = unix_now();
+    j.upload_bytes = bytes;
+    SSCREG_TRY(core_.store.create(j));
+    core_.hub.publish(j);
+    core_.scheduler.notify();
+    to_proto(j, *response_);
+    return {};
+  }
+
+  ServiceCore& core_;
+  Caller caller_;
+  v1::Job* response_;
+  v1::SubmitRequest req_;
+  v1::JobSpec spec_;
+  std::string id_;
+  std::size_t messages_ = 0;
+  std::unique_ptr<UploadWriter> file_;
+  std::unique_ptr<io::PointWriter> points_;
+  std::string points_path_;
+  std::uint64_t point_count_ = 0;
+  Sha256 hash_;
+  bool holding_slot_ = false;
+  bool accepted_ = false;
+};
+
+}  // namespace
+
+grpc::ServerReadReactor<v1::SubmitRequest>* make_upload_reactor(ServiceCore& core, Caller caller, v1::Job* response) {
+  return new UploadReactor(core, std::move(caller), response);
+}
+
+}  // namespace sscreg::server
