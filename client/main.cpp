@@ -1,4 +1,4 @@
-// sscreg: the command line face of the pipeline (offline verbs) and, later, the client.
+// sscreg: the command line face of the pipeline (offline verbs) and the client of sscregd.
 #include <unistd.h>
 
 #include <cstdio>
@@ -23,7 +23,9 @@ int main(int argc, char** argv) {
   bool verbose = false;
   app.add_flag("-v,--verbose", verbose, "Debug logging on stderr");
   std::vector<Command> commands;
-  for (auto add : {add_info, add_convert, add_simulate, add_register, add_evaluate, add_align}) commands.push_back(add(app));
+  for (auto add : {add_info, add_convert, add_simulate, add_register, add_evaluate, add_align, add_submit, add_jobs, add_job,
+                   add_download, add_cancel, add_reference})
+    commands.push_back(add(app));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

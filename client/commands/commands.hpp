@@ -23,6 +23,13 @@ Command add_simulate(CLI::App& app);
 Command add_register(CLI::App& app);
 Command add_evaluate(CLI::App& app);
 Command add_align(CLI::App& app);
+// Remote verbs (sscregd).
+Command add_submit(CLI::App& app);
+Command add_jobs(CLI::App& app);
+Command add_job(CLI::App& app);
+Command add_download(CLI::App& app);
+Command add_cancel(CLI::App& app);
+Command add_reference(CLI::App& app);
 
 /// Prints "sscreg: <message>" on stderr.
 void print_error(const std::string& message);

@@ -1,0 +1,255 @@
+// The remote verbs: talk to sscregd. --server and --token default to $SSCREG_SERVER and
+// $SSCREG_TOKEN (tokens on the command line show up in process lists).
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+
+#include <google/protobuf/util/json_util.h>
+
+#include "client/commands/commands.hpp"
+#include "client/grpc_client.hpp"
+
+namespace sscreg::cli {
+
+namespace {
+
+struct Remote {
+  client::Connection conn;
+  bool json = false;
+};
+
+void add_connection(CLI::App* sub, Remote& r) {
+  if (const char* s = std::getenv("SSCREG_SERVER")) r.conn.address = s;
+  if (const char* t = std::getenv("SSCREG_TOKEN")) r.conn.token = t;
+  sub->add_option("--server", r.conn.address, "sscregd address host:port (default $SSCREG_SERVER or 127.0.0.1:50051)");
+  sub->add_option("--token", r.conn.token, "Bearer token (default $SSCREG_TOKEN)");
+  sub->add_option("--tls-ca", r.conn.tls_ca, "CA certificate (PEM): connect with TLS");
+}
+
+int fail(const Status& s) {
+  print_error(s.message().empty() ? code_name(s.code()) : std::string(code_name(s.code())) + ": " + s.message());
+  switch (s.code()) {
+    case Code::kInvalidArgument: return kBadInput;
+    case Code::kNotFound: return kBadInput;
+    default: return kFailure;
+  }
+}
+
+std::string to_json(const google::protobuf::Message& m) {
+  std::string out;
+  google::protobuf::util::JsonPrintOptions o;
+  o.add_whitespace = true;
+  o.always_print_primitive_fields = true;
+  (void)google::protobuf::util::MessageToJsonString(m, &out, o);
+  return out;
+}
+
+const char* state_name(v1::JobState s) {
+  switch (s) {
+    case v1::JOB_STATE_QUEUED: return "queued";
+    case v1::JOB_STATE_RUNNING: return "running";
+    case v1::JOB_STATE_SUCCEEDED: return "succeeded";
+    case v1::JOB_STATE_FAILED: return "failed";
+    case v1::JOB_STATE_CANCELLED: return "cancelled";
+    default: return "unknown";
+  }
+}
+
+void print_progress(const v1::Job& j) {
+  if (j.stage() == "fine" && j.fragments_total() > 0)
+    std::fprintf(stderr, "\r%-10s %-8s fragment %u/%u  %5.1f%%   ", state_name(j.state()), j.stage().c_str(), j.fragments_done(),
+                 j.fragments_total(), j.percent());
+  else
+    std::fprintf(stderr, "\r%-10s %-24s %5.1f%%   ", state_name(j.state()), j.stage().c_str(), j.percent());
+}
+
+int end_code(const v1::Job& j) {
+  if (j.state() == v1::JOB_STATE_SUCCEEDED) return kOk;
+  if (!j.error().empty()) print_error("job " + j.id() + " " + state_name(j.state()) + ": " + j.error());
+  return kFailure;
+}
+
+}  // namespace
+
+Command add_submit(CLI::App& app) {
+  auto* sub = app.add_subcommand("submit", "Upload a drive to sscregd and queue its registration (prints the job)");
+  struct Args {
+    Remote r;
+    client::SubmitArgs s;
+    std::string fragmentation = "ssc", coarse = "auto";
+    bool plain_gicp = false, wait = false;
+    int priority = 0;
+  };
+  auto a = std::make_shared<Args>();
+  add_connection(sub, a->r);
+  sub->add_option("file", a->s.file, "The drive (LAS with GPS time, or PLY/PCD/text with a gps_time column)")->required();
+  sub->add_option("--name", a->s.name, "A name for the job (default: the file name)");
+  sub->add_option("--trajectory", a->s.trajectory, "Trajectory CSV sent with the drive");
+  sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS")->capture_default_str();
+  sub->add_option("--coarse", a->coarse, "auto | always | off")->capture_default_str();
+  sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels");
+  sub->add_option("--priority", a->priority, "Higher runs first");
+  sub->add_flag("--wait", a->wait, "Follow the job until it ends; exit 0 only if it succeeded");
+  return {sub, [a]() -> int {
+            auto c = client::RemoteClient::connect(a->r.conn);
+            if (!c.ok()) return fail(c.status());
+            a->s.options.set_fragmentation(a->fragmentation);
+            a->s.options.set_coarse(a->coarse);
+            a->s.options.set_plain_gicp(a->plain_gicp);
+            a->s.options.set_priority(a->priority);
+            const bool tty = stderr_is_tty();
+            if (tty)
+              a->s.progress = [](std::uint64_t sent, std::uint64_t total) {
+                std::fprintf(stderr, "\rupload %5.1f%%   ", total ? 100.0 * static_cast<double>(sent) / static_cast<double>(total) : 100.0);
+              };
+            auto job = (*c)->submit(a->s);
+            if (tty) std::fprintf(stderr, "\n");
+            if (!job.ok()) return fail(job.status());
+            if (!a->wait) {
+              std::printf("%s\n", to_json(*job).c_str());
+              return kOk;
+            }
+            auto last = (*c)->watch(job->id(), [tty](const v1::Job& j) {
+              if (tty) print_progress(j);
+            });
+            if (tty) std::fprintf(stderr, "\n");
+            if (!last.ok()) return fail(last.status());
+            std::printf("%s\n", to_json(*last).c_str());
+            return end_code(*last);
+          }};
+}
+
+Command add_jobs(CLI::App& app) {
+  auto* sub = app.add_subcommand("jobs", "List jobs on sscregd (newest first)");
+  struct Args {
+    Remote r;
+    std::string state;
+    std::uint32_t limit = 50;
+  };
+  auto a = std::make_shared<Args>();
+  add_connection(sub, a->r);
+  sub->add_option("--state", a->state, "queued | running | succeeded | failed | cancelled");
+  sub->add_option("--limit", a->limit, "At most this many")->capture_default_str();
+  sub->add_flag("--json", a->r.json, "JSON instead of a table");
+  return {sub, [a]() -> int {
+            v1::JobState st = v1::JOB_STATE_UNSPECIFIED;
+            if (!a->state.empty()) {
+              std::string up = "JOB_STATE_";
+              for (char ch : a->state) up += static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+              if (!v1::JobState_Parse(up, &st)) {
+                print_error("--state must be queued, running, succeeded, failed or cancelled, got '" + a->state + "'");
+                return kUsage;
+              }
+            }
+            auto c = client::RemoteClient::connect(a->r.conn);
+            if (!c.ok()) return fail(c.status());
+            auto page = (*c)->list(st, a->limit, "");
+            if (!page.ok()) return fail(page.status());
+            if (a->r.json) {
+              std::printf("%s\n", to_json(*page).c_str());
+              return kOk;
+            }
+            std::printf("%-18s %-10s %-10s %-12s %6s  %s\n", "ID", "TENANT", "STATE", "STAGE", "%", "NAME");
+            for (const auto& j : page->jobs())
+              std::printf("%-18s %-10s %-10s %-12s %6.1f  %s\n", j.id().c_str(), j.tenant().c_str(), state_name(j.state()),
+                          j.stage().c_str(), j.percent(), j.name().c_str());
+            return kOk;
+          }};
+}
+
+Command add_job(CLI::App& app) {
+  auto* sub = app.add_subcommand("job", "Show one job on sscregd (JSON); --watch follows it to its end");
+  struct Args {
+    Remote r;
+    std::string id;
+    bool watch = false, report = false;
+  };
+  auto a = std::make_shared<Args>();
+  add_connection(sub, a->r);
+  sub->add_option("id", a->id, "Job id")->required();
+  sub->add_flag("--watch", a->watch, "Follow progress until the job ends");
+  sub->add_flag("--report", a->report, "Print the job's report.json instead");
+  return {sub, [a]() -> int {
+            auto c = client::RemoteClient::connect(a->r.conn);
+            if (!c.ok()) return fail(c.status());
+            if (a->report) {
+              auto r = (*c)->report(a->id);
+              if (!r.ok()) return fail(r.status());
+              std::printf("%s", r->json().c_str());
+              return kOk;
+            }
+            if (a->watch) {
+              const bool tty = stderr_is_tty();
+              auto last = (*c)->watch(a->id, [tty](const v1::Job& j) {
+                if (tty) print_progress(j);
+              });
+              if (tty) std::fprintf(stderr, "\n");
+              if (!last.ok()) return fail(last.status());
+              std::printf("%s\n", to_json(*last).c_str());
+              return end_code(*last);
+            }
+            auto j = (*c)->get(a->id);
+            if (!j.ok()) return fail(j.status());
+            std::printf("%s\n", to_json(*j).c_str());
+            return kOk;
+          }};
+}
+
+Command add_download(CLI::App& app) {
+  auto* sub = app.add_subcommand("download", "Fetch a finished job's registered.las and report.json into a directory");
+  struct Args {
+    Remote r;
+    std::string id, out;
+  };
+  auto a = std::make_shared<Args>();
+  add_connection(sub, a->r);
+  sub->add_option("id", a->id, "Job id")->required();
+  sub->add_option("--out", a->out, "Output directory")->required();
+  return {sub, [a]() -> int {
+            auto c = client::RemoteClient::connect(a->r.conn);
+            if (!c.ok()) return fail(c.status());
+            std::error_code ec;
+            std::filesystem::create_directories(a->out, ec);
+            for (const char* art : {"report.json", "registered.las"}) {
+              const Status s = (*c)->download(a->id, art, a->out + "/" + art);
+              if (!s.ok()) return fail(s);
+            }
+            std::fprintf(stderr, "sscreg: %s/report.json and %s/registered.las\n", a->out.c_str(), a->out.c_str());
+            return kOk;
+          }};
+}
+
+Command add_cancel(CLI::App& app) {
+  auto* sub = app.add_subcommand("cancel", "Cancel a job on sscregd");
+  struct Args {
+    Remote r;
+    std::string id;
+  };
+  auto a = std::make_shared<Args>();
+  add_connection(sub, a->r);
+  sub->add_option("id", a->id, "Job id")->required();
+  return {sub, [a]() -> int {
+            auto c = client::RemoteClient::connect(a->r.conn);
+            if (!c.ok()) return fail(c.status());
+            auto j = (*c)->cancel(a->id);
+            if (!j.ok()) return fail(j.status());
+            std::printf("%s\n", to_json(*j).c_str());
+            return kOk;
+          }};
+}
+
+Command add_reference(CLI::App& app) {
+  auto* sub = app.add_subcommand("reference", "Show the reference sscregd has loaded");
+  auto a = std::make_shared<Remote>();
+  add_connection(sub, *a);
+  return {sub, [a]() -> int {
+            auto c = client::RemoteClient::connect(a->conn);
+            if (!c.ok()) return fail(c.status());
+            auto r = (*c)->reference();
+            if (!r.ok()) return fail(r.status());
+            std::printf("%s\n", to_json(*r).c_str());
+            return kOk;
+          }};
+}
+
+}  // namespace sscreg::cli

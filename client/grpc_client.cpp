@@ -1,0 +1,202 @@
+#include "client/grpc_client.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <grpcpp/grpcpp.h>
+#include <openssl/evp.h>
+
+namespace sscreg::client {
+
+namespace {
+Status from_grpc(const grpc::Status& s) {
+  if (s.ok()) return {};
+  return Status(static_cast<Code>(static_cast<int>(s.error_code())), s.error_message());
+}
+}  // namespace
+
+Result<std::string> sha256_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return not_found("{}: cannot read", path);
+  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
+  EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
+  std::vector<char> buf(1 << 20);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    EVP_DigestUpdate(ctx, buf.data(), static_cast<std::size_t>(in.gcount()));
+  }
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_DigestFinal_ex(ctx, md, &len);
+  EVP_MD_CTX_free(ctx);
+  std::string hex;
+  for (unsigned int i = 0; i < len; ++i) hex += fmt::format("{:02x}", md[i]);
+  return hex;
+}
+
+Result<std::unique_ptr<RemoteClient>> RemoteClient::connect(const Connection& c) {
+  std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
+  if (!c.tls_ca.empty()) {
+    std::ifstream in(c.tls_ca);
+    if (!in) return not_found("{}: cannot read the CA certificate", c.tls_ca);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    grpc::SslCredentialsOptions o;
+    o.pem_root_certs = ss.str();
+    creds = grpc::SslCredentials(o);
+  }
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(8 << 20);
+  auto client = std::make_unique<RemoteClient>();
+  client->conn_ = c;
+  client->stub_ = v1::Registration::NewStub(grpc::CreateCustomChannel(c.address, creds, args));
+  return client;
+}
+
+void RemoteClient::prepare(grpc::ClientContext& ctx, bool unary) const {
+  if (!conn_.token.empty()) ctx.AddMetadata("authorization", "Bearer " + conn_.token);
+  if (unary && conn_.deadline_s > 0)
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(static_cast<long>(conn_.deadline_s * 1000)));
+}
+
+Result<v1::Job> RemoteClient::submit(const SubmitArgs& a) {
+  SSCREG_ASSIGN_OR_RETURN(std::string sha, sha256_file(a.file));
+  std::error_code ec;
+  const std::uint64_t size = std::filesystem::file_size(a.file, ec);
+  if (ec) return not_found("{}: {}", a.file, ec.message());
+  v1::SubmitRequest first;
+  auto* spec = first.mutable_spec();
+  spec->set_name(a.name.empty() ? std::filesystem::path(a.file).filename().string() : a.name);
+  *spec->mutable_options() = a.options;
+  spec->set_expected_size(size);
+  spec->set_sha256(sha);
+  if (!a.trajectory.empty()) {
+    std::ifstream t(a.trajectory, std::ios::binary);
+    if (!t) return not_found("{}: cannot read the trajectory", a.trajectory);
+    std::stringstream ss;
+    ss << t.rdbuf();
+    spec->set_trajectory_csv(ss.str());
+  }
+  grpc::ClientContext ctx;
+  prepare(ctx, false);
+  v1::Job job;
+  auto writer = stub_->Submit(&ctx, &job);
+  bool ok = writer->Write(first);
+  std::ifstream in(a.file, std::ios::binary);
+  std::uint64_t sent = 0;
+  v1::SubmitRequest chunk;
+  while (ok && in) {
+    std::string* buf = chunk.mutable_chunk();
+    buf->resize(1 << 20);
+    in.read(buf->data(), static_cast<std::streamsize>(buf->size()));
+    buf->resize(static_cast<std::size_t>(in.gcount()));
+    if (buf->empty()) break;
+    ok = writer->Write(chunk);  // false: the server ended the call (its status says why)
+    sent += buf->size();
+    if (a.progress) a.progress(sent, size);
+  }
+  writer->WritesDone();
+  SSCREG_TRY(from_grpc(writer->Finish()));
+  return job;
+}
+
+Result<v1::Job> RemoteClient::get(const std::string& id) {
+  grpc::ClientContext ctx;
+  prepare(ctx, true);
+  v1::GetJobRequest r;
+  r.set_id(id);
+  v1::Job j;
+  SSCREG_TRY(from_grpc(stub_->GetJob(&ctx, r, &j)));
+  return j;
+}
+
+Result<v1::ListJobsResponse> RemoteClient::list(v1::JobState state, std::uint32_t page_size, const std::string& page_token) {
+  grpc::ClientContext ctx;
+  prepare(ctx, true);
+  v1::ListJobsRequest r;
+  r.set_state(state);
+  r.set_page_size(page_size);
+  r.set_page_token(page_token);
+  v1::ListJobsResponse out;
+  SSCREG_TRY(from_grpc(stub_->ListJobs(&ctx, r, &out)));
+  return out;
+}
+
+Result<v1::Job> RemoteClient::watch(const std::string& id, const std::function<void(const v1::Job&)>& on_event) {
+  grpc::ClientContext ctx;
+  prepare(ctx, false);
+  v1::WatchJobRequest r;
+  r.set_id(id);
+  auto reader = stub_->WatchJob(&ctx, r);
+  v1::JobEvent e;
+  v1::Job last;
+  while (reader->Read(&e)) {
+    last = e.job();
+    if (on_event) on_event(last);
+  }
+  SSCREG_TRY(from_grpc(reader->Finish()));
+  return last;
+}
+
+Result<v1::Report> RemoteClient::report(const std::string& id) {
+  grpc::ClientContext ctx;
+  prepare(ctx, true);
+  v1::GetReportRequest r;
+  r.set_id(id);
+  v1::Report out;
+  SSCREG_TRY(from_grpc(stub_->GetReport(&ctx, r, &out)));
+  return out;
+}
+
+Status RemoteClient::download(const std::string& id, const std::string& artifact, const std::string& out_path) {
+  grpc::ClientContext ctx;
+  prepare(ctx, false);
+  v1::DownloadRequest r;
+  r.set_id(id);
+  r.set_artifact(artifact);
+  auto reader = stub_->Download(&ctx, r);
+  const std::string tmp = out_path + ".part";
+  std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+  if (!out) return make_status(Code::kPermissionDenied, "{}: cannot write", tmp);
+  v1::DownloadChunk c;
+  std::uint64_t total = 0, got = 0;
+  bool first = true;
+  while (reader->Read(&c)) {
+    if (first) total = c.total_size();
+    first = false;
+    out.write(c.data().data(), static_cast<std::streamsize>(c.data().size()));
+    got += c.data().size();
+  }
+  out.close();
+  const Status s = from_grpc(reader->Finish());
+  if (!s.ok() || got != total || !out) {
+    std::remove(tmp.c_str());
+    if (!s.ok()) return s;
+    return make_status(Code::kDataLoss, "{}: received {} of {} bytes", artifact, got, total);
+  }
+  if (std::rename(tmp.c_str(), out_path.c_str()) != 0) return make_status(Code::kInternal, "{}: cannot rename into place", out_path);
+  return {};
+}
+
+Result<v1::Job> RemoteClient::cancel(const std::string& id) {
+  grpc::ClientContext ctx;
+  prepare(ctx, true);
+  v1::CancelJobRequest r;
+  r.set_id(id);
+  v1::Job j;
+  SSCREG_TRY(from_grpc(stub_->CancelJob(&ctx, r, &j)));
+  return j;
+}
+
+Result<v1::ReferenceInfo> RemoteClient::reference() {
+  grpc::ClientContext ctx;
+  prepare(ctx, true);
+  v1::GetReferenceRequest r;
+  v1::ReferenceInfo out;
+  SSCREG_TRY(from_grpc(stub_->GetReference(&ctx, r, &out)));
+  return out;
+}
+
+}  // namespace sscreg::client

@@ -1,0 +1,58 @@
+#pragma once
+/// \file The client side of sscreg.v1.Registration, used by the CLI's remote verbs and the
+/// integration tests: uploads stream a file in 1 MiB chunks after a JobSpec with its size
+/// and SHA-256; errors come back as core Status values with the server's message.
+
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "core/base/status.hpp"
+#include "sscreg/v1/registration.grpc.pb.h"
+
+namespace sscreg::client {
+
+struct Connection {
+  std::string address = "127.0.0.1:50051";
+  std::string token;    ///< bearer token ("" without auth)
+  std::string tls_ca;   ///< PEM file of the CA: TLS on when set
+  double deadline_s = 0;  ///< per unary call (0: none)
+};
+
+struct SubmitArgs {
+  std::string file;
+  std::string name;
+  std::string trajectory;  ///< optional trajectory CSV
+  v1::JobOptions options;
+  /// Upload progress: (bytes sent, total).
+  std::function<void(std::uint64_t, std::uint64_t)> progress;
+};
+
+/// Threading: one call at a time per instance.
+class RemoteClient {
+ public:
+  static Result<std::unique_ptr<RemoteClient>> connect(const Connection& c);
+
+  Result<v1::Job> submit(const SubmitArgs& a);
+  Result<v1::Job> get(const std::string& id);
+  Result<v1::ListJobsResponse> list(v1::JobState state, std::uint32_t page_size, const std::string& page_token);
+  /// Calls `on_event` for every event until the job ends; returns the last job.
+  Result<v1::Job> watch(const std::string& id, const std::function<void(const v1::Job&)>& on_event);
+  Result<v1::Report> report(const std::string& id);
+  /// Streams an artefact to `out_path` (written to a temporary, renamed when complete).
+  Status download(const std::string& id, const std::string& artifact, const std::string& out_path);
+  Result<v1::Job> cancel(const std::string& id);
+  Result<v1::ReferenceInfo> reference();
+
+  v1::Registration::Stub& stub() { return *stub_; }
+
+ private:
+  void prepare(grpc::ClientContext& ctx, bool unary) const;
+  Connection conn_;
+  std::unique_ptr<v1::Registration::Stub> stub_;
+};
+
+/// The SHA-256 of a file, lower-case hex.
+Result<std::string> sha256_file(const std::string& path);
+
+}  // namespace sscreg::client
