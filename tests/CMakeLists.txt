@@ -36,9 +36,14 @@ sscreg_add_test(fragment unit/fragment/ssc_test.cpp unit/fragment/fragmenter_tes
 sscreg_add_test(sim unit/sim/sim_test.cpp)
 
 # End to end: the binaries as users run them.
-sscreg_add_test(e2e e2e/cli_test.cpp e2e/register_test.cpp e2e/align_test.cpp)
-target_compile_definitions(test_e2e PRIVATE SSCREG_CLI="$<TARGET_FILE:sscreg>")
-add_dependencies(test_e2e sscreg)
+sscreg_add_test(e2e e2e/cli_test.cpp e2e/register_test.cpp e2e/align_test.cpp e2e/daemon_test.cpp)
+target_link_libraries(test_e2e PRIVATE sscreg_client)
+target_compile_definitions(test_e2e PRIVATE SSCREG_CLI="$<TARGET_FILE:sscreg>" SSCREGD="$<TARGET_FILE:sscregd>")
+add_dependencies(test_e2e sscreg sscregd)
+
+# The daemon in-process on loopback, through the real client code.
+sscreg_add_test(integration integration/server_test.cpp)
+target_link_libraries(test_integration PRIVATE sscreg_server sscreg_client)
 
 # libFuzzer targets (clang): cmake -DSSCREG_BUILD_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++; see tests/fuzz/README.md.
 if(SSCREG_BUILD_FUZZ)

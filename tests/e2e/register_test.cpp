@@ -20,7 +20,7 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim"), out = tmp.path("out");
   ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 4), sim_dir).ok());
-  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out};
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out, {}};
   pipeline::RegisterOptions opts;
   opts.fragmenter.max_duration_s = 20.0;  // the tiny street is short: several fragments still
   auto rep = pipeline::register_drive(in, opts);
@@ -79,7 +79,7 @@ TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
   auto cfg = *sim::preset("tiny", 5);
   cfg.global_offset = true;
   ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
-  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out")};
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
   pipeline::RegisterOptions opts;
   opts.fragmenter.max_duration_s = 20.0;
   auto rep = pipeline::register_drive(in, opts);
@@ -108,7 +108,7 @@ TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
 TEST(Register, BadInputsAreNamed) {
   test::TempDir tmp;
   test::write_file(tmp.path("bad.las"), "not a las file at all");
-  pipeline::RegisterInput in{tmp.path("bad.las"), {tmp.path("bad.las")}, "", tmp.path("out")};
+  pipeline::RegisterInput in{tmp.path("bad.las"), {tmp.path("bad.las")}, "", tmp.path("out"), {}};
   auto r = pipeline::register_drive(in);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("bad.las"), std::string::npos);

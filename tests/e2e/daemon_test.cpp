@@ -1,0 +1,155 @@
+// sscregd as a process: SIGKILL mid-job loses nothing accepted and the job runs again after
+// a restart; SIGTERM drains (the running job finishes); unsafe settings are refused.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "client/grpc_client.hpp"
+#include "core/sim/urban_drive.hpp"
+#include "tests/support/test_support.hpp"
+
+namespace sscreg {
+namespace {
+
+// A daemon child process, killed when the guard goes (tests stop their servers themselves).
+class DaemonProcess {
+ public:
+  DaemonProcess(const std::string& data_dir, const std::string& reference, const std::string& port_file) {
+    std::filesystem::remove(port_file);
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      const std::string log = data_dir + ".log";
+      std::FILE* f = std::freopen(log.c_str(), "a", stderr);
+      (void)f;
+      ::execl(SSCREGD, SSCREGD, "--listen", "127.0.0.1:0", "--data-dir", data_dir.c_str(), "--reference", reference.c_str(),
+              "--port-file", port_file.c_str(), "--threads", "2", static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    for (int i = 0; i < 500 && !std::filesystem::exists(port_file); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    std::ifstream(port_file) >> port_;
+  }
+  ~DaemonProcess() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  int port() const { return port_; }
+  /// Sends `sig` and waits for the exit; returns the exit status (or -signal).
+  int stop(int sig) {
+    ::kill(pid_, sig);
+    int st = 0;
+    ::waitpid(pid_, &st, 0);
+    pid_ = -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -WTERMSIG(st);
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int port_ = 0;
+};
+
+std::unique_ptr<client::RemoteClient> connect(int port) {
+  client::Connection c;
+  c.address = "127.0.0.1:" + std::to_string(port);
+  c.deadline_s = 30;
+  return std::move(client::RemoteClient::connect(c)).value();
+}
+
+v1::Job wait_for_stage(client::RemoteClient& c, const std::string& id, const std::string& stage) {
+  v1::Job j;
+  for (int i = 0; i < 2000; ++i) {
+    auto r = c.get(id);
+    if (r.ok()) j = *r;
+    if (j.stage() == stage || (j.state() != v1::JOB_STATE_QUEUED && j.state() != v1::JOB_STATE_RUNNING)) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return j;
+}
+
+class Daemon : public ::testing::Test {
+ protected:
+  void SetUp() override { ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 4), tmp_.path("sim")).ok()); }
+  client::SubmitArgs drive() {
+    client::SubmitArgs a;
+    a.file = tmp_.path("sim") + "/source.las";
+    a.trajectory = tmp_.path("sim") + "/trajectory.csv";
+    return a;
+  }
+  test::TempDir tmp_;
+};
+
+TEST_F(Daemon, SigkillMidJobLosesNothingAndTheJobRunsAgain) {
+  const std::string data = tmp_.path("data"), ref = tmp_.path("sim") + "/reference.las", pf = tmp_.path("port");
+  std::string done_id, killed_id;
+  {
+    DaemonProcess d(data, ref, pf);
+    ASSERT_GT(d.port(), 0);
+    auto c = connect(d.port());
+    auto first = c->submit(drive());
+    ASSERT_TRUE(first.ok()) << first.status().to_string();
+    ASSERT_EQ(c->watch(first->id(), {})->state(), v1::JOB_STATE_SUCCEEDED);
+    done_id = first->id();
+    auto second = c->submit(drive());
+    ASSERT_TRUE(second.ok());
+    killed_id = second->id();
+    const v1::Job mid = wait_for_stage(*c, killed_id, "fine");
+    ASSERT_EQ(mid.state(), v1::JOB_STATE_RUNNING);
+    EXPECT_EQ(d.stop(SIGKILL), -SIGKILL);
+  }
+  DaemonProcess d(data, ref, pf);
+  auto c = connect(d.port());
+  auto done = c->get(done_id);
+  ASSERT_TRUE(done.ok()) << done.status().to_string();
+  EXPECT_EQ(done->state(), v1::JOB_STATE_SUCCEEDED);
+  EXPECT_TRUE(c->download(done_id, "registered.las", tmp_.path("first.las")).ok());
+  auto again = c->watch(killed_id, {});
+  ASSERT_TRUE(again.ok()) << again.status().to_string();
+  EXPECT_EQ(again->state(), v1::JOB_STATE_SUCCEEDED) << again->error();
+  EXPECT_EQ(again->attempts(), 2u);
+  EXPECT_TRUE(c->report(killed_id).ok());
+}
+
+TEST_F(Daemon, SigtermDrainsTheRunningJob) {
+  DaemonProcess d(tmp_.path("data"), tmp_.path("sim") + "/reference.las", tmp_.path("port"));
+  auto c = connect(d.port());
+  auto job = c->submit(drive());
+  ASSERT_TRUE(job.ok());
+  ASSERT_EQ(wait_for_stage(*c, job->id(), "fine").state(), v1::JOB_STATE_RUNNING);
+  EXPECT_EQ(d.stop(SIGTERM), 0);
+  // Finished within the drain period: the next daemon has it as succeeded.
+  DaemonProcess d2(tmp_.path("data"), tmp_.path("sim") + "/reference.las", tmp_.path("port"));
+  auto c2 = connect(d2.port());
+  auto j = c2->get(job->id());
+  ASSERT_TRUE(j.ok());
+  EXPECT_EQ(j->state(), v1::JOB_STATE_SUCCEEDED);
+  EXPECT_EQ(j->attempts(), 1u);
+}
+
+TEST(DaemonConfig, RefusesANonLoopbackAddressWithoutTokens) {
+  test::TempDir tmp;
+  const std::string cmd = std::string(SSCREGD) + " --listen 0.0.0.0:0 --reference x.las --data-dir " + tmp.path("d") + " 2> " +
+                          tmp.path("err");
+  const int st = std::system(cmd.c_str());
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 2);
+  EXPECT_NE(test::read_file(tmp.path("err")).find("no tokens file"), std::string::npos) << test::read_file(tmp.path("err"));
+}
+
+TEST(DaemonConfig, UnknownConfigKeysAreErrors) {
+  test::TempDir tmp;
+  test::write_file(tmp.path("c.yaml"), "listen: 127.0.0.1:0\nworkerz: 3\n");
+  const std::string cmd = std::string(SSCREGD) + " --config " + tmp.path("c.yaml") + " 2> " + tmp.path("err");
+  const int st = std::system(cmd.c_str());
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 2);
+  EXPECT_NE(test::read_file(tmp.path("err")).find("unknown key 'workerz' (line 2)"), std::string::npos) << test::read_file(tmp.path("err"));
+}
+
+}  // namespace
+}  // namespace sscreg

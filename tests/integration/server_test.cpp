@@ -1,0 +1,328 @@
+// sscregd in-process on 127.0.0.1:0, driven through the real client code: the whole job
+// flow, bad uploads, tenants and roles, limits, cancellation, paging, persistence across
+// restarts and re-runs of interrupted jobs.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "client/grpc_client.hpp"
+#include "core/io/point_io.hpp"
+#include "core/sim/urban_drive.hpp"
+#include "server/blob/dir_blob_store.hpp"
+#include "server/daemon.hpp"
+#include "tests/support/test_support.hpp"
+
+namespace sscreg {
+namespace {
+
+using server::Daemon;
+using server::ServerOptions;
+
+// One tiny simulated drive for the whole suite.
+class Server : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    sim_ = new test::TempDir();
+    auto cfg = *sim::preset("tiny", 4);
+    ASSERT_TRUE(sim::write_drive(cfg, sim_->path("sim")).ok());
+  }
+  static void TearDownTestSuite() {
+    delete sim_;
+    sim_ = nullptr;
+  }
+  static std::string sim(const std::string& f) { return sim_->path("sim") + "/" + f; }
+
+  // Tokens: tenant a (submitter), tenant b (submitter), dash (viewer).
+  std::string write_tokens() {
+    const std::string path = tmp_.path("tokens");
+    std::ofstream(path) << "# tenant role sha256\n"
+                        << "a submitter " << server::Sha256::of("token-a") << "\n"
+                        << "b submitter " << server::Sha256::of("token-b") << "\n"
+                        << "dash viewer " << server::Sha256::of("token-view") << "\n";
+    return path;
+  }
+
+  std::unique_ptr<Daemon> start(ServerOptions o = {}) {
+    o.listen = "127.0.0.1:0";
+    if (o.data_dir == ServerOptions{}.data_dir) o.data_dir = tmp_.path("data");
+    o.references = {sim("reference.las")};
+    if (o.threads == 0) o.threads = 2;
+    auto d = Daemon::start(o);
+    EXPECT_TRUE(d.ok()) << d.status().to_string();
+    if (!d.ok()) return nullptr;
+    EXPECT_TRUE((*d)->wait_reference().ok());
+    return std::move(*d);
+  }
+
+  std::unique_ptr<client::RemoteClient> connect(const Daemon& d, const std::string& token = "") {
+    client::Connection c;
+    c.address = "127.0.0.1:" + std::to_string(d.port());
+    c.token = token;
+    c.deadline_s = 30;
+    auto r = client::RemoteClient::connect(c);
+    EXPECT_TRUE(r.ok());
+    return r.ok() ? std::move(r).value() : nullptr;
+  }
+
+  client::SubmitArgs drive(const std::string& name = "tiny") {
+    client::SubmitArgs a;
+    a.file = sim("source.las");
+    a.trajectory = sim("trajectory.csv");
+    a.name = name;
+    return a;
+  }
+
+  v1::Job wait_end(client::RemoteClient& c, const std::string& id) {
+    auto last = c.watch(id, {});
+    EXPECT_TRUE(last.ok()) << last.status().to_string();
+    return last.ok() ? *last : v1::Job{};
+  }
+
+  static test::TempDir* sim_;
+  test::TempDir tmp_;
+};
+test::TempDir* Server::sim_ = nullptr;
+
+TEST_F(Server, SubmitWatchReportDownload) {
+  auto d = start();
+  auto c = connect(*d);
+  auto job = c->submit(drive());
+  ASSERT_TRUE(job.ok()) << job.status().to_string();
+  EXPECT_EQ(job->state(), v1::JOB_STATE_QUEUED);
+  EXPECT_EQ(job->tenant(), "local");
+  std::vector<v1::Job> events;
+  auto last = c->watch(job->id(), [&](const v1::Job& j) { events.push_back(j); });
+  ASSERT_TRUE(last.ok()) << last.status().to_string();
+  EXPECT_EQ(last->state(), v1::JOB_STATE_SUCCEEDED) << last->error();
+  EXPECT_EQ(last->percent(), 100.0);
+  EXPECT_EQ(last->attempts(), 1u);
+  EXPECT_GT(last->stage_seconds().at("total_s"), 0.0);
+  ASSERT_GE(events.size(), 3u) << "progress events, not just the end";
+  for (std::size_t i = 1; i < events.size(); ++i) EXPECT_GE(events[i].state(), events[i - 1].state()) << "states only move forward";
+
+  auto rep = c->report(job->id());
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  EXPECT_GE(rep->fragments(), 1u);
+  EXPECT_EQ(rep->fragment_size(), static_cast<int>(rep->fragments()));
+  EXPECT_EQ(rep->fragment(0).transform_size(), 16);
+  EXPECT_NE(rep->json().find("sscreg.report/1"), std::string::npos);
+
+  ASSERT_TRUE(c->download(job->id(), "registered.las", tmp_.path("registered.las")).ok());
+  auto src = io::read_cloud(sim("source.las"));
+  auto reg = io::read_cloud(tmp_.path("registered.las"));
+  ASSERT_TRUE(src.ok() && reg.ok());
+  EXPECT_EQ(reg->size(), src->size());
+  EXPECT_EQ(rep->source_points(), src->size());
+
+  auto ref = c->reference();
+  ASSERT_TRUE(ref.ok());
+  EXPECT_GT(ref->working_points(), 1000u);
+  EXPECT_EQ(ref->bounds_size(), 6);
+}
+
+TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
+  auto d = start();
+  auto c = connect(*d);
+  // A checksum that does not match the bytes.
+  {
+    v1::SubmitRequest spec;
+    spec.mutable_spec()->set_expected_size(4);
+    spec.mutable_spec()->set_sha256(std::string(64, 'a'));
+    v1::SubmitRequest chunk;
+    chunk.set_chunk("LASF");
+    grpc::ClientContext ctx;
+    v1::Job j;
+    auto w = c->stub().Submit(&ctx, &j);
+    w->Write(spec);
+    w->Write(chunk);
+    w->WritesDone();
+    const grpc::Status s = w->Finish();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(s.error_message().find("checksum mismatch"), std::string::npos) << s.error_message();
+  }
+  // Chunks before a spec.
+  {
+    v1::SubmitRequest chunk;
+    chunk.set_chunk("LASF");
+    grpc::ClientContext ctx;
+    v1::Job j;
+    auto w = c->stub().Submit(&ctx, &j);
+    w->Write(chunk);
+    w->WritesDone();
+    const grpc::Status s = w->Finish();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(s.error_message().find("first message of Submit must be a JobSpec"), std::string::npos) << s.error_message();
+  }
+  // A truncated LAS file (right checksum): named by the upload's name, with the offset.
+  {
+    const std::string bytes = test::read_file(sim("source.las")).substr(0, 100);
+    test::write_file(tmp_.path("cut.las"), bytes);
+    client::SubmitArgs a;
+    a.file = tmp_.path("cut.las");
+    a.name = "cut.las";
+    auto r = c->submit(a);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    EXPECT_NE(r.status().message().find("upload 'cut.las'"), std::string::npos) << r.status().message();
+    EXPECT_NE(r.status().message().find("header"), std::string::npos) << r.status().message();
+  }
+  // A cloud without GPS time.
+  {
+    auto full = io::read_cloud(sim("reference.las"));
+    ASSERT_TRUE(full.ok());
+    cloud::Cloud cloud;
+    cloud.origin = full->origin;
+    cloud.resize(0, cloud::kNone);
+    cloud.xyz = full->xyz;
+    ASSERT_TRUE(io::write_cloud(tmp_.path("nogps.ply"), cloud).ok());
+    client::SubmitArgs a;
+    a.file = tmp_.path("nogps.ply");
+    auto r = c->submit(a);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.status().message().find("no GPS time"), std::string::npos) << r.status().message();
+  }
+  // Bad options.
+  {
+    auto a = drive();
+    a.options.set_fragmentation("fixed:abc");
+    auto r = c->submit(a);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.status().message().find("JobSpec.options"), std::string::npos) << r.status().message();
+  }
+  // Nothing rejected became a job, nothing was left on disk, and the daemon still works.
+  auto list = c->list(v1::JOB_STATE_UNSPECIFIED, 50, "");
+  ASSERT_TRUE(list.ok());
+  EXPECT_EQ(list->jobs_size(), 0);
+  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/jobs"));
+  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
+  auto good = c->submit(drive());
+  ASSERT_TRUE(good.ok()) << good.status().to_string();
+  EXPECT_EQ(wait_end(*c, good->id()).state(), v1::JOB_STATE_SUCCEEDED);
+}
+
+TEST_F(Server, TenantsSeeOnlyTheirJobsAndRolesAreEnforced) {
+  ServerOptions o;
+  o.tokens_file = write_tokens();
+  auto d = start(o);
+  auto a = connect(*d, "token-a"), b = connect(*d, "token-b"), view = connect(*d, "token-view");
+  auto none = connect(*d), wrong = connect(*d, "nope");
+  auto job = a->submit(drive());
+  ASSERT_TRUE(job.ok()) << job.status().to_string();
+  EXPECT_EQ(job->tenant(), "a");
+  // Another tenant: as if the job did not exist.
+  auto other = b->get(job->id());
+  EXPECT_EQ(other.status().code(), Code::kNotFound);
+  EXPECT_EQ(b->cancel(job->id()).status().code(), Code::kNotFound);
+  EXPECT_EQ(b->list(v1::JOB_STATE_UNSPECIFIED, 50, "")->jobs_size(), 0);
+  // The viewer sees every tenant, read-only.
+  EXPECT_TRUE(view->get(job->id()).ok());
+  EXPECT_EQ(view->list(v1::JOB_STATE_UNSPECIFIED, 50, "")->jobs_size(), 1);
+  EXPECT_EQ(view->submit(drive()).status().code(), Code::kPermissionDenied);
+  EXPECT_EQ(view->cancel(job->id()).status().code(), Code::kPermissionDenied);
+  // No token, unknown token.
+  EXPECT_EQ(none->get(job->id()).status().code(), Code::kUnauthenticated);
+  EXPECT_EQ(wrong->list(v1::JOB_STATE_UNSPECIFIED, 50, "").status().code(), Code::kUnauthenticated);
+  EXPECT_EQ(wait_end(*a, job->id()).state(), v1::JOB_STATE_SUCCEEDED);
+}
+
+TEST_F(Server, TenantLimitsAreResourceExhausted) {
+  ServerOptions o;
+  o.limits.max_active_jobs = 1;
+  auto d = start(o);
+  auto c = connect(*d);
+  auto first = c->submit(drive());
+  ASSERT_TRUE(first.ok());
+  auto second = c->submit(drive());  // the first is still queued or running (~2 s)
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().code(), Code::kResourceExhausted);
+  EXPECT_NE(second.status().message().find("limit 1"), std::string::npos) << second.status().message();
+  wait_end(*c, first->id());
+  ServerOptions small;
+  small.data_dir = tmp_.path("data2");
+  small.limits.max_upload_bytes = 1000;
+  auto d2 = start(small);
+  auto c2 = connect(*d2);
+  auto big = c2->submit(drive());
+  EXPECT_EQ(big.status().code(), Code::kResourceExhausted);
+  EXPECT_NE(big.status().message().find("upload limit"), std::string::npos) << big.status().message();
+}
+
+TEST_F(Server, CancelStopsQueuedAndRunningJobs) {
+  auto d = start();
+  auto c = connect(*d);
+  auto running = c->submit(drive("runs"));
+  auto queued = c->submit(drive("waits"));  // one worker: this one waits
+  ASSERT_TRUE(running.ok() && queued.ok());
+  auto cq = c->cancel(queued->id());
+  ASSERT_TRUE(cq.ok());
+  EXPECT_EQ(cq->state(), v1::JOB_STATE_CANCELLED);
+  // Cancel the first once it runs.
+  for (int i = 0; i < 200; ++i) {
+    if (c->get(running->id())->state() == v1::JOB_STATE_RUNNING) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_TRUE(c->cancel(running->id()).ok());
+  const v1::Job end = wait_end(*c, running->id());
+  EXPECT_EQ(end.state(), v1::JOB_STATE_CANCELLED) << end.error();
+  EXPECT_EQ(c->get(queued->id())->state(), v1::JOB_STATE_CANCELLED);
+  EXPECT_EQ(c->report(running->id()).status().code(), Code::kFailedPrecondition);
+}
+
+TEST_F(Server, ListJobsPagesNewestFirst) {
+  ServerOptions o;
+  auto d = start(o);
+  auto c = connect(*d);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 3; ++i) {
+    auto j = c->submit(drive("job" + std::to_string(i)));
+    ASSERT_TRUE(j.ok());
+    ids.push_back(j->id());
+    ASSERT_TRUE(c->cancel(j->id()).ok());  // keep the test short
+  }
+  auto p1 = c->list(v1::JOB_STATE_UNSPECIFIED, 2, "");
+  ASSERT_TRUE(p1.ok());
+  ASSERT_EQ(p1->jobs_size(), 2);
+  EXPECT_EQ(p1->jobs(0).id(), ids[2]);
+  EXPECT_EQ(p1->jobs(1).id(), ids[1]);
+  ASSERT_FALSE(p1->next_page_token().empty());
+  auto p2 = c->list(v1::JOB_STATE_UNSPECIFIED, 2, p1->next_page_token());
+  ASSERT_TRUE(p2.ok());
+  ASSERT_EQ(p2->jobs_size(), 1);
+  EXPECT_EQ(p2->jobs(0).id(), ids[0]);
+  EXPECT_TRUE(p2->next_page_token().empty());
+  EXPECT_EQ(c->list(v1::JOB_STATE_UNSPECIFIED, 2, "garbage").status().code(), Code::kInvalidArgument);
+}
+
+TEST_F(Server, ResultsSurviveARestartAndAnInterruptedJobRunsAgain) {
+  std::string done_id, interrupted_id;
+  {
+    auto d = start();
+    auto c = connect(*d);
+    auto j = c->submit(drive("first"));
+    ASSERT_TRUE(j.ok());
+    ASSERT_EQ(wait_end(*c, j->id()).state(), v1::JOB_STATE_SUCCEEDED);
+    done_id = j->id();
+    auto k = c->submit(drive("second"));
+    ASSERT_TRUE(k.ok());
+    interrupted_id = k->id();
+    for (int i = 0; i < 500 && c->get(k->id())->stage() != "fine"; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    d->shutdown(0.0);  // no grace: the running job is stopped and re-queued
+  }
+  // A partial upload left behind is removed at start.
+  test::write_file(tmp_.path("data") + "/blobs/uploads/dead.source.las.part", "LASF");
+  auto d = start();
+  auto c = connect(*d);
+  EXPECT_FALSE(std::filesystem::exists(tmp_.path("data") + "/blobs/uploads/dead.source.las.part"));
+  auto done = c->get(done_id);
+  ASSERT_TRUE(done.ok());
+  EXPECT_EQ(done->state(), v1::JOB_STATE_SUCCEEDED);
+  EXPECT_TRUE(c->download(done_id, "report.json", tmp_.path("report.json")).ok());
+  const v1::Job again = wait_end(*c, interrupted_id);
+  EXPECT_EQ(again.state(), v1::JOB_STATE_SUCCEEDED) << again.error();
+  EXPECT_EQ(again.attempts(), 2u);
+}
+
+}  // namespace
+}  // namespace sscreg
