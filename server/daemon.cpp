@@ -62,6 +62,15 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
   SSCREG_ASSIGN_OR_RETURN(std::size_t requeued, d->store->requeue_interrupted());
   if (requeued > 0) spdlog::warn("{} job(s) interrupted by the previous daemon re-queued", requeued);
   if (d->blobs->removed_partials() > 0) spdlog::warn("{} partial upload(s) of the previous daemon removed", d->blobs->removed_partials());
+  // Blobs of uploads that never became jobs (killed between the first bytes and the job
+  // record): nothing refers to them.
+  std::size_t orphans = 0;
+  for (const auto& id : d->blobs->job_ids())
+    if (d->store->get(id).status().code() == Code::kNotFound) {
+      d->blobs->remove(id);
+      ++orphans;
+    }
+  if (orphans > 0) spdlog::warn("{} orphaned upload folder(s) without a job removed", orphans);
   d->scheduler = std::make_unique<JobScheduler>(*d->store, *d->blobs, d->reference, d->hub, opts.workers, opts.threads);
   d->core = std::unique_ptr<ServiceCore>(new ServiceCore{*d->store, *d->blobs, *d->auth, *d->scheduler, d->hub, d->reference, opts.limits, {}, {}});
   d->service = std::make_unique<RegistrationService>(*d->core);

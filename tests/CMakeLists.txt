@@ -44,6 +44,11 @@ add_dependencies(test_e2e sscreg sscregd)
 # The daemon in-process on loopback, through the real client code.
 sscreg_add_test(integration integration/server_test.cpp)
 target_link_libraries(test_integration PRIVATE sscreg_server sscreg_client)
+target_compile_definitions(test_integration PRIVATE
+  SSCREG_PY_CLIENT="${PROJECT_SOURCE_DIR}/client/python/sscreg_client.py" SSCREG_PY_STUBS="${SSCREG_PYTHON_GEN}")
+if(TARGET sscreg_python_stubs)
+  add_dependencies(test_integration sscreg_python_stubs)
+endif()
 
 # libFuzzer targets (clang): cmake -DSSCREG_BUILD_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++; see tests/fuzz/README.md.
 if(SSCREG_BUILD_FUZZ)

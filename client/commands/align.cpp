@@ -102,7 +102,7 @@ int run_align(const AlignArgs& a) {
 }  // namespace
 
 Command add_align(CLI::App& app) {
-  auto* sub = app.add_subcommand("align", "Register one scan pair (GICP, no fragmentation); JSON with the 4x4 transform A->B");
+  auto* sub = app.add_subcommand("align", "Register one scan pair (coarse + GICP, no fragmentation); JSON with the 4x4 transform A->B");
   auto a = std::make_shared<AlignArgs>();
   sub->add_option("--source", a->source, "Scan A")->required();
   sub->add_option("--target", a->target, "Scan B")->required();

@@ -25,9 +25,10 @@ Command add_evaluate(CLI::App& app);
 Command add_align(CLI::App& app);
 // Remote verbs (sscregd).
 Command add_submit(CLI::App& app);
-Command add_jobs(CLI::App& app);
-Command add_job(CLI::App& app);
-Command add_download(CLI::App& app);
+Command add_list(CLI::App& app);
+Command add_status(CLI::App& app);
+Command add_watch(CLI::App& app);
+Command add_fetch(CLI::App& app);
 Command add_cancel(CLI::App& app);
 Command add_reference(CLI::App& app);
 

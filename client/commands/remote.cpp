@@ -1,6 +1,7 @@
 // The remote verbs: talk to sscregd. --server and --token default to $SSCREG_SERVER and
 // $SSCREG_TOKEN (tokens on the command line show up in process lists).
 #include <cstdio>
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 
@@ -72,7 +73,7 @@ int end_code(const v1::Job& j) {
 }  // namespace
 
 Command add_submit(CLI::App& app) {
-  auto* sub = app.add_subcommand("submit", "Upload a drive to sscregd and queue its registration (prints the job)");
+  auto* sub = app.add_subcommand("submit", "Upload a drive to sscregd and queue its registration (the job id is the last line of stdout)");
   struct Args {
     Remote r;
     client::SubmitArgs s;
@@ -98,29 +99,37 @@ Command add_submit(CLI::App& app) {
             a->s.options.set_plain_gicp(a->plain_gicp);
             a->s.options.set_priority(a->priority);
             const bool tty = stderr_is_tty();
+            const auto t0 = std::chrono::steady_clock::now();
             if (tty)
-              a->s.progress = [](std::uint64_t sent, std::uint64_t total) {
-                std::fprintf(stderr, "\rupload %5.1f%%   ", total ? 100.0 * static_cast<double>(sent) / static_cast<double>(total) : 100.0);
+              a->s.progress = [t0](std::uint64_t sent, std::uint64_t total) {
+                const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                const double mbs = s > 0 ? static_cast<double>(sent) / 1e6 / s : 0.0;
+                const double eta = mbs > 0 ? static_cast<double>(total - sent) / 1e6 / mbs : 0.0;
+                std::fprintf(stderr, "\rupload %5.1f%%  %8.1f / %.1f MB  %7.1f MB/s  ETA %4.0f s   ",
+                             total ? 100.0 * static_cast<double>(sent) / static_cast<double>(total) : 100.0,
+                             static_cast<double>(sent) / 1e6, static_cast<double>(total) / 1e6, mbs, eta);
               };
             auto job = (*c)->submit(a->s);
             if (tty) std::fprintf(stderr, "\n");
             if (!job.ok()) return fail(job.status());
             if (!a->wait) {
-              std::printf("%s\n", to_json(*job).c_str());
+              std::printf("%s\n", job->id().c_str());  // the id alone, last line: for scripts
               return kOk;
             }
+            std::fprintf(stderr, "sscreg: job %s queued; following it\n", job->id().c_str());
             auto last = (*c)->watch(job->id(), [tty](const v1::Job& j) {
               if (tty) print_progress(j);
             });
             if (tty) std::fprintf(stderr, "\n");
             if (!last.ok()) return fail(last.status());
-            std::printf("%s\n", to_json(*last).c_str());
+            std::printf("state %s, %.1f s\n%s\n", state_name(last->state()), last->finished_at() - last->started_at(),
+                        last->id().c_str());
             return end_code(*last);
           }};
 }
 
-Command add_jobs(CLI::App& app) {
-  auto* sub = app.add_subcommand("jobs", "List jobs on sscregd (newest first)");
+Command add_list(CLI::App& app) {
+  auto* sub = app.add_subcommand("list", "List jobs on sscregd (newest first), as a table");
   struct Args {
     Remote r;
     std::string state;
@@ -157,17 +166,16 @@ Command add_jobs(CLI::App& app) {
           }};
 }
 
-Command add_job(CLI::App& app) {
-  auto* sub = app.add_subcommand("job", "Show one job on sscregd (JSON); --watch follows it to its end");
+Command add_status(CLI::App& app) {
+  auto* sub = app.add_subcommand("status", "Show one job on sscregd (JSON); --report prints its report.json");
   struct Args {
     Remote r;
     std::string id;
-    bool watch = false, report = false;
+    bool report = false;
   };
   auto a = std::make_shared<Args>();
   add_connection(sub, a->r);
   sub->add_option("id", a->id, "Job id")->required();
-  sub->add_flag("--watch", a->watch, "Follow progress until the job ends");
   sub->add_flag("--report", a->report, "Print the job's report.json instead");
   return {sub, [a]() -> int {
             auto c = client::RemoteClient::connect(a->r.conn);
@@ -178,16 +186,6 @@ Command add_job(CLI::App& app) {
               std::printf("%s", r->json().c_str());
               return kOk;
             }
-            if (a->watch) {
-              const bool tty = stderr_is_tty();
-              auto last = (*c)->watch(a->id, [tty](const v1::Job& j) {
-                if (tty) print_progress(j);
-              });
-              if (tty) std::fprintf(stderr, "\n");
-              if (!last.ok()) return fail(last.status());
-              std::printf("%s\n", to_json(*last).c_str());
-              return end_code(*last);
-            }
             auto j = (*c)->get(a->id);
             if (!j.ok()) return fail(j.status());
             std::printf("%s\n", to_json(*j).c_str());
@@ -195,8 +193,34 @@ Command add_job(CLI::App& app) {
           }};
 }
 
-Command add_download(CLI::App& app) {
-  auto* sub = app.add_subcommand("download", "Fetch a finished job's registered.las and report.json into a directory");
+Command add_watch(CLI::App& app) {
+  auto* sub = app.add_subcommand("watch", "Follow a job's progress on sscregd until it ends; exit 0 only if it succeeded");
+  struct Args {
+    Remote r;
+    std::string id;
+  };
+  auto a = std::make_shared<Args>();
+  add_connection(sub, a->r);
+  sub->add_option("id", a->id, "Job id")->required();
+  return {sub, [a]() -> int {
+            auto c = client::RemoteClient::connect(a->r.conn);
+            if (!c.ok()) return fail(c.status());
+            const bool tty = stderr_is_tty();
+            std::string last_stage;
+            auto last = (*c)->watch(a->id, [tty, &last_stage](const v1::Job& j) {
+              if (tty) print_progress(j);
+              else if (j.stage() != last_stage) std::fprintf(stderr, "%s %s\n", state_name(j.state()), j.stage().c_str());
+              last_stage = j.stage();
+            });
+            if (tty) std::fprintf(stderr, "\n");
+            if (!last.ok()) return fail(last.status());
+            std::printf("%s\n", to_json(*last).c_str());
+            return end_code(*last);
+          }};
+}
+
+Command add_fetch(CLI::App& app) {
+  auto* sub = app.add_subcommand("fetch", "Download a finished job's registered.las and report.json into a directory");
   struct Args {
     Remote r;
     std::string id, out;

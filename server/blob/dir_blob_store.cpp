@@ -110,6 +110,14 @@ Status DirBlobStore::put(const std::string& id, const std::string& name, const s
   return f.commit();
 }
 
+std::vector<std::string> DirBlobStore::job_ids() const {
+  std::vector<std::string> ids;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(root_ + "/jobs", ec))
+    if (e.is_directory()) ids.push_back(e.path().filename().string());
+  return ids;
+}
+
 void DirBlobStore::remove(const std::string& id) {
   std::error_code ec;
   fs::remove_all(job_dir(id), ec);

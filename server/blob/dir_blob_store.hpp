@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <openssl/evp.h>
 
@@ -67,6 +68,8 @@ class DirBlobStore {
   /// Removes a job's blobs (rejected uploads).
   void remove(const std::string& id);
   std::size_t removed_partials() const { return removed_partials_; }
+  /// Ids of every job directory present.
+  std::vector<std::string> job_ids() const;
 
  private:
   explicit DirBlobStore(std::string root) : root_(std::move(root)) {}

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <exception>
+#include <filesystem>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -117,6 +118,10 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   if (!options_ok.ok()) result = options_ok;
   auto ref = options_ok.ok() ? reference_.wait(ss.get_token()) : nullptr;
   if (ref) {
+    // A previous attempt (killed daemon) may have left partial outputs and temporaries:
+    // they were never accepted as results.
+    std::error_code ec;
+    std::filesystem::remove_all(blobs_.output_dir(job.id), ec);
     pipeline::RegisterInput in{job.source_path, ref->files(), job.trajectory_path, blobs_.output_dir(job.id), ref};
     std::mutex pm;
     std::string last_stage;

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "client/grpc_client.hpp"
+#include "core/io/point_io.hpp"
 #include "core/sim/urban_drive.hpp"
 #include "tests/support/test_support.hpp"
 
@@ -115,6 +116,76 @@ TEST_F(Daemon, SigkillMidJobLosesNothingAndTheJobRunsAgain) {
   EXPECT_EQ(again->state(), v1::JOB_STATE_SUCCEEDED) << again->error();
   EXPECT_EQ(again->attempts(), 2u);
   EXPECT_TRUE(c->report(killed_id).ok());
+}
+
+TEST_F(Daemon, SigkillDuringAnUploadLeavesNoJobAndNoBlobs) {
+  const std::string data = tmp_.path("data"), ref = tmp_.path("sim") + "/reference.las", pf = tmp_.path("port");
+  {
+    DaemonProcess d(data, ref, pf);
+    auto c = connect(d.port());
+    // Half an upload (with a trajectory, stored as it arrives), then the daemon dies.
+    const std::string bytes = test::read_file(tmp_.path("sim") + "/source.las");
+    v1::SubmitRequest spec;
+    spec.mutable_spec()->set_expected_size(bytes.size());
+    spec.mutable_spec()->set_sha256(std::move(client::sha256_file(tmp_.path("sim") + "/source.las")).value());
+    spec.mutable_spec()->set_trajectory_csv(test::read_file(tmp_.path("sim") + "/trajectory.csv"));
+    grpc::ClientContext ctx;
+    v1::Job j;
+    auto w = c->stub().Submit(&ctx, &j);
+    ASSERT_TRUE(w->Write(spec));
+    for (std::size_t off = 0; off < bytes.size() / 2; off += 1 << 20) {
+      v1::SubmitRequest chunk;
+      chunk.set_chunk(bytes.substr(off, 1 << 20));
+      ASSERT_TRUE(w->Write(chunk));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the chunks reach the disk
+    EXPECT_FALSE(std::filesystem::is_empty(data + "/blobs/uploads"));
+    EXPECT_EQ(d.stop(SIGKILL), -SIGKILL);
+    ctx.TryCancel();
+  }
+  DaemonProcess d(data, ref, pf);
+  auto c = connect(d.port());
+  EXPECT_EQ(c->list(v1::JOB_STATE_UNSPECIFIED, 10, "")->jobs_size(), 0);
+  EXPECT_TRUE(std::filesystem::is_empty(data + "/blobs/uploads")) << "the partial upload is removed";
+  EXPECT_TRUE(std::filesystem::is_empty(data + "/blobs/jobs")) << "no orphaned blobs";
+  // And the daemon works.
+  auto job = c->submit(drive());
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ(c->watch(job->id(), {})->state(), v1::JOB_STATE_SUCCEEDED);
+}
+
+TEST_F(Daemon, SigkillWhileWritingResultsRerunsTheJobOnce) {
+  const std::string data = tmp_.path("data"), ref = tmp_.path("sim") + "/reference.las", pf = tmp_.path("port");
+  std::string id;
+  {
+    DaemonProcess d(data, ref, pf);
+    auto c = connect(d.port());
+    auto job = c->submit(drive());
+    ASSERT_TRUE(job.ok());
+    id = job->id();
+    const v1::Job at = wait_for_stage(*c, id, "write");
+    ASSERT_EQ(at.state(), v1::JOB_STATE_RUNNING) << "the write stage was not seen";
+    EXPECT_EQ(d.stop(SIGKILL), -SIGKILL);
+  }
+  DaemonProcess d(data, ref, pf);
+  auto c = connect(d.port());
+  auto end = c->watch(id, {});
+  ASSERT_TRUE(end.ok());
+  EXPECT_EQ(end->state(), v1::JOB_STATE_SUCCEEDED);
+  EXPECT_EQ(end->attempts(), 2u);
+  auto page = c->list(v1::JOB_STATE_UNSPECIFIED, 10, "");
+  EXPECT_EQ(page->jobs_size(), 1) << "exactly one job";
+  ASSERT_TRUE(c->download(id, "registered.las", tmp_.path("r.las")).ok());
+  auto reg = io::read_cloud(tmp_.path("r.las"));
+  auto src = io::read_cloud(tmp_.path("sim") + "/source.las");
+  ASSERT_TRUE(reg.ok() && src.ok());
+  EXPECT_EQ(reg->size(), src->size());
+  auto rep = c->report(id);
+  ASSERT_TRUE(rep.ok());
+  EXPECT_EQ(rep->source_points(), src->size());
+  // No temporaries left next to the results.
+  for (const auto& e : std::filesystem::directory_iterator(data + "/blobs/jobs/" + id + "/out"))
+    EXPECT_TRUE(e.path().filename() == "registered.las" || e.path().filename() == "report.json") << e.path();
 }
 
 TEST_F(Daemon, SigtermDrainsTheRunningJob) {

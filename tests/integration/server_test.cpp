@@ -7,7 +7,10 @@
 #include <fstream>
 #include <thread>
 
+#include <sys/wait.h>
+
 #include "client/grpc_client.hpp"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "core/io/point_io.hpp"
 #include "core/sim/urban_drive.hpp"
 #include "server/blob/dir_blob_store.hpp"
@@ -216,6 +219,8 @@ TEST_F(Server, TenantsSeeOnlyTheirJobsAndRolesAreEnforced) {
   EXPECT_EQ(other.status().code(), Code::kNotFound);
   EXPECT_EQ(b->cancel(job->id()).status().code(), Code::kNotFound);
   EXPECT_EQ(b->list(v1::JOB_STATE_UNSPECIFIED, 50, "")->jobs_size(), 0);
+  EXPECT_EQ(b->download(job->id(), "report.json", tmp_.path("stolen.json")).code(), Code::kNotFound);
+  EXPECT_EQ(b->report(job->id()).status().code(), Code::kNotFound);
   // The viewer sees every tenant, read-only.
   EXPECT_TRUE(view->get(job->id()).ok());
   EXPECT_EQ(view->list(v1::JOB_STATE_UNSPECIFIED, 50, "")->jobs_size(), 1);
@@ -322,6 +327,103 @@ TEST_F(Server, ResultsSurviveARestartAndAnInterruptedJobRunsAgain) {
   const v1::Job again = wait_end(*c, interrupted_id);
   EXPECT_EQ(again.state(), v1::JOB_STATE_SUCCEEDED) << again.error();
   EXPECT_EQ(again.attempts(), 2u);
+}
+
+TEST_F(Server, HealthIsNotServingUntilTheReferenceIsLoaded) {
+  ServerOptions o;
+  o.listen = "127.0.0.1:0";
+  o.data_dir = tmp_.path("data");
+  o.references = {sim("reference.las")};
+  auto d = Daemon::start(o);  // returns before the reference is loaded (~0.6 s here)
+  ASSERT_TRUE(d.ok()) << d.status().to_string();
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string((*d)->port()), grpc::InsecureChannelCredentials());
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  auto check = [&] {
+    grpc::ClientContext ctx;
+    grpc::health::v1::HealthCheckRequest req;
+    grpc::health::v1::HealthCheckResponse resp;
+    const grpc::Status s = health->Check(&ctx, req, &resp);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    return resp.status();
+  };
+  EXPECT_EQ(check(), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  ASSERT_TRUE((*d)->wait_reference().ok());
+  EXPECT_EQ(check(), grpc::health::v1::HealthCheckResponse::SERVING);
+  (*d)->shutdown(0.0);
+}
+
+TEST_F(Server, ThreeConcurrentSubmissionsCompleteWithCorrectReports) {
+  ServerOptions o;
+  o.workers = 2;
+  auto d = start(o);
+  auto src = io::read_cloud(sim("source.las"));
+  ASSERT_TRUE(src.ok());
+  std::vector<std::string> ids(3);
+  std::vector<Status> errors(3);
+  {
+    std::vector<std::jthread> submitters;
+    for (int k = 0; k < 3; ++k)
+      submitters.emplace_back([&, k] {
+        auto c = connect(*d);
+        auto j = c->submit(drive("concurrent" + std::to_string(k)));
+        if (j.ok()) ids[static_cast<std::size_t>(k)] = j->id();
+        else errors[static_cast<std::size_t>(k)] = j.status();
+      });
+  }
+  auto c = connect(*d);
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_TRUE(errors[static_cast<std::size_t>(k)].ok()) << errors[static_cast<std::size_t>(k)].to_string();
+    const std::string& id = ids[static_cast<std::size_t>(k)];
+    EXPECT_EQ(wait_end(*c, id).state(), v1::JOB_STATE_SUCCEEDED);
+    auto rep = c->report(id);
+    ASSERT_TRUE(rep.ok());
+    EXPECT_EQ(rep->source_points(), src->size());
+    EXPECT_EQ(rep->fragments_failed(), 0u);
+    ASSERT_TRUE(c->download(id, "registered.las", tmp_.path(id + ".las")).ok());
+    auto reg = io::read_cloud(tmp_.path(id + ".las"));
+    ASSERT_TRUE(reg.ok());
+    EXPECT_EQ(reg->size(), src->size());
+  }
+  // Same input, same options: the same transforms (jobs do not disturb each other).
+  auto r0 = c->report(ids[0]), r2 = c->report(ids[2]);
+  ASSERT_EQ(r0->fragment_size(), r2->fragment_size());
+  for (int f = 0; f < r0->fragment_size(); ++f)
+    for (int e = 0; e < 16; ++e) EXPECT_NEAR(r0->fragment(f).transform(e), r2->fragment(f).transform(e), 1e-9);
+}
+
+// Runs the Python client (Debian's python3 and python3-grpcio); returns its exit status and stdout.
+std::pair<int, std::string> python_client(const std::string& args, const std::string& out_file) {
+  const std::string cmd = std::string("SSCREG_PY_STUBS=") + SSCREG_PY_STUBS + " /usr/bin/python3 " + SSCREG_PY_CLIENT + " " + args +
+                          " > " + out_file + " 2>/dev/null";
+  const int st = std::system(cmd.c_str());
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, test::read_file(out_file)};
+}
+
+TEST_F(Server, ThePythonClientSubmitsWatchesAndFetches) {
+  auto d = start();
+  const std::string server = "--server 127.0.0.1:" + std::to_string(d->port());
+  auto [hs, health] = python_client(server + " health", tmp_.path("h"));
+  EXPECT_EQ(hs, 0);
+  EXPECT_EQ(health, "SERVING\n");
+  auto [st, out] = python_client(server + " submit " + sim("source.las") + " --trajectory " + sim("trajectory.csv") + " --wait",
+                                 tmp_.path("o"));
+  ASSERT_EQ(st, 0) << out;
+  const std::string id = out.substr(0, out.find('\n'));
+  auto c = connect(*d);
+  auto j = c->get(id);
+  ASSERT_TRUE(j.ok()) << "the Python client printed '" << id << "'";
+  EXPECT_EQ(j->state(), v1::JOB_STATE_SUCCEEDED);
+  auto [fs, fetched] = python_client(server + " fetch " + id + " --out " + tmp_.path("py"), tmp_.path("f"));
+  ASSERT_EQ(fs, 0);
+  auto reg = io::read_cloud(tmp_.path("py") + "/registered.las");
+  ASSERT_TRUE(reg.ok());
+  EXPECT_EQ(reg->size(), io::read_cloud(sim("source.las"))->size());
+  EXPECT_TRUE(std::filesystem::exists(tmp_.path("py") + "/report.json"));
+  // A refused input is exit 3, and the daemon keeps serving.
+  test::write_file(tmp_.path("junk.las"), "not a point cloud at all");
+  auto [bs, bad] = python_client(server + " submit " + tmp_.path("junk.las"), tmp_.path("b"));
+  EXPECT_EQ(bs, 3);
+  EXPECT_TRUE(c->reference().ok());
 }
 
 }  // namespace

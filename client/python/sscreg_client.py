@@ -1,0 +1,134 @@
+#!/usr/bin/python3
+"""A second, independent client of sscregd in Python (Debian's python3-grpcio).
+
+Stubs are generated from proto/sscreg/v1/registration.proto at build time into
+build/proto/python (never committed); point SSCREG_PY_STUBS elsewhere if needed.
+
+  sscreg_client.py --server 127.0.0.1:50051 submit DRIVE.las [--trajectory T.csv] [--wait]
+  sscreg_client.py watch JOB_ID
+  sscreg_client.py fetch JOB_ID --out DIR
+  sscreg_client.py health
+
+The token comes from --token or $SSCREG_TOKEN. Exit codes: 0 ok, 1 the job or call failed,
+2 usage, 3 the server refused the input (INVALID_ARGUMENT / NOT_FOUND).
+"""
+import argparse
+import hashlib
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.environ.get("SSCREG_PY_STUBS", os.path.join(HERE, "..", "..", "build", "proto", "python")))
+
+import grpc  # noqa: E402
+from sscreg.v1 import registration_pb2 as pb  # noqa: E402
+from sscreg.v1 import registration_pb2_grpc as rpc  # noqa: E402
+
+CHUNK = 1 << 20
+
+
+def metadata(args):
+    token = args.token or os.environ.get("SSCREG_TOKEN", "")
+    return (("authorization", "Bearer " + token),) if token else ()
+
+
+def sha256_of(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(CHUNK), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def requests(args):
+    spec = pb.JobSpec(name=args.name or os.path.basename(args.file), expected_size=os.path.getsize(args.file),
+                      sha256=sha256_of(args.file))
+    spec.options.fragmentation = args.fragmentation
+    spec.options.coarse = args.coarse
+    if args.trajectory:
+        with open(args.trajectory, "rb") as t:
+            spec.trajectory_csv = t.read()
+    yield pb.SubmitRequest(spec=spec)
+    with open(args.file, "rb") as f:
+        for block in iter(lambda: f.read(CHUNK), b""):
+            yield pb.SubmitRequest(chunk=block)
+
+
+STATES = {v: k[len("JOB_STATE_"):].lower() for k, v in pb.JobState.items()}
+
+
+def watch(stub, args, job_id):
+    last = None
+    for event in stub.WatchJob(pb.WatchJobRequest(id=job_id), metadata=metadata(args)):
+        last = event.job
+        print("%-10s %-10s %5.1f%%" % (STATES[last.state], last.stage, last.percent), file=sys.stderr)
+    return last
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--server", default=os.environ.get("SSCREG_SERVER", "127.0.0.1:50051"))
+    p.add_argument("--token", default="")
+    sub = p.add_subparsers(dest="verb", required=True)
+    s = sub.add_parser("submit")
+    s.add_argument("file")
+    s.add_argument("--trajectory")
+    s.add_argument("--name")
+    s.add_argument("--fragmentation", default="ssc")
+    s.add_argument("--coarse", default="auto")
+    s.add_argument("--wait", action="store_true")
+    w = sub.add_parser("watch")
+    w.add_argument("id")
+    f = sub.add_parser("fetch")
+    f.add_argument("id")
+    f.add_argument("--out", required=True)
+    sub.add_parser("health")
+    args = p.parse_args()
+
+    channel = grpc.insecure_channel(args.server)
+    stub = rpc.RegistrationStub(channel)
+    try:
+        if args.verb == "health":
+            # grpc.health.v1.Health/Check without stubs: an empty request; the reply's field 1
+            # is the status enum (1 SERVING, 2 NOT_SERVING).
+            check = channel.unary_unary("/grpc.health.v1.Health/Check", request_serializer=lambda b: b,
+                                        response_deserializer=lambda b: b)
+            reply = check(b"", timeout=10)
+            status = {b"\x08\x01": "SERVING", b"\x08\x02": "NOT_SERVING"}.get(reply, "UNKNOWN")
+            print(status)
+            return 0 if status == "SERVING" else 1
+        if args.verb == "submit":
+            job = stub.Submit(requests(args), metadata=metadata(args))
+            if args.wait:
+                job = watch(stub, args, job.id)
+            print(job.id)
+            return 0 if (not args.wait or job.state == pb.JOB_STATE_SUCCEEDED) else 1
+        if args.verb == "watch":
+            job = watch(stub, args, args.id)
+            print(STATES[job.state])
+            return 0 if job.state == pb.JOB_STATE_SUCCEEDED else 1
+        if args.verb == "fetch":
+            os.makedirs(args.out, exist_ok=True)
+            for artifact in ("report.json", "registered.las"):
+                path = os.path.join(args.out, artifact)
+                total, got = None, 0
+                with open(path + ".part", "wb") as out:
+                    for chunk in stub.Download(pb.DownloadRequest(id=args.id, artifact=artifact), metadata=metadata(args)):
+                        if total is None:
+                            total = chunk.total_size
+                        out.write(chunk.data)
+                        got += len(chunk.data)
+                if got != total:
+                    print("sscreg_client: %s: received %d of %d bytes" % (artifact, got, total), file=sys.stderr)
+                    return 1
+                os.replace(path + ".part", path)
+            print(args.out)
+            return 0
+    except grpc.RpcError as e:
+        print("sscreg_client: %s: %s" % (e.code().name.lower(), e.details()), file=sys.stderr)
+        return 3 if e.code() in (grpc.StatusCode.INVALID_ARGUMENT, grpc.StatusCode.NOT_FOUND) else 1
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
