@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <random>
 
+#include <spdlog/spdlog.h>
+
 #include "core/io/point_io.hpp"
 #include "core/pipeline/register.hpp"
 #include "server/proto_convert.hpp"
@@ -54,6 +56,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       return;
     }
     id_ = new_job_id();
+    t_start_ = std::chrono::steady_clock::now();
     StartRead(&req_);
   }
 
@@ -164,7 +167,9 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       const std::string got = file_->sha256();
       if (got != spec_.sha256())
         return invalid_argument("checksum mismatch: the received bytes have SHA-256 {}, JobSpec.sha256 is {}", got, spec_.sha256());
+      const auto t_commit = std::chrono::steady_clock::now();
       SSCREG_TRY(file_->commit());
+      commit_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_commit).count();
       source = file_->final_path();
     } else if (points_) {
       const std::string got = hash_.hex();
@@ -202,6 +207,8 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     j.created_at = unix_now();
     j.upload_bytes = bytes;
     SSCREG_TRY(core_.store.create(j));
+    spdlog::info("job {} ({}, tenant {}): upload of {} bytes accepted in {:.3f} s (fsync + rename {:.3f} s)", id_, j.name,
+                 caller_.tenant, bytes, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count(), commit_s_);
     core_.hub.publish(j);
     core_.scheduler.notify();
     to_proto(j, *response_);
@@ -220,6 +227,8 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   std::string points_path_;
   std::uint64_t point_count_ = 0;
   Sha256 hash_;
+  std::chrono::steady_clock::time_point t_start_;
+  double commit_s_ = 0.0;
   bool holding_slot_ = false;
   bool accepted_ = false;
 };

@@ -57,3 +57,7 @@ if(SSCREG_BUILD_FUZZ)
   target_link_options(fuzz_las PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(fuzz_las PRIVATE sscreg_core)
 endif()
+
+# Benchmarks (not tests): tests/bench/*.sh run them.
+add_executable(bench_service bench/service_bench.cpp)
+target_link_libraries(bench_service PRIVATE sscreg_client CLI11::CLI11)
