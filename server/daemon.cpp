@@ -2,7 +2,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <condition_variable>
 #include <future>
+#include <mutex>
 #include <sstream>
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
@@ -19,6 +21,8 @@ struct Daemon::Impl {
   std::unique_ptr<DirBlobStore> blobs;
   std::shared_ptr<const TokenAuth> auth = std::make_shared<TokenAuth>();
   JobHub hub;
+  Metrics metrics;
+  std::jthread refresher;  ///< job gauges from the store, every second
   ReferenceHolder reference;
   std::unique_ptr<JobScheduler> scheduler;
   std::unique_ptr<ServiceCore> core;
@@ -44,6 +48,7 @@ Result<std::string> slurp(const std::string& path) {
 Daemon::Daemon(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Daemon::~Daemon() { shutdown(0.0); }
 int Daemon::port() const { return impl_->port; }
+int Daemon::metrics_port() const { return impl_->metrics.port(); }
 Status Daemon::wait_reference() { return impl_->loaded_future.get(); }
 
 Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
@@ -71,8 +76,10 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
       ++orphans;
     }
   if (orphans > 0) spdlog::warn("{} orphaned upload folder(s) without a job removed", orphans);
-  d->scheduler = std::make_unique<JobScheduler>(*d->store, *d->blobs, d->reference, d->hub, opts.workers, opts.threads);
-  d->core = std::unique_ptr<ServiceCore>(new ServiceCore{*d->store, *d->blobs, *d->auth, *d->scheduler, d->hub, d->reference, opts.limits, {}, {}});
+  d->scheduler = std::make_unique<JobScheduler>(*d->store, *d->blobs, d->reference, d->hub, d->metrics, opts.workers,
+                                                opts.threads);
+  d->core = std::unique_ptr<ServiceCore>(new ServiceCore{*d->store, *d->blobs, *d->auth, *d->scheduler, d->hub, d->reference, d->metrics,
+                                                               opts.limits, {}, {}});
   d->service = std::make_unique<RegistrationService>(*d->core);
 
   grpc::EnableDefaultHealthCheckService(true);
@@ -103,6 +110,22 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
     spdlog::warn("no tokens file: every caller is tenant 'local' with the admin role; listening on loopback only");
   spdlog::info("listening on {} (port {}){}", opts.listen, d->port, opts.tls_cert.empty() ? "" : " with TLS");
   d->scheduler->start();
+  if (!opts.metrics_listen.empty()) {
+    SSCREG_TRY(d->metrics.serve(opts.metrics_listen));
+    spdlog::info("metrics on http://{}/metrics (port {})", opts.metrics_listen, d->metrics.port());
+  }
+  {
+    Impl* r = d.get();
+    d->refresher = std::jthread([r](std::stop_token st) {
+      std::mutex m;
+      std::condition_variable_any cv;
+      while (!st.stop_requested()) {
+        if (auto counts = r->store->count_by_state(); counts.ok()) r->metrics.set_jobs(*counts);
+        std::unique_lock lock(m);
+        cv.wait_for(lock, st, std::chrono::seconds(1), [] { return false; });
+      }
+    });
+  }
 
   Impl* raw = d.get();
   d->loader = std::jthread([raw] {
@@ -120,6 +143,7 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
     spdlog::info("reference loaded: {} points read, {} kept, {:.1f} s", (*idx)->input_points(), (*idx)->points().size(),
                  (*idx)->build_seconds());
     raw->reference.set(*idx);
+    raw->metrics.reference_points((*idx)->points().size());
     raw->server->GetHealthCheckService()->SetServingStatus(true);
     raw->loaded.set_value(Status{});
   });
@@ -134,6 +158,7 @@ void Daemon::shutdown(double grace_s) {
   impl_->server->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(static_cast<int>(1000 * std::min(grace_s, 5.0))));
   impl_->scheduler->stop(grace_s);
   impl_->loader = {};  // joins (a reference still loading finishes first)
+  impl_->refresher = {};
 }
 
 }  // namespace sscreg::server

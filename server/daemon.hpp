@@ -22,6 +22,8 @@ class Daemon {
 
   /// The port actually bound (useful with port 0).
   int port() const;
+  /// The metrics endpoint's port (0 when off).
+  int metrics_port() const;
   /// Blocks until the reference is loaded or failed to load; returns its status.
   Status wait_reference();
   /// Graceful stop: no new calls, running jobs get `grace_s`, then are re-queued.

@@ -33,6 +33,7 @@ int main(int argc, char** argv) {
   auto* f_tokens = app.add_option("--tokens", flags.tokens_file, "Tokens file: '<tenant> <role> <sha256-hex>' per line");
   auto* f_cert = app.add_option("--tls-cert", flags.tls_cert, "PEM certificate (with --tls-key: TLS on)");
   auto* f_key = app.add_option("--tls-key", flags.tls_key, "PEM private key");
+  auto* f_metrics = app.add_option("--metrics-listen", flags.metrics_listen, "host:port for Prometheus /metrics (default: off)");
   auto* f_insecure = app.add_flag("--insecure", flags.insecure, "Allow a non-loopback address without a tokens file");
   app.add_option("--port-file", port_file, "Write the bound port to this file once listening (supervisors, tests)");
   app.add_option("--hash-token", hash_token, "Print the SHA-256 of a token for the tokens file, then exit");
@@ -58,6 +59,7 @@ int main(int argc, char** argv) {
   if (*f_cert) o.tls_cert = flags.tls_cert;
   if (*f_key) o.tls_key = flags.tls_key;
   if (*f_insecure) o.insecure = flags.insecure;
+  if (*f_metrics) o.metrics_listen = flags.metrics_listen;
 
   auto d = Daemon::start(o);
   if (!d.ok()) {

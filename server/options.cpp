@@ -40,6 +40,7 @@ Result<ServerOptions> load_config(const std::string& path, ServerOptions o) {
     else if (key == "tokens_file") SSCREG_TRY(read(v, key, path, o.tokens_file));
     else if (key == "tls_cert") SSCREG_TRY(read(v, key, path, o.tls_cert));
     else if (key == "tls_key") SSCREG_TRY(read(v, key, path, o.tls_key));
+    else if (key == "metrics_listen") SSCREG_TRY(read(v, key, path, o.metrics_listen));
     else if (key == "insecure") SSCREG_TRY(read(v, key, path, o.insecure));
     else if (key == "max_message_bytes") SSCREG_TRY(read(v, key, path, o.max_message_bytes));
     else if (key == "drain_timeout_s") SSCREG_TRY(read(v, key, path, o.drain_timeout_s));

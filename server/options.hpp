@@ -25,6 +25,7 @@ struct ServerOptions {
   int threads = 0;                          ///< compute threads shared by the jobs (0: all cores)
   std::string tokens_file;                  ///< empty: no auth, loopback only
   std::string tls_cert, tls_key;            ///< both set: TLS
+  std::string metrics_listen;               ///< host:port of the Prometheus /metrics endpoint ("" = off)
   bool insecure = false;                    ///< allow a non-loopback address without tokens
   LimitOptions limits;
   int max_message_bytes = 8 << 20;          ///< gRPC max receive/send message

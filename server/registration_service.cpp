@@ -1,5 +1,6 @@
 #include "server/registration_service.hpp"
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -40,6 +41,18 @@ void ServiceCore::release_upload(const std::string& tenant) {
 }
 
 namespace {
+// Records a unary RPC's handling time when it goes out of scope.
+class RpcTimer {
+ public:
+  RpcTimer(Metrics& m, const char* method) : m_(m), method_(method), t0_(std::chrono::steady_clock::now()) {}
+  ~RpcTimer() { m_.rpc(method_, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count()); }
+
+ private:
+  Metrics& m_;
+  const char* method_;
+  std::chrono::steady_clock::time_point t0_;
+};
+
 grpc::ServerUnaryReactor* reply(grpc::CallbackServerContext* ctx, const grpc::Status& s) {
   auto* r = ctx->DefaultReactor();
   r->Finish(s);
@@ -58,6 +71,7 @@ grpc::ServerReadReactor<v1::SubmitRequest>* RegistrationService::Submit(grpc::Ca
 }
 
 grpc::ServerUnaryReactor* RegistrationService::GetJob(grpc::CallbackServerContext* ctx, const v1::GetJobRequest* req, v1::Job* resp) {
+  RpcTimer timer(core_.metrics, "GetJob");
   auto c = core_.caller(ctx);
   if (!c.ok()) return reply(ctx, c.status());
   auto j = core_.visible_job(*c, req->id());
@@ -68,6 +82,7 @@ grpc::ServerUnaryReactor* RegistrationService::GetJob(grpc::CallbackServerContex
 
 grpc::ServerUnaryReactor* RegistrationService::ListJobs(grpc::CallbackServerContext* ctx, const v1::ListJobsRequest* req,
                                                         v1::ListJobsResponse* resp) {
+  RpcTimer timer(core_.metrics, "ListJobs");
   auto c = core_.caller(ctx);
   if (!c.ok()) return reply(ctx, c.status());
   JobFilter f;
@@ -95,6 +110,7 @@ grpc::ServerWriteReactor<v1::JobEvent>* RegistrationService::WatchJob(grpc::Call
 
 grpc::ServerUnaryReactor* RegistrationService::GetReport(grpc::CallbackServerContext* ctx, const v1::GetReportRequest* req,
                                                          v1::Report* resp) {
+  RpcTimer timer(core_.metrics, "GetReport");
   auto c = core_.caller(ctx);
   if (!c.ok()) return reply(ctx, c.status());
   auto j = core_.visible_job(*c, req->id());
@@ -130,6 +146,7 @@ grpc::ServerWriteReactor<v1::DownloadChunk>* RegistrationService::Download(grpc:
 
 grpc::ServerUnaryReactor* RegistrationService::CancelJob(grpc::CallbackServerContext* ctx, const v1::CancelJobRequest* req,
                                                          v1::Job* resp) {
+  RpcTimer timer(core_.metrics, "CancelJob");
   auto c = core_.caller(ctx);
   if (!c.ok()) return reply(ctx, c.status());
   if (!c->may_submit()) return reply(ctx, make_status(Code::kPermissionDenied, "role 'viewer' may not cancel jobs"));
@@ -145,6 +162,7 @@ grpc::ServerUnaryReactor* RegistrationService::CancelJob(grpc::CallbackServerCon
 
 grpc::ServerUnaryReactor* RegistrationService::GetReference(grpc::CallbackServerContext* ctx, const v1::GetReferenceRequest*,
                                                             v1::ReferenceInfo* resp) {
+  RpcTimer timer(core_.metrics, "GetReference");
   auto c = core_.caller(ctx);
   if (!c.ok()) return reply(ctx, c.status());
   const auto ref = core_.reference.get();

@@ -15,6 +15,7 @@
 #include "server/jobs/job_scheduler.hpp"
 #include "server/jobs/job_store.hpp"
 #include "server/jobs/reference_holder.hpp"
+#include "server/metrics/metrics.hpp"
 #include "server/options.hpp"
 #include "sscreg/v1/registration.grpc.pb.h"
 
@@ -28,6 +29,7 @@ struct ServiceCore {
   JobScheduler& scheduler;
   JobHub& hub;
   ReferenceHolder& reference;
+  Metrics& metrics;
   LimitOptions limits;
 
   /// The caller from the `authorization` metadata.

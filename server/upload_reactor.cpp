@@ -75,6 +75,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
 
   void OnDone() override {
     if (holding_slot_) core_.release_upload(caller_.tenant);
+    if (!id_.empty()) core_.metrics.upload(accepted_, accepted_ ? bytes_ : 0);
     file_.reset();  // an uncommitted upload leaves nothing
     points_.reset();
     if (!accepted_ && !id_.empty()) core_.blobs.remove(id_);
@@ -206,6 +207,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     if (!spec_.trajectory_csv().empty()) j.trajectory_path = core_.blobs.job_dir(id_) + "/trajectory.csv";
     j.created_at = unix_now();
     j.upload_bytes = bytes;
+    bytes_ = bytes;
     SSCREG_TRY(core_.store.create(j));
     spdlog::info("job {} ({}, tenant {}): upload of {} bytes accepted in {:.3f} s (fsync + rename {:.3f} s)", id_, j.name,
                  caller_.tenant, bytes, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count(), commit_s_);
@@ -229,6 +231,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   Sha256 hash_;
   std::chrono::steady_clock::time_point t_start_;
   double commit_s_ = 0.0;
+  std::uint64_t bytes_ = 0;
   bool holding_slot_ = false;
   bool accepted_ = false;
 };

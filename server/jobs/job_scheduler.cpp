@@ -28,12 +28,13 @@ double percent_of(const std::string& stage, std::size_t done, std::size_t total)
 
 }  // namespace
 
-JobScheduler::JobScheduler(JobStore& store, DirBlobStore& blobs, ReferenceHolder& reference, JobHub& hub, int workers,
-                           int threads)
+JobScheduler::JobScheduler(JobStore& store, DirBlobStore& blobs, ReferenceHolder& reference, JobHub& hub, Metrics& metrics,
+                           int workers, int threads)
     : store_(store),
       blobs_(blobs),
       reference_(reference),
       hub_(hub),
+      metrics_(metrics),
       workers_(workers),
       arena_(threads > 0 ? threads : tbb::task_arena::automatic) {}
 
@@ -160,6 +161,8 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   Status fin;
   if (result.ok()) {
     fin = store_.finish(job.id, JobState::kSucceeded, "", (*result)["timing"].dump());
+    for (const auto& [k, v] : (*result)["timing"].items())
+      if (v.is_number() && k.size() > 2) metrics_.stage_seconds(k.substr(0, k.size() - 2), v.get<double>());
   } else if (result.status().code() == Code::kCancelled && worker_stop.stop_requested() && !client_cancel) {
     fin = store_.requeue(job.id);  // shutdown, not a client: it runs again
     spdlog::info("job {}: stopped by shutdown, re-queued", job.id);
@@ -171,6 +174,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   if (!fin.ok()) spdlog::error("job {}: recording the outcome: {}", job.id, fin.to_string());
   if (auto j = store_.get(job.id); j.ok()) {
     spdlog::info("job {}: {}{}", job.id, job_state_name(j->state), j->error.empty() ? "" : " (" + j->error + ")");
+    if (is_terminal(j->state)) metrics_.job_finished(job_state_name(j->state));
     hub_.publish(*j);
   }
 }

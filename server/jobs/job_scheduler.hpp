@@ -19,13 +19,15 @@
 #include "server/jobs/job_hub.hpp"
 #include "server/jobs/job_store.hpp"
 #include "server/jobs/reference_holder.hpp"
+#include "server/metrics/metrics.hpp"
 
 namespace sscreg::server {
 
 /// Threading: start/stop from the owner; notify/cancel from any thread.
 class JobScheduler {
  public:
-  JobScheduler(JobStore& store, DirBlobStore& blobs, ReferenceHolder& reference, JobHub& hub, int workers, int threads);
+  JobScheduler(JobStore& store, DirBlobStore& blobs, ReferenceHolder& reference, JobHub& hub, Metrics& metrics, int workers,
+               int threads);
   ~JobScheduler();
 
   void start();
@@ -44,6 +46,7 @@ class JobScheduler {
   DirBlobStore& blobs_;
   ReferenceHolder& reference_;
   JobHub& hub_;
+  Metrics& metrics_;
   int workers_;
   tbb::task_arena arena_;
   std::mutex mu_;

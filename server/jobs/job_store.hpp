@@ -5,6 +5,7 @@
 /// CANCELLED); an interrupted RUNNING job goes back to QUEUED as a new attempt.
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -76,6 +77,8 @@ class JobStore {
   virtual Result<JobRecord> request_cancel(const std::string& id) = 0;
   /// At start: every RUNNING job (its daemon died) back to QUEUED; returns how many.
   virtual Result<std::size_t> requeue_interrupted() = 0;
+  /// Jobs per state name ("queued", ...), every state present.
+  virtual Result<std::map<std::string, std::size_t>> count_by_state() = 0;
   /// QUEUED + RUNNING jobs of a tenant (limits).
   virtual Result<std::size_t> count_active(const std::string& tenant) = 0;
 };

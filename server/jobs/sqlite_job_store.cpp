@@ -252,6 +252,18 @@ class SqliteJobStore final : public JobStore {
     return static_cast<std::size_t>(sqlite3_changes(db_));
   }
 
+  Result<std::map<std::string, std::size_t>> count_by_state() override {
+    std::lock_guard lock(mu_);
+    std::map<std::string, std::size_t> out;
+    for (int s = 1; s <= 5; ++s) out[job_state_name(static_cast<JobState>(s))] = 0;
+    Stmt q(db_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
+    int rc;
+    while ((rc = q.step()) == SQLITE_ROW)
+      out[job_state_name(static_cast<JobState>(sqlite3_column_int(q.get(), 0)))] = static_cast<std::size_t>(sqlite3_column_int64(q.get(), 1));
+    if (rc != SQLITE_DONE) return error("count by state");
+    return out;
+  }
+
   Result<std::size_t> count_active(const std::string& tenant) override {
     std::lock_guard lock(mu_);
     Stmt s(db_, "SELECT COUNT(*) FROM jobs WHERE tenant = ?1 AND state IN (1, 2)");

@@ -7,7 +7,11 @@
 #include <fstream>
 #include <thread>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include "client/grpc_client.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -389,6 +393,47 @@ TEST_F(Server, ThreeConcurrentSubmissionsCompleteWithCorrectReports) {
   ASSERT_EQ(r0->fragment_size(), r2->fragment_size());
   for (int f = 0; f < r0->fragment_size(); ++f)
     for (int e = 0; e < 16; ++e) EXPECT_NEAR(r0->fragment(f).transform(e), r2->fragment(f).transform(e), 1e-9);
+}
+
+// GET http://127.0.0.1:port/path with a plain socket; returns the whole response.
+std::string http_get(int port, const std::string& path) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    ::close(fd);
+    return "";
+  }
+  const std::string req = "GET " + path + " HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n";
+  (void)!::write(fd, req.data(), req.size());
+  std::string out;
+  char buf[4096];
+  for (ssize_t n; (n = ::read(fd, buf, sizeof buf)) > 0;) out.append(buf, static_cast<std::size_t>(n));
+  ::close(fd);
+  return out;
+}
+
+TEST_F(Server, PrometheusMetricsCountJobsUploadsAndRpcs) {
+  ServerOptions o;
+  o.metrics_listen = "127.0.0.1:0";
+  auto d = start(o);
+  ASSERT_GT(d->metrics_port(), 0);
+  auto c = connect(*d);
+  auto j = c->submit(drive());
+  ASSERT_TRUE(j.ok());
+  EXPECT_EQ(wait_end(*c, j->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  ASSERT_TRUE(c->get(j->id()).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // the job gauges refresh every second
+  const std::string m = http_get(d->metrics_port(), "/metrics");
+  EXPECT_NE(m.find("sscreg_jobs_finished_total{state=\"succeeded\"} 1"), std::string::npos) << m;
+  EXPECT_NE(m.find("sscreg_jobs{state=\"succeeded\"} 1"), std::string::npos) << m;
+  EXPECT_NE(m.find("sscreg_uploads_total{result=\"accepted\"} 1"), std::string::npos) << m;
+  EXPECT_NE(m.find("sscreg_rpc_seconds_count{method=\"GetJob\"} 1"), std::string::npos) << m;
+  EXPECT_NE(m.find("sscreg_stage_seconds_count{stage=\"fine\"} 1"), std::string::npos) << m;
+  EXPECT_NE(m.find("sscreg_queue_depth 0"), std::string::npos) << m;
+  EXPECT_EQ(m.find("sscreg_reference_points 0"), std::string::npos) << "the reference is loaded";
 }
 
 // Runs the Python client (Debian's python3 and python3-grpcio); returns its exit status and stdout.
