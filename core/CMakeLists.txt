@@ -24,6 +24,8 @@ add_library(sscreg_core
   io/text_io.cpp
   io/trajectory.cpp
   pipeline/register.cpp
+  quality/m3c2.cpp
+  quality/stable_patches.cpp
   preprocess/static_filter.cpp
   preprocess/voxel_grid.cpp
   reference/reference_index.cpp

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <map>
 #include <mutex>
 
 #include <Eigen/Eigenvalues>
@@ -302,6 +303,48 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     }
   }
 
+  // 5b. Quality: M3C2 on stable patches between each corrected fragment and the reference.
+  t = Clock::now();
+  std::vector<nlohmann::json> quality_json(frags.size());
+  if (opts.quality) {
+    report("quality", 0, frags.size());
+    std::atomic<std::size_t> qdone{0};
+    const quality::IndexedCloud refc{&ref->points(), &ref->tree()};
+    tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
+      if (stop.stop_requested()) return;
+      const Eigen::Matrix4d Tl = cloud::absolute_to_local(T_abs[k], drive.origin);
+      const Eigen::Matrix3f R = Tl.topLeftCorner<3, 3>().cast<float>();
+      const Eigen::Vector3f tt = Tl.topRightCorner<3, 1>().cast<float>();
+      std::vector<Eigen::Vector3f> pts;
+      pts.reserve(frags[k].indices.size());
+      for (auto i : frags[k].indices) pts.push_back(R * work.xyz[i] + tt);
+      const fine::KdTree tree(pts);
+      // The street direction: the path of the platform, as the centroids of 0.5 s slices
+      // (the profilers see both sides of the vehicle); the points' main axis when the
+      // platform barely moved (a stop).
+      std::map<long, std::pair<Eigen::Vector3d, std::size_t>> slices;
+      for (std::size_t m = 0; m < pts.size(); ++m) {
+        auto& sl = slices[static_cast<long>(std::floor(work.gps_time[frags[k].indices[m]] / 0.5))];
+        if (sl.second == 0) sl.first.setZero();
+        sl.first += pts[m].cast<double>();
+        ++sl.second;
+      }
+      std::vector<Eigen::Vector3f> path;
+      for (const auto& [key, sl] : slices) path.push_back((sl.first / static_cast<double>(sl.second)).cast<float>());
+      Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
+      for (const auto& q : path) {
+        lo = lo.cwiseMin(q);
+        hi = hi.cwiseMax(q);
+      }
+      const bool moved = path.size() >= 3 && (hi - lo).head<2>().norm() > 3.0f;
+      const Eigen::Vector3d street = quality::main_horizontal_direction(moved ? path : pts);
+      quality_json[k] = quality::fragment_quality({&pts, &tree}, refc, street, drive.origin, opts.quality_options);
+      report("quality", ++qdone, frags.size());
+    });
+  }
+  const double quality_s = since(t);
+  if (stop.stop_requested()) return cancelled;
+
   // The fragment holding GPS time t (fragments partition the drive's time).
   std::vector<double> starts;
   for (const auto& f : frags) starts.push_back(f.t_begin);
@@ -376,6 +419,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"transform", cloud::to_row_major(T_abs[k])},
          {"ssc", ssc_json(f)},
          {"coarse", coarse_json[k]},
+         {"quality", quality_json[k]},
          {"fine",
           {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
            {"iterations", r.gicp.iterations},
@@ -398,6 +442,20 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"seconds_selection", r.seconds_selection},
            {"seconds_gicp", r.seconds_gicp}}}});
   }
+  nlohmann::json quality_summary = {{"computed", opts.quality}};
+  if (opts.quality) {
+    double sum = 0;
+    std::size_t n = 0, bad = 0;
+    for (const auto& q : quality_json) {
+      if (q.is_null()) continue;
+      if (q["patches"].get<std::size_t>() > 0) {
+        sum += q["mean_abs_m"].get<double>();
+        ++n;
+      }
+      bad += q["verdict"] == "bad";
+    }
+    quality_summary = {{"computed", true}, {"mean_abs_m3c2_m", n ? sum / static_cast<double>(n) : 0.0}, {"fragments_bad", bad}};
+  }
   nlohmann::json rep = {{"schema", "sscreg.report/1"},
                         {"source", in.source},
                         {"references", in.references},
@@ -414,6 +472,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                             {"removed_far_from_reference", filter_stats.far_from_reference},
                             {"removed_scattered", filter_stats.scattered}}},
                           {"drive_coarse", drive_coarse},
+                          {"quality", quality_summary},
                           {"reference_points", ref->input_points()},
                           {"reference_working_points", ref->points().size()}}},
                         {"timing",
@@ -422,6 +481,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"fragment_s", fragment_s},
                           {"drive_coarse_s", drive_coarse_s},
                           {"fine_s", fine_s},
+                          {"quality_s", quality_s},
                           {"write_s", write_s},
                           {"total_s", since(t_total)}}}};
   SSCREG_ASSIGN_OR_RETURN(io::AtomicFile f, io::AtomicFile::create(in.out_dir + "/report.json"));

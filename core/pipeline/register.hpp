@@ -16,6 +16,7 @@
 #include "core/fine/pv_gicp.hpp"
 #include "core/fragment/fragmenter.hpp"
 #include "core/preprocess/static_filter.hpp"
+#include "core/quality/stable_patches.hpp"
 #include "core/reference/reference_index.hpp"
 
 namespace sscreg::pipeline {
@@ -59,6 +60,9 @@ struct RegisterOptions {
   /// A fragment whose translation information (rotation marginalised) has min/max eigenvalue
   /// below this is flagged `weak_translation` (e.g. a park: nothing constrains across the street).
   double weak_translation_ratio = 0.005;
+  /// M3C2 on stable patches per fragment, after registration [4.2].
+  bool quality = true;
+  quality::QualityOptions quality_options;
 };
 
 struct RegisterInput {

@@ -8,6 +8,10 @@
 
 namespace sscreg::reference {
 
+namespace {
+constexpr double kMaxLocalM = 30'000.0;
+}  // namespace
+
 Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::vector<std::string>& files,
                                                                     const Eigen::Vector3d& origin,
                                                                     const ReferenceOptions& opts) {
@@ -26,7 +30,15 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
       if (n == 0) break;
       index->input_points_ += n;
       const Eigen::Vector3d shift = batch.origin - origin;
-      for (const auto& p : batch.xyz) all.xyz.push_back((p.cast<double>() + shift).cast<float>());
+      for (const auto& p : batch.xyz) {
+        const Eigen::Vector3d q = p.cast<double>() + shift;
+        // float32 locals keep ~2 mm at 30 km from the origin; farther is a wrong frame.
+        if (q.cwiseAbs().maxCoeff() > kMaxLocalM)
+          return invalid_argument("{}: a point lies {:.0f} m from the job frame's origin ({:.3f}, {:.3f}, {:.3f}); float32 "
+                                  "coordinates would lose millimetres: use an origin near the data", f, q.cwiseAbs().maxCoeff(),
+                                  origin.x(), origin.y(), origin.z());
+        all.xyz.push_back(q.cast<float>());
+      }
     }
   }
   if (all.empty()) return invalid_argument("the reference files hold no points");

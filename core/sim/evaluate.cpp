@@ -27,7 +27,7 @@ Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohman
   if (rec.size() != tru.size()) return invalid_argument("{}: source.las and truth.las differ in size", sim_dir);
   const Eigen::Vector3d o = tru.origin;
   nlohmann::json rows = nlohmann::json::array();
-  std::vector<double> excess, errors, floors;
+  std::vector<double> excess, errors, floors, agreement;
   for (const auto& f : report.at("fragments")) {
     const double t0 = f.at("gps_time")[0], t1 = f.at("gps_time")[1];
     std::array<double, 16> m{};
@@ -58,8 +58,48 @@ Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohman
     floors.push_back(fl);
     errors.push_back(ours);
     excess.push_back(ours - fl);
-    rows.push_back({{"index", f.at("index")}, {"status", f.at("status")}, {"points", a.size()}, {"floor_m", fl},
-                    {"error_m", ours}, {"excess_m", ours - fl}, {"identity_m", ident}});
+    nlohmann::json row = {{"index", f.at("index")}, {"status", f.at("status")}, {"points", a.size()}, {"floor_m", fl},
+                          {"error_m", ours}, {"excess_m", ours - fl}, {"identity_m", ident}};
+    // The quality check against the truth: at each stable patch, the true error of the
+    // corrected points along the patch normal (their mean in the M3C2 cylinder) beside the
+    // M3C2 distance the report measured there.
+    if (f.contains("quality") && f["quality"].is_object() && f["quality"].contains("patch_list")) {
+      const auto& q = f["quality"];
+      std::vector<Eigen::Vector3d> moved(a.size());
+      for (std::size_t i = 0; i < a.size(); ++i) moved[i] = (To * a[i].homogeneous()).head<3>();
+      const double R = q["m3c2"]["projection_radius_m"], H = q["m3c2"]["max_depth_m"];
+      double sum_true = 0, sum_m3c2 = 0, sum_diff = 0;
+      std::size_t n = 0;
+      for (const auto& p : q["patch_list"]) {
+        const Eigen::Vector3d c = Eigen::Vector3d(p["centre"][0], p["centre"][1], p["centre"][2]) - o;
+        const Eigen::Vector3d nn(p["normal"][0], p["normal"][1], p["normal"][2]);
+        double e = 0;
+        std::size_t m = 0;
+        for (std::size_t i = 0; i < a.size(); ++i) {
+          const Eigen::Vector3d d = moved[i] - c;
+          const double along = d.dot(nn);
+          if (std::abs(along) > H || (d - along * nn).squaredNorm() > R * R) continue;
+          e += (moved[i] - b[i]).dot(nn);
+          ++m;
+        }
+        if (m == 0) continue;
+        const double tru_e = e / static_cast<double>(m), d_m3c2 = p["distance_m"].get<double>();
+        sum_true += std::abs(tru_e);
+        sum_m3c2 += std::abs(d_m3c2);
+        sum_diff += std::abs(d_m3c2 - tru_e);
+        ++n;
+      }
+      if (n > 0) {
+        const double mt = sum_true / static_cast<double>(n), mm = sum_m3c2 / static_cast<double>(n);
+        row["quality_check"] = {{"patches", n},
+                                {"m3c2_mean_abs_m", mm},
+                                {"true_mean_abs_m", mt},
+                                {"agreement_m", std::abs(mm - mt)},
+                                {"patch_disagreement_mean_m", sum_diff / static_cast<double>(n)}};
+        agreement.push_back(std::abs(mm - mt));
+      }
+    }
+    rows.push_back(row);
   }
   auto mean = [](const std::vector<double>& v) {
     double s = 0;
@@ -74,7 +114,9 @@ Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohman
                           {"floor_mean_m", mean(floors)},
                           {"excess_mean_m", mean(excess)},
                           {"excess_p90_m", percentile(excess, 0.9)},
-                          {"excess_max_m", excess.empty() ? 0.0 : *std::max_element(excess.begin(), excess.end())}}}};
+                          {"excess_max_m", excess.empty() ? 0.0 : *std::max_element(excess.begin(), excess.end())},
+                          {"quality_agreement_max_m", agreement.empty() ? 0.0 : *std::max_element(agreement.begin(), agreement.end())},
+                          {"quality_agreement_mean_m", mean(agreement)}}}};
 }
 
 }  // namespace sscreg::sim

@@ -8,7 +8,9 @@
 #include <nlohmann/json.hpp>
 
 #include "core/io/point_io.hpp"
+#include "core/fine/kdtree.hpp"
 #include "core/pipeline/register.hpp"
+#include "core/quality/stable_patches.hpp"
 #include "core/sim/evaluate.hpp"
 #include "core/sim/urban_drive.hpp"
 #include "tests/support/test_support.hpp"
@@ -103,6 +105,54 @@ TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
   auto ev_off = sim::evaluate_report(sim_dir, *off);
   ASSERT_TRUE(ev_off.ok());
   EXPECT_GT((*ev_off)["summary"]["error_mean_m"].get<double>(), 1.0) << "without coarse the drive cannot be registered";
+}
+
+TEST(Register, QualityAgreesWithTheTruthAndFlagsAnUnregisteredFragment) {
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("tiny", 6);
+  cfg.max_translation_m = 0.15;  // drift large enough that an uncorrected fragment is visibly off
+  ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
+  pipeline::RegisterOptions opts;
+  opts.fragmenter.max_duration_s = 20.0;
+  auto rep = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  auto ev = sim::evaluate_report(sim_dir, *rep);
+  ASSERT_TRUE(ev.ok());
+  std::size_t checked = 0;
+  for (const auto& r : (*ev)["fragments"]) {
+    ASSERT_TRUE(r.contains("quality_check")) << r.dump();
+    EXPECT_GE(r["quality_check"]["patches"].get<int>(), 20);
+    EXPECT_LT(r["quality_check"]["agreement_m"].get<double>(), 0.003) << r.dump();
+    ++checked;
+  }
+  EXPECT_GE(checked, 2u);
+  for (const auto& f : (*rep)["fragments"]) EXPECT_EQ(f["quality"]["verdict"], "good") << f["quality"]["why"];
+
+  // The fragment the drive put farthest off, left there (identity): flagged bad.
+  std::size_t worst = 0;
+  for (std::size_t k = 0; k < (*ev)["fragments"].size(); ++k)
+    if ((*ev)["fragments"][k]["identity_m"].get<double>() > (*ev)["fragments"][worst]["identity_m"].get<double>()) worst = k;
+  auto origin = reference::ReferenceIndex::origin_for_files({sim_dir + "/reference.las"});
+  ASSERT_TRUE(origin.ok());
+  auto ref = reference::ReferenceIndex::build({sim_dir + "/reference.las"}, *origin);
+  auto src = io::read_cloud(sim_dir + "/source.las");
+  ASSERT_TRUE(ref.ok() && src.ok());
+  src->rebase((*ref)->origin());
+  const auto& f0 = (*rep)["fragments"][(*ev)["fragments"][worst]["index"].get<std::size_t>()];
+  std::vector<Eigen::Vector3f> pts;
+  for (std::size_t i = 0; i < src->size(); ++i)
+    if (src->gps_time[i] >= f0["gps_time"][0].get<double>() && src->gps_time[i] < f0["gps_time"][1].get<double>() &&
+        (src->classification.empty() || src->classification[i] <= 1 || src->classification[i] == 2 || src->classification[i] == 6))
+      pts.push_back(src->xyz[i]);
+  fine::KdTree tree(pts);
+  const auto& sd = f0["quality"]["street_direction"];
+  const auto q = quality::fragment_quality({&pts, &tree}, {&(*ref)->points(), &(*ref)->tree()},
+                                           Eigen::Vector3d(sd[0], sd[1], sd[2]), (*ref)->origin());
+  EXPECT_EQ(q["verdict"], "bad") << q["mean_abs_m"] << " " << q["axes"].dump() << " identity error "
+                                 << (*ev)["fragments"][worst]["identity_m"];
+  EXPECT_GT(q["mean_abs_m"].get<double>(), 3 * f0["quality"]["mean_abs_m"].get<double>());
 }
 
 TEST(Register, BadInputsAreNamed) {
