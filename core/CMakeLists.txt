@@ -5,6 +5,7 @@ add_library(sscreg_core
   coarse/features.cpp
   coarse/gror.cpp
   cloud/cloud.cpp
+  drift/correction.cpp
   fine/gicp.cpp
   fragment/fragmenter.cpp
   fragment/ssc.cpp

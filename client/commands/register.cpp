@@ -16,6 +16,7 @@ struct RegisterArgs {
   bool plain_gicp = false;
   bool static_filter = false;
   std::string coarse = "auto";
+  std::string apply = "smooth";
 };
 
 int run_register(const RegisterArgs& a) {
@@ -25,6 +26,7 @@ int run_register(const RegisterArgs& a) {
     return kUsage;
   }
   opts.geometric_filter = a.static_filter;
+  opts.apply = a.apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
   const bool tty = stderr_is_tty();
   auto progress = [tty](const std::string& stage, std::size_t done, std::size_t total) {
     if (tty) std::fprintf(stderr, "\r%-10s %zu/%zu   ", stage.c_str(), done, total);
@@ -58,6 +60,9 @@ Command add_register(CLI::App& app) {
                   "auto: keep each fragment's georeference when it lies on the reference, else ISS+FPFH+GROR "
                   "(default); always: coarse for every fragment, the better pose by overlap; off")
       ->check(CLI::IsMember({"auto", "always", "off"}));
+  sub->add_option("--apply", a->apply,
+                  "smooth: the correction interpolated in time between fragment centres (default); piecewise: by fragment")
+      ->check(CLI::IsMember({"smooth", "piecewise"}));
   return {sub, [a] { return run_register(*a); }};
 }
 
@@ -83,6 +88,16 @@ Command add_evaluate(CLI::App& app) {
             if (!ev.ok()) {
               print_error(ev.status().message());
               return static_cast<int>(kBadInput);
+            }
+            // The corrected cloud as delivered, when it is there.
+            if (std::ifstream(*out + "/registered.las")) {
+              auto cc = sim::evaluate_corrected(*sim_dir, *out + "/registered.las", rep);
+              if (!cc.ok()) {
+                print_error(cc.status().message());
+                return static_cast<int>(kBadInput);
+              }
+              (*ev)["corrected_cloud"] = *cc;
+              (*ev)["corrected_cloud"]["apply"] = rep.value("apply", "piecewise");
             }
             std::printf("%s\n", ev->dump(2).c_str());
             return static_cast<int>(kOk);

@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <tbb/parallel_for.h>
 
+#include "core/drift/correction.hpp"
 #include "core/io/atomic_file.hpp"
 #include "core/io/las_header.hpp"
 #include "core/io/point_io.hpp"
@@ -25,14 +26,6 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 bool static_class(std::uint8_t c) { return c == 0 || c == 1 || c == 2 || c == 6 || c == 11; }
-
-Eigen::Matrix4d blend(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b, double w) {
-  const Eigen::Quaterniond qa(Eigen::Matrix3d(a.topLeftCorner<3, 3>())), qb(Eigen::Matrix3d(b.topLeftCorner<3, 3>()));
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-  T.topLeftCorner<3, 3>() = qa.slerp(w, qb).toRotationMatrix();
-  T.topRightCorner<3, 1>() = (1 - w) * a.topRightCorner<3, 1>() + w * b.topRightCorner<3, 1>();
-  return T;
-}
 
 nlohmann::json ssc_json(const fragment::Fragment& f) {
   nlohmann::json seeds = nlohmann::json::array();
@@ -295,7 +288,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       const double ta = 0.5 * (frags[static_cast<std::size_t>(a)].t_begin + frags[static_cast<std::size_t>(a)].t_end);
       const double tb = 0.5 * (frags[static_cast<std::size_t>(b)].t_begin + frags[static_cast<std::size_t>(b)].t_end);
       const double tk = 0.5 * (frags[k].t_begin + frags[k].t_end);
-      T_abs[k] = blend(T_abs[static_cast<std::size_t>(a)], T_abs[static_cast<std::size_t>(b)], (tk - ta) / (tb - ta));
+      // Blend in the job frame: at absolute UTM magnitudes the blend would be metres off.
+      const Eigen::Matrix4d la = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(a)], drive.origin);
+      const Eigen::Matrix4d lb = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(b)], drive.origin);
+      T_abs[k] = cloud::local_to_absolute(drift::interpolate(la, lb, (tk - ta) / (tb - ta)), drive.origin);
     } else if (ha) {
       T_abs[k] = T_abs[static_cast<std::size_t>(a)];
     } else if (hb) {
@@ -345,18 +341,18 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   const double quality_s = since(t);
   if (stop.stop_requested()) return cancelled;
 
-  // The fragment holding GPS time t (fragments partition the drive's time).
-  std::vector<double> starts;
-  for (const auto& f : frags) starts.push_back(f.t_begin);
-  auto fragment_of = [&](double t) {
-    const auto it = std::upper_bound(starts.begin(), starts.end(), t);
-    return it == starts.begin() ? std::size_t{0} : static_cast<std::size_t>(it - starts.begin() - 1);
-  };
+  // The correction of every point: its fragment's transform, or interpolated in time.
+  std::vector<double> starts, ends;
+  for (const auto& f : frags) {
+    starts.push_back(f.t_begin);
+    ends.push_back(f.t_end);
+  }
+  const drift::Correction correction(starts, ends, T_abs, drive.origin, opts.apply);
   // All drive points per fragment, counted while writing (registration used the static
   // subset in `indices`).
   std::vector<std::size_t> all_points(frags.size(), 0);
 
-  // 6. registered.las: every input point, corrected by its fragment (piecewise).
+  // 6. registered.las: every input point, corrected (smooth or piecewise).
   t = Clock::now();
   report("write", 0, 1);
   {
@@ -375,14 +371,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     while (true) {
       SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
       if (n == 0) break;
-      const Eigen::Vector3d o = batch.origin;
-      for (std::size_t i = 0; i < n; ++i) {
-        const std::size_t k = fragment_of(batch.gps_time[i]);
-        ++all_points[k];
-        const Eigen::Matrix4d& T = T_abs[k];
-        const Eigen::Vector3d p = T.topLeftCorner<3, 3>() * (o + batch.xyz[i].cast<double>()) + T.topRightCorner<3, 1>();
-        batch.xyz[i] = (p - o).cast<float>();
-      }
+      for (std::size_t i = 0; i < n; ++i) ++all_points[correction.fragment_of(batch.gps_time[i])];
+      correction.apply(batch);
       SSCREG_TRY(writer->write(batch));
     }
     SSCREG_TRY(writer->close());
@@ -460,6 +450,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                         {"source", in.source},
                         {"references", in.references},
                         {"fragments", fragments},
+                        {"apply", opts.apply == drift::ApplyMode::kSmooth ? "smooth" : "piecewise"},
                         {"summary",
                          {{"fragments", frags.size()},
                           {"ok", n_ok},

@@ -13,6 +13,7 @@
 
 #include "core/base/status.hpp"
 #include "core/coarse/coarse.hpp"
+#include "core/drift/correction.hpp"
 #include "core/fine/pv_gicp.hpp"
 #include "core/fragment/fragmenter.hpp"
 #include "core/preprocess/static_filter.hpp"
@@ -60,6 +61,9 @@ struct RegisterOptions {
   /// A fragment whose translation information (rotation marginalised) has min/max eigenvalue
   /// below this is flagged `weak_translation` (e.g. a park: nothing constrains across the street).
   double weak_translation_ratio = 0.005;
+  /// How registered.las is corrected: smooth (interpolated in time between fragment
+  /// centres, no steps at boundaries) or piecewise (each point by its fragment).
+  drift::ApplyMode apply = drift::ApplyMode::kSmooth;
   /// M3C2 on stable patches per fragment, after registration [4.2].
   bool quality = true;
   quality::QualityOptions quality_options;

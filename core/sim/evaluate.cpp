@@ -119,4 +119,64 @@ Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohman
                           {"quality_agreement_mean_m", mean(agreement)}}}};
 }
 
+Result<nlohmann::json> evaluate_corrected(const std::string& sim_dir, const std::string& registered, const nlohmann::json& report) {
+  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud rec, io::read_cloud(sim_dir + "/source.las"));
+  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud tru, io::read_cloud(sim_dir + "/truth.las"));
+  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud reg, io::read_cloud(registered));
+  if (reg.size() != tru.size() || rec.size() != tru.size())
+    return invalid_argument("{}: {} points, the truth has {}", registered, reg.size(), tru.size());
+  std::vector<double> begins, ends;
+  for (const auto& f : report.at("fragments")) {
+    begins.push_back(f.at("gps_time")[0]);
+    ends.push_back(f.at("gps_time")[1]);
+  }
+  std::vector<double> err;
+  std::vector<double> frag_sq(begins.size(), 0.0);
+  std::vector<std::size_t> frag_n(begins.size(), 0);
+  // Boundary windows: sums of the correction before/after each boundary.
+  const std::size_t nb = begins.empty() ? 0 : begins.size() - 1;
+  std::vector<Eigen::Vector3d> before(nb, Eigen::Vector3d::Zero()), after(nb, Eigen::Vector3d::Zero());
+  std::vector<std::size_t> nbef(nb, 0), naft(nb, 0);
+  for (std::size_t i = 0; i < tru.size(); ++i) {
+    const double t = rec.gps_time[i];
+    const auto it = std::upper_bound(begins.begin(), begins.end(), t);
+    const std::size_t k = it == begins.begin() ? 0 : static_cast<std::size_t>(it - begins.begin() - 1);
+    const Eigen::Vector3d corr = reg.absolute(i) - rec.absolute(i);
+    if (k + 1 < begins.size() && t >= begins[k + 1] - 0.05) {
+      before[k] += corr;
+      ++nbef[k];
+    }
+    if (k > 0 && t < begins[k] + 0.05) {
+      after[k - 1] += corr;
+      ++naft[k - 1];
+    }
+    const std::uint8_t c = tru.classification[i];
+    if (c != 2 && c != 6 && c != 11) continue;
+    const double e = (reg.absolute(i) - tru.absolute(i)).norm();
+    err.push_back(e);
+    frag_sq[k] += e * e;
+    ++frag_n[k];
+  }
+  double sq = 0, sum = 0;
+  for (double e : err) {
+    sq += e * e;
+    sum += e;
+  }
+  nlohmann::json per = nlohmann::json::array();
+  for (std::size_t k = 0; k < begins.size(); ++k)
+    per.push_back(frag_n[k] ? std::sqrt(frag_sq[k] / static_cast<double>(frag_n[k])) : 0.0);
+  double max_step = 0;
+  for (std::size_t b = 0; b < nb; ++b)
+    if (nbef[b] && naft[b])
+      max_step = std::max(max_step, (before[b] / static_cast<double>(nbef[b]) - after[b] / static_cast<double>(naft[b])).norm());
+  const double n = std::max<double>(1.0, static_cast<double>(err.size()));
+  return nlohmann::json{{"points", err.size()},
+                        {"rms_m", std::sqrt(sq / n)},
+                        {"mean_m", sum / n},
+                        {"p90_m", percentile(err, 0.9)},
+                        {"max_m", err.empty() ? 0.0 : *std::max_element(err.begin(), err.end())},
+                        {"fragment_rms_m", per},
+                        {"max_boundary_step_m", max_step}};
+}
+
 }  // namespace sscreg::sim

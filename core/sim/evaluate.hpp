@@ -16,4 +16,10 @@ namespace sscreg::sim {
 /// report.json of a registration of source.las. Static surfaces only (truth classes).
 Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohmann::json& report);
 
+/// The corrected cloud itself (`registered`, same points and order as source.las) against
+/// the truth: RMS / mean / p90 / max of the static points' errors, per fragment RMS, and the
+/// largest step of the correction at a fragment boundary (mean correction of the points in
+/// the 0.05 s before the boundary versus the 0.05 s after).
+Result<nlohmann::json> evaluate_corrected(const std::string& sim_dir, const std::string& registered, const nlohmann::json& report);
+
 }  // namespace sscreg::sim

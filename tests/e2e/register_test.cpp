@@ -155,6 +155,31 @@ TEST(Register, QualityAgreesWithTheTruthAndFlagsAnUnregisteredFragment) {
   EXPECT_GT(q["mean_abs_m"].get<double>(), 3 * f0["quality"]["mean_abs_m"].get<double>());
 }
 
+TEST(Register, SmoothCorrectionHasNoStepsAtFragmentBoundaries) {
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 6), sim_dir).ok());
+  pipeline::RegisterOptions opts;
+  opts.fragmenter.max_duration_s = 20.0;
+  opts.quality = false;
+  nlohmann::json cc[2];
+  for (int m = 0; m < 2; ++m) {
+    opts.apply = m == 0 ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
+    const std::string out = tmp.path(m == 0 ? "piecewise" : "smooth");
+    pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out, {}};
+    auto rep = pipeline::register_drive(in, opts);
+    ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+    ASSERT_GE((*rep)["fragments"].size(), 3u);
+    auto c = sim::evaluate_corrected(sim_dir, out + "/registered.las", *rep);
+    ASSERT_TRUE(c.ok()) << c.status().to_string();
+    cc[m] = *c;
+  }
+  EXPECT_GT(cc[0]["max_boundary_step_m"].get<double>(), 0.005) << "piecewise corrections jump at boundaries";
+  EXPECT_LT(cc[1]["max_boundary_step_m"].get<double>(), 0.001) << cc[1].dump();
+  // Following the drift in time is at least as accurate as holding each fragment rigid.
+  EXPECT_LT(cc[1]["rms_m"].get<double>(), 1.02 * cc[0]["rms_m"].get<double>()) << cc[0].dump() << cc[1].dump();
+}
+
 TEST(Register, BadInputsAreNamed) {
   test::TempDir tmp;
   test::write_file(tmp.path("bad.las"), "not a las file at all");

@@ -1,0 +1,60 @@
+#include "core/drift/correction.hpp"
+
+#include <algorithm>
+
+#include <Eigen/Geometry>
+
+namespace sscreg::drift {
+
+Eigen::Matrix4d interpolate(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b, double w) {
+  const Eigen::Quaterniond qa(Eigen::Matrix3d(a.topLeftCorner<3, 3>())), qb(Eigen::Matrix3d(b.topLeftCorner<3, 3>()));
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = qa.slerp(w, qb).toRotationMatrix();
+  T.topRightCorner<3, 1>() = (1 - w) * a.topRightCorner<3, 1>() + w * b.topRightCorner<3, 1>();
+  return T;
+}
+
+Correction::Correction(std::vector<double> begin, std::vector<double> end, const std::vector<Eigen::Matrix4d>& T_abs,
+                       const Eigen::Vector3d& frame, ApplyMode mode)
+    : begin_(std::move(begin)), end_(std::move(end)), frame_(frame), mode_(mode) {
+  for (std::size_t k = 0; k < T_abs.size(); ++k) {
+    T_local_.push_back(cloud::absolute_to_local(T_abs[k], frame));
+    centre_.push_back(0.5 * (begin_[k] + end_[k]));
+  }
+}
+
+std::size_t Correction::fragment_of(double t) const {
+  const auto it = std::upper_bound(begin_.begin(), begin_.end(), t);
+  return it == begin_.begin() ? 0 : static_cast<std::size_t>(it - begin_.begin() - 1);
+}
+
+Eigen::Matrix4d Correction::local_at(double t) const {
+  if (T_local_.empty()) return Eigen::Matrix4d::Identity();
+  if (mode_ == ApplyMode::kPiecewise || T_local_.size() == 1) return T_local_[fragment_of(t)];
+  if (t <= centre_.front()) return T_local_.front();
+  if (t >= centre_.back()) return T_local_.back();
+  const auto it = std::upper_bound(centre_.begin(), centre_.end(), t);
+  const std::size_t b = static_cast<std::size_t>(it - centre_.begin()), a = b - 1;
+  return interpolate(T_local_[a], T_local_[b], (t - centre_[a]) / (centre_[b] - centre_[a]));
+}
+
+void Correction::apply(cloud::Cloud& batch) const {
+  const Eigen::Vector3d shift = batch.origin - frame_;  // batch local -> correction frame
+  // Consecutive points share their time closely: reuse the transform while t repeats.
+  double last_t = std::numeric_limits<double>::quiet_NaN();
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d tr = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < batch.size(); ++i) {
+    const double t = batch.gps_time[i];
+    if (!(t == last_t)) {
+      const Eigen::Matrix4d T = local_at(t);
+      R = T.topLeftCorner<3, 3>();
+      tr = T.topRightCorner<3, 1>();
+      last_t = t;
+    }
+    const Eigen::Vector3d p = batch.xyz[i].cast<double>() + shift;
+    batch.xyz[i] = (R * p + tr - shift).cast<float>();
+  }
+}
+
+}  // namespace sscreg::drift

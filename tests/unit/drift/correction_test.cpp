@@ -1,0 +1,65 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include "core/drift/correction.hpp"
+
+namespace sscreg::drift {
+namespace {
+
+// A correction that rotates by `mrad` about the vertical through `c` and shifts by `t`.
+Eigen::Matrix4d about(const Eigen::Vector3d& c, double mrad, const Eigen::Vector3d& t) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(mrad * 1e-3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.topLeftCorner<3, 3>() = R;
+  T.topRightCorner<3, 1>() = c - R * c + t;
+  return T;
+}
+
+Eigen::Vector3d apply(const Eigen::Matrix4d& T, const Eigen::Vector3d& p) { return T.topLeftCorner<3, 3>() * p + T.topRightCorner<3, 1>(); }
+
+TEST(Correction, InterpolatesInALocalFrameAtUtmMagnitudes) {
+  const Eigen::Vector3d c(691000.0, 5334000.0, 520.0);  // UTM
+  const Eigen::Matrix4d A = about(c, 2.0, {0.02, 0, 0}), B = about(c, -2.0, {0.04, 0.01, 0});
+  // Halfway, a point at c moves by the mean shift (the rotations cancel about c).
+  const Eigen::Vector3d expect = c + Eigen::Vector3d(0.03, 0.005, 0);
+  const Correction corr({0.0, 10.0}, {10.0, 20.0}, {A, B}, c + Eigen::Vector3d(100, -50, 0), ApplyMode::kSmooth);
+  const Eigen::Matrix4d mid = cloud::local_to_absolute(corr.local_at(10.0), c + Eigen::Vector3d(100, -50, 0));
+  // Rigid interpolation in a frame 112 m away: second order, |c - frame| (dtheta)^2 / 8 = 0.2 mm
+  // for this (large) 4 mrad difference.
+  EXPECT_LT((apply(mid, c) - expect).norm(), 5e-4);
+  // The same blend of the absolute matrices is far off: why the frame matters.
+  const Eigen::Matrix4d naive = interpolate(A, B, 0.5);
+  EXPECT_GT((apply(naive, c) - expect).norm(), 0.5);
+}
+
+TEST(Correction, PiecewiseHoldsAndSmoothInterpolatesBetweenCentres) {
+  const Eigen::Vector3d o(5e5, 5e6, 0);
+  Eigen::Matrix4d A = Eigen::Matrix4d::Identity(), B = Eigen::Matrix4d::Identity();
+  A(0, 3) = 0.10;
+  B(0, 3) = 0.30;
+  const Correction pw({0, 10}, {10, 20}, {A, B}, o, ApplyMode::kPiecewise), sm({0, 10}, {10, 20}, {A, B}, o, ApplyMode::kSmooth);
+  EXPECT_EQ(pw.fragment_of(9.99), 0u);
+  EXPECT_EQ(pw.fragment_of(10.0), 1u);
+  EXPECT_NEAR(pw.local_at(9.99)(0, 3), 0.10, 1e-9);
+  EXPECT_NEAR(pw.local_at(10.0)(0, 3), 0.30, 1e-9);
+  EXPECT_NEAR(sm.local_at(2.0)(0, 3), 0.10, 1e-9);  // before the first centre: held
+  EXPECT_NEAR(sm.local_at(10.0)(0, 3), 0.20, 1e-9);  // halfway between centres 5 and 15
+  EXPECT_NEAR(sm.local_at(12.5)(0, 3), 0.25, 1e-9);
+  EXPECT_NEAR(sm.local_at(19.0)(0, 3), 0.30, 1e-9);
+  // A batch in another local frame is corrected in double precision.
+  cloud::Cloud b;
+  b.origin = o + Eigen::Vector3d(30, 40, 5);
+  b.resize(2, cloud::kGpsTime);
+  b.xyz[0] = Eigen::Vector3f(1, 2, 3);
+  b.xyz[1] = Eigen::Vector3f(1, 2, 3);
+  b.gps_time[0] = 5.0;
+  b.gps_time[1] = 10.0;
+  sm.apply(b);
+  EXPECT_NEAR(b.xyz[0].x(), 1.10, 1e-5);
+  EXPECT_NEAR(b.xyz[1].x(), 1.20, 1e-5);
+  EXPECT_NEAR(b.xyz[1].y(), 2.0, 1e-5);
+}
+
+}  // namespace
+}  // namespace sscreg::drift
