@@ -6,6 +6,7 @@ add_library(sscreg_core
   coarse/gror.cpp
   cloud/cloud.cpp
   drift/correction.cpp
+  drift/drift_analysis.cpp
   fine/gicp.cpp
   fragment/fragmenter.cpp
   fragment/ssc.cpp

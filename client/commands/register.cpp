@@ -17,6 +17,7 @@ struct RegisterArgs {
   bool static_filter = false;
   std::string coarse = "auto";
   std::string apply = "smooth";
+  double compare_fixed = 0;
 };
 
 int run_register(const RegisterArgs& a) {
@@ -27,6 +28,7 @@ int run_register(const RegisterArgs& a) {
   }
   opts.geometric_filter = a.static_filter;
   opts.apply = a.apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
+  opts.compare_fixed_s = a.compare_fixed;
   const bool tty = stderr_is_tty();
   auto progress = [tty](const std::string& stage, std::size_t done, std::size_t total) {
     if (tty) std::fprintf(stderr, "\r%-10s %zu/%zu   ", stage.c_str(), done, total);
@@ -63,6 +65,9 @@ Command add_register(CLI::App& app) {
   sub->add_option("--apply", a->apply,
                   "smooth: the correction interpolated in time between fragment centres (default); piecewise: by fragment")
       ->check(CLI::IsMember({"smooth", "piecewise"}));
+  sub->add_option("--compare-fixed", a->compare_fixed,
+                  "Also register with fixed fragments of SECONDS and report their drift beside SSC's (the paper's comparison)")
+      ->check(CLI::PositiveNumber);
   return {sub, [a] { return run_register(*a); }};
 }
 

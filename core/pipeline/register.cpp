@@ -11,6 +11,7 @@
 #include <tbb/parallel_for.h>
 
 #include "core/drift/correction.hpp"
+#include "core/drift/drift_analysis.hpp"
 #include "core/io/atomic_file.hpp"
 #include "core/io/las_header.hpp"
 #include "core/io/point_io.hpp"
@@ -299,6 +300,31 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     }
   }
 
+  // 5a. Drift: each correction at its fragment's centroid, along time and distance; and the
+  // platform's path per fragment (0.5 s slice centroids) for the plan views.
+  std::vector<Eigen::Vector3d> centroids(frags.size(), Eigen::Vector3d::Zero());
+  std::vector<nlohmann::json> paths(frags.size());
+  std::vector<drift::FragmentPose> poses(frags.size());
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    std::map<long, std::pair<Eigen::Vector3d, std::size_t>> slices;
+    for (auto i : frags[k].indices) {
+      centroids[k] += work.xyz[i].cast<double>();
+      auto& sl = slices[static_cast<long>(std::floor(work.gps_time[i] / 0.5))];
+      if (sl.second == 0) sl.first.setZero();
+      sl.first += work.xyz[i].cast<double>();
+      ++sl.second;
+    }
+    if (!frags[k].indices.empty()) centroids[k] /= static_cast<double>(frags[k].indices.size());
+    paths[k] = nlohmann::json::array();
+    for (const auto& [key, sl] : slices) {
+      const Eigen::Vector3d p = drive.origin + sl.first / static_cast<double>(sl.second);
+      paths[k].push_back({std::round(p.x() * 10) / 10, std::round(p.y() * 10) / 10});
+    }
+    poses[k] = {frags[k].t_begin, frags[k].t_end, frags[k].trajectory_length_m, centroids[k],
+                cloud::absolute_to_local(T_abs[k], drive.origin), !ok[k]};
+  }
+  nlohmann::json drift_json = {{"ssc", drift::analyse(poses, drive.origin)}};
+
   // 5b. Quality: M3C2 on stable patches between each corrected fragment and the reference.
   t = Clock::now();
   std::vector<nlohmann::json> quality_json(frags.size());
@@ -355,7 +381,16 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // 6. registered.las: every input point, corrected (smooth or piecewise).
   t = Clock::now();
   report("write", 0, 1);
-  {
+  if (!opts.write_cloud) {
+    // Points per fragment only.
+    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(in.source));
+    cloud::Cloud batch;
+    while (true) {
+      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
+      if (n == 0) break;
+      for (std::size_t i = 0; i < n; ++i) ++all_points[correction.fragment_of(batch.gps_time[i])];
+    }
+  } else {
     SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(in.source));
     const io::CloudInfo& info = reader->info();
     io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
@@ -398,6 +433,29 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     nlohmann::json degenerate = nlohmann::json::array();
     for (int e = 0; e < 6; ++e)
       if (ev(5) > 0 && ev(e) / ev(5) < 1e-3) degenerate.push_back(e);
+    // Uncertainty: Cov = s^2 H^-1 with the a-posteriori variance factor s^2 = cost / (N - 6)
+    // (our covariances are shape-only), moved from the job origin to the fragment centroid
+    // (the translation then means "at the fragment"). Neighbouring residuals are correlated,
+    // so this is a lower bound on the true uncertainty.
+    const Eigen::Vector3d& centroid = centroids[k];
+    Eigen::Matrix<double, 6, 6> cov = Eigen::Matrix<double, 6, 6>::Zero();
+    if (r.gicp.correspondences > 6 && ev(5) > 0) {
+      Eigen::Matrix<double, 6, 6> Hinv = Eigen::Matrix<double, 6, 6>::Zero();
+      for (int e = 0; e < 6; ++e)
+        if (ev(e) > 1e-12 * ev(5)) Hinv += es.eigenvectors().col(e) * es.eigenvectors().col(e).transpose() / ev(e);
+      const double s2 = r.gicp.error / static_cast<double>(r.gicp.correspondences - 6);
+      Eigen::Matrix<double, 6, 6> J = Eigen::Matrix<double, 6, 6>::Identity();
+      Eigen::Matrix3d cx;
+      cx << 0, -centroid.z(), centroid.y(), centroid.z(), 0, -centroid.x(), -centroid.y(), centroid.x(), 0;
+      J.bottomLeftCorner<3, 3>() = -cx;
+      cov = J * (s2 * Hinv) * J.transpose();
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ct(cov.bottomRightCorner<3, 3>());
+    const double weakest_std = std::sqrt(std::max(0.0, ct.eigenvalues()(2)));
+    const Eigen::Vector3d weakest_std_dir = ct.eigenvectors().col(2);
+    std::vector<double> cov_rm(36);
+    for (int a = 0; a < 6; ++a)
+      for (int b = 0; b < 6; ++b) cov_rm[static_cast<std::size_t>(6 * a + b)] = cov(a, b);
     n_ok += ok[k];
     fragments.push_back(
         {{"index", k},
@@ -410,6 +468,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"ssc", ssc_json(f)},
          {"coarse", coarse_json[k]},
          {"quality", quality_json[k]},
+         {"path", paths[k]},
          {"fine",
           {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
            {"iterations", r.gicp.iterations},
@@ -428,6 +487,15 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"weak_translation", t_ratio < opts.weak_translation_ratio},
            {"weakest_translation_direction", {weakest.x(), weakest.y(), weakest.z()}},
            {"degenerate_eigen_directions", degenerate},
+           {"uncertainty",
+            {{"covariance", cov_rm},
+             {"parameters", "rotation rx, ry, rz (rad), translation tx, ty, tz (m) at the fragment centroid"},
+             {"std_rotation_deg",
+              {std::sqrt(cov(0, 0)) * 180.0 / M_PI, std::sqrt(cov(1, 1)) * 180.0 / M_PI, std::sqrt(cov(2, 2)) * 180.0 / M_PI}},
+             {"std_translation_m", {std::sqrt(cov(3, 3)), std::sqrt(cov(4, 4)), std::sqrt(cov(5, 5))}},
+             {"weakest_translation_std_m", weakest_std},
+             {"weakest_translation_std_direction", {weakest_std_dir.x(), weakest_std_dir.y(), weakest_std_dir.z()}},
+             {"note", "a lower bound: neighbouring residuals are correlated"}}},
            {"seconds", r.seconds_selection + r.seconds_gicp},
            {"seconds_selection", r.seconds_selection},
            {"seconds_gicp", r.seconds_gicp}}}});
@@ -451,6 +519,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                         {"references", in.references},
                         {"fragments", fragments},
                         {"apply", opts.apply == drift::ApplyMode::kSmooth ? "smooth" : "piecewise"},
+                        {"drift", drift_json},
                         {"summary",
                          {{"fragments", frags.size()},
                           {"ok", n_ok},
@@ -475,6 +544,23 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"quality_s", quality_s},
                           {"write_s", write_s},
                           {"total_s", since(t_total)}}}};
+  if (opts.compare_fixed_s > 0) {
+    report("compare-fixed", 0, 1);
+    RegisterOptions fixed = opts;
+    fixed.fragmenter.mode = fragment::FragmenterOptions::Mode::kFixed;
+    fixed.fragmenter.fixed_s = opts.compare_fixed_s;
+    fixed.compare_fixed_s = 0;
+    fixed.quality = false;
+    fixed.write_cloud = false;
+    RegisterInput fin = in;
+    fin.out_dir = in.out_dir + "/fixed";
+    fin.reference = ref;
+    SSCREG_ASSIGN_OR_RETURN(nlohmann::json frep, register_drive(fin, fixed, {}, stop));
+    rep["drift"]["fixed"] = frep["drift"]["ssc"];
+    rep["drift"]["fixed_interval_s"] = opts.compare_fixed_s;
+    rep["drift"]["fixed"]["failed"] = frep["summary"]["failed"];
+    rep["timing"]["compare_fixed_s"] = frep["timing"]["total_s"];
+  }
   SSCREG_ASSIGN_OR_RETURN(io::AtomicFile f, io::AtomicFile::create(in.out_dir + "/report.json"));
   SSCREG_TRY(f.write(rep.dump(2) + "\n"));
   SSCREG_TRY(f.commit());

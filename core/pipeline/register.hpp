@@ -64,6 +64,12 @@ struct RegisterOptions {
   /// How registered.las is corrected: smooth (interpolated in time between fragment
   /// centres, no steps at boundaries) or piecewise (each point by its fragment).
   drift::ApplyMode apply = drift::ApplyMode::kSmooth;
+  /// Also register with fixed-interval fragments of this many seconds (0: not) and put its
+  /// drift beside SSC's in the report ("drift.fixed"), failed fixed fragments interpolated
+  /// from their neighbours and marked.
+  double compare_fixed_s = 0.0;
+  /// Write registered.las (the comparison run does not).
+  bool write_cloud = true;
   /// M3C2 on stable patches per fragment, after registration [4.2].
   bool quality = true;
   quality::QualityOptions quality_options;

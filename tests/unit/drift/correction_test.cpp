@@ -63,3 +63,42 @@ TEST(Correction, PiecewiseHoldsAndSmoothInterpolatesBetweenCentres) {
 
 }  // namespace
 }  // namespace sscreg::drift
+
+#include "core/drift/drift_analysis.hpp"
+
+namespace sscreg::drift {
+namespace {
+
+TEST(DriftAnalysis, AnglesAndCentroidShiftsDoNotDependOnTheOrigin) {
+  EXPECT_LT((rotation_angles_deg(Eigen::Matrix3d::Identity())).norm(), 1e-12);
+  const Eigen::Matrix3d R = (Eigen::AngleAxisd(0.3 * M_PI / 180, Eigen::Vector3d::UnitZ()) *
+                             Eigen::AngleAxisd(-0.2 * M_PI / 180, Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(0.1 * M_PI / 180, Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
+  const Eigen::Vector3d a = rotation_angles_deg(R);
+  EXPECT_NEAR(a.x(), 0.1, 1e-9);
+  EXPECT_NEAR(a.y(), -0.2, 1e-9);
+  EXPECT_NEAR(a.z(), 0.3, 1e-9);
+  // Two fragments: the second rotated about its own centroid and shifted by (0.02, -0.01, 0.005).
+  const Eigen::Vector3d c1(40, 10, 2);
+  for (const Eigen::Vector3d& o : {Eigen::Vector3d(5e5, 5e6, 0), Eigen::Vector3d(5e5 + 300, 5e6 - 200, 10)}) {
+    const Eigen::Vector3d c_local = Eigen::Vector3d(5e5, 5e6, 0) + c1 - o;
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+    T.topLeftCorner<3, 3>() = R;
+    T.topRightCorner<3, 1>() = c_local - R * c_local + Eigen::Vector3d(0.02, -0.01, 0.005);
+    std::vector<FragmentPose> f = {{0, 10, 50, Eigen::Vector3d(1, 2, 3), Eigen::Matrix4d::Identity(), false},
+                                   {10, 20, 40, c_local, T, true}};
+    const auto j = analyse(f, o);
+    const auto& r = j["rows"][1];
+    EXPECT_NEAR(r["tx_m"].get<double>(), 0.02, 1e-9);
+    EXPECT_NEAR(r["ty_m"].get<double>(), -0.01, 1e-9);
+    EXPECT_NEAR(r["rel_tz_m"].get<double>(), 0.005, 1e-9);
+    EXPECT_NEAR(r["rz_deg"].get<double>(), 0.3, 1e-9);
+    EXPECT_NEAR(r["distance_m"].get<double>(), 70.0, 1e-12);  // 50 + 40 / 2
+    EXPECT_TRUE(r["failed"].get<bool>());
+    EXPECT_NEAR(r["centroid"][0].get<double>(), 5e5 + 40, 1e-6);
+  }
+}
+
+}  // namespace
+}  // namespace sscreg::drift
