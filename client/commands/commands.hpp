@@ -23,6 +23,7 @@ Command add_simulate(CLI::App& app);
 Command add_register(CLI::App& app);
 Command add_evaluate(CLI::App& app);
 Command add_align(CLI::App& app);
+Command add_report(CLI::App& app);
 // Remote verbs (sscregd).
 Command add_submit(CLI::App& app);
 Command add_list(CLI::App& app);

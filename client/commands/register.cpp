@@ -5,6 +5,7 @@
 
 #include "client/commands/commands.hpp"
 #include "core/pipeline/register.hpp"
+#include "core/report/html_report.hpp"
 #include "core/sim/evaluate.hpp"
 
 namespace sscreg::cli {
@@ -106,6 +107,37 @@ Command add_evaluate(CLI::App& app) {
             }
             std::printf("%s\n", ev->dump(2).c_str());
             return static_cast<int>(kOk);
+          }};
+}
+
+Command add_report(CLI::App& app) {
+  auto* sub = app.add_subcommand("report", "Re-render DIR/report.html from DIR/report.json (self-contained, no network)");
+  auto dir = std::make_shared<std::string>();
+  sub->add_option("dir", *dir, "A registration's output directory")->required();
+  return {sub, [dir]() -> int {
+            std::ifstream f(*dir + "/report.json");
+            if (!f) {
+              print_error(*dir + "/report.json: cannot open");
+              return kBadInput;
+            }
+            nlohmann::json rep;
+            try {
+              rep = nlohmann::json::parse(f);
+            } catch (const std::exception& e) {
+              print_error(*dir + "/report.json: not JSON: " + e.what());
+              return kBadInput;
+            }
+            if (rep.value("schema", "") != "sscreg.report/1") {
+              print_error(*dir + "/report.json: schema '" + rep.value("schema", "") + "', expected sscreg.report/1");
+              return kBadInput;
+            }
+            const Status s = report::write_html(rep, *dir + "/report.html");
+            if (!s.ok()) {
+              print_error(s.message());
+              return kFailure;
+            }
+            std::fprintf(stderr, "sscreg: %s/report.html\n", dir->c_str());
+            return kOk;
           }};
 }
 

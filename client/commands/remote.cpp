@@ -220,7 +220,7 @@ Command add_watch(CLI::App& app) {
 }
 
 Command add_fetch(CLI::App& app) {
-  auto* sub = app.add_subcommand("fetch", "Download a finished job's registered.las and report.json into a directory");
+  auto* sub = app.add_subcommand("fetch", "Download a finished job's registered.las, report.json and report.html into a directory");
   struct Args {
     Remote r;
     std::string id, out;
@@ -234,11 +234,11 @@ Command add_fetch(CLI::App& app) {
             if (!c.ok()) return fail(c.status());
             std::error_code ec;
             std::filesystem::create_directories(a->out, ec);
-            for (const char* art : {"report.json", "registered.las"}) {
+            for (const char* art : {"report.json", "report.html", "registered.las"}) {
               const Status s = (*c)->download(a->id, art, a->out + "/" + art);
               if (!s.ok()) return fail(s);
             }
-            std::fprintf(stderr, "sscreg: %s/report.json and %s/registered.las\n", a->out.c_str(), a->out.c_str());
+            std::fprintf(stderr, "sscreg: %s/report.json, report.html and registered.las\n", a->out.c_str());
             return kOk;
           }};
 }

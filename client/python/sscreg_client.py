@@ -109,7 +109,7 @@ def main():
             return 0 if job.state == pb.JOB_STATE_SUCCEEDED else 1
         if args.verb == "fetch":
             os.makedirs(args.out, exist_ok=True)
-            for artifact in ("report.json", "registered.las"):
+            for artifact in ("report.json", "report.html", "registered.las"):
                 path = os.path.join(args.out, artifact)
                 total, got = None, 0
                 with open(path + ".part", "wb") as out:

@@ -13,6 +13,7 @@
 #include "core/drift/correction.hpp"
 #include "core/drift/drift_analysis.hpp"
 #include "core/io/atomic_file.hpp"
+#include "core/report/html_report.hpp"
 #include "core/io/las_header.hpp"
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
@@ -564,6 +565,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   SSCREG_ASSIGN_OR_RETURN(io::AtomicFile f, io::AtomicFile::create(in.out_dir + "/report.json"));
   SSCREG_TRY(f.write(rep.dump(2) + "\n"));
   SSCREG_TRY(f.commit());
+  if (opts.write_cloud) SSCREG_TRY(report::write_html(rep, in.out_dir + "/report.html"));
   report("done", 1, 1);
   return rep;
 }

@@ -185,7 +185,9 @@ TEST_F(Daemon, SigkillWhileWritingResultsRerunsTheJobOnce) {
   EXPECT_EQ(rep->source_points(), src->size());
   // No temporaries left next to the results.
   for (const auto& e : std::filesystem::directory_iterator(data + "/blobs/jobs/" + id + "/out"))
-    EXPECT_TRUE(e.path().filename() == "registered.las" || e.path().filename() == "report.json") << e.path();
+    EXPECT_TRUE(e.path().filename() == "registered.las" || e.path().filename() == "report.json" ||
+                e.path().filename() == "report.html")
+        << e.path();
 }
 
 TEST_F(Daemon, SigtermDrainsTheRunningJob) {

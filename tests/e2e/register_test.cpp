@@ -2,6 +2,7 @@
 // and registration moving every fragment towards the truth.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 
 #include <Eigen/Core>
@@ -49,6 +50,18 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
     EXPECT_NEAR(Eigen::Map<const Eigen::Vector3d>(fr["fine"]["weakest_translation_direction"].get<std::vector<double>>().data()).norm(), 1.0, 1e-6);
     points += fr["points"].get<std::size_t>();
   }
+  // report.html: self-contained (no scripts, no external resources), with the charts, and
+  // `sscreg report DIR` re-renders the same page from report.json.
+  const std::string html = test::read_file(out + "/report.html");
+  EXPECT_NE(html.find("<svg"), std::string::npos);
+  for (const char* needle : {"Fragment layout", "M3C2 on stable patches", "Rz (deg)", "tx (mm)", "path coloured by tz", "Translation magnitude"})
+    EXPECT_NE(html.find(needle), std::string::npos) << needle;
+  for (const char* banned : {"<script", "src=", "href=", "@import", "url("}) EXPECT_EQ(html.find(banned), std::string::npos) << banned;
+  std::filesystem::remove(out + "/report.html");
+  const std::string cmd = std::string(SSCREG_CLI) + " report " + out + " 2>/dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  EXPECT_EQ(test::read_file(out + "/report.html"), html);
+
   // Every input point comes out, attributes kept.
   auto src = io::read_cloud(sim_dir + "/source.las");
   auto reg = io::read_cloud(out + "/registered.las");
