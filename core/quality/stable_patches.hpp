@@ -53,7 +53,8 @@ struct QualityOptions {
   M3c2Options m3c2;
   /// Mean |M3C2| above this: the fragment fits badly. (The share of patches beyond their
   /// LoD95 is reported but not used: on dense clouds a few millimetres are significant.)
-  double bad_mean_abs_m = 0.02;
+  /// 1 cm: the accuracy the paper reports for registered fragments (mean < 0.01 m).
+  double bad_mean_abs_m = 0.01;
 };
 
 /// Per-fragment quality: patches with their M3C2, per-axis and overall means, LoD95 share,
