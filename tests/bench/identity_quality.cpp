@@ -8,6 +8,10 @@
 #include "core/reference/reference_index.hpp"
 using namespace sscreg;
 int main(int argc, char** argv) {
+  if (argc != 3) {
+    std::fprintf(stderr, "usage: bench_identity_quality SIMDIR REPORT.json\n");
+    return 2;
+  }
   std::string sim = argv[1], rep_path = argv[2];
   nlohmann::json rep = nlohmann::json::parse(std::ifstream(rep_path));
   auto origin = reference::ReferenceIndex::origin_for_files({sim + "/reference.las"});
