@@ -199,4 +199,14 @@ Result<v1::ReferenceInfo> RemoteClient::reference() {
   return out;
 }
 
+Result<v1::ReferenceInfo> RemoteClient::load_reference(const std::vector<std::string>& files) {
+  grpc::ClientContext ctx;
+  prepare(ctx, false);  // building a large reference outlasts the unary deadline
+  v1::LoadReferenceRequest r;
+  for (const auto& f : files) r.add_files(f);
+  v1::ReferenceInfo out;
+  SSCREG_TRY(from_grpc(stub_->LoadReference(&ctx, r, &out)));
+  return out;
+}
+
 }  // namespace sscreg::client

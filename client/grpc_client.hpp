@@ -6,6 +6,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/base/status.hpp"
 #include "sscreg/v1/registration.grpc.pb.h"
@@ -43,6 +44,8 @@ class RemoteClient {
   Status download(const std::string& id, const std::string& artifact, const std::string& out_path);
   Result<v1::Job> cancel(const std::string& id);
   Result<v1::ReferenceInfo> reference();
+  /// Admin: loads and swaps in another reference; returns when it serves.
+  Result<v1::ReferenceInfo> load_reference(const std::vector<std::string>& files);
 
   v1::Registration::Stub& stub() { return *stub_; }
 

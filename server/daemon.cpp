@@ -79,7 +79,7 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
   d->scheduler = std::make_unique<JobScheduler>(*d->store, *d->blobs, d->reference, d->hub, d->metrics, opts.workers,
                                                 opts.threads);
   d->core = std::unique_ptr<ServiceCore>(new ServiceCore{*d->store, *d->blobs, *d->auth, *d->scheduler, d->hub, d->reference, d->metrics,
-                                                               opts.limits, {}, {}});
+                                                               opts.limits, {}, {}, {}});
   d->service = std::make_unique<RegistrationService>(*d->core);
 
   grpc::EnableDefaultHealthCheckService(true);
@@ -128,24 +128,41 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
   }
 
   Impl* raw = d.get();
-  d->loader = std::jthread([raw] {
-    const auto& refs = raw->opts.references;
+  const std::string cache = opts.reference_cache == "off" ? ""
+                            : opts.reference_cache.empty() ? opts.data_dir + "/reference.cache"
+                                                           : opts.reference_cache;
+  // Load (from the cache when it matches the files, else build and refresh the cache) and
+  // swap in; jobs running keep the index they hold.
+  d->core->load_reference = [raw, cache](const std::vector<std::string>& refs) -> Status {
     spdlog::info("loading the reference: {} file(s)", refs.size());
-    auto origin = reference::ReferenceIndex::origin_for_files(refs);
-    Result<std::shared_ptr<const reference::ReferenceIndex>> idx =
-        origin.ok() ? reference::ReferenceIndex::build(refs, *origin) : Result<std::shared_ptr<const reference::ReferenceIndex>>(origin.status());
-    if (!idx.ok()) {
-      spdlog::error("the reference did not load: {}", idx.status().message());
-      raw->reference.set_error(idx.status().message());
-      raw->loaded.set_value(idx.status());
-      return;
+    Result<std::shared_ptr<const reference::ReferenceIndex>> idx = make_status(Code::kNotFound, "no cache");
+    if (!cache.empty()) {
+      idx = reference::ReferenceIndex::load_cache(cache, refs);
+      if (!idx.ok() && idx.status().code() != Code::kNotFound) spdlog::warn("reference cache not used: {}", idx.status().message());
     }
-    spdlog::info("reference loaded: {} points read, {} kept, {:.1f} s", (*idx)->input_points(), (*idx)->points().size(),
-                 (*idx)->build_seconds());
+    if (!idx.ok()) {
+      auto origin = reference::ReferenceIndex::origin_for_files(refs);
+      if (!origin.ok()) return origin.status();
+      idx = reference::ReferenceIndex::build(refs, *origin);
+      if (!idx.ok()) return idx.status();
+      if (!cache.empty()) {
+        if (Status s = (*idx)->save_cache(cache); !s.ok()) spdlog::warn("reference cache not written: {}", s.message());
+      }
+    }
+    spdlog::info("reference loaded{}: {} points read, {} kept, {:.1f} s", (*idx)->from_cache() ? " from the cache" : "",
+                 (*idx)->input_points(), (*idx)->points().size(), (*idx)->build_seconds());
     raw->reference.set(*idx);
     raw->metrics.reference_points((*idx)->points().size());
     raw->server->GetHealthCheckService()->SetServingStatus(true);
-    raw->loaded.set_value(Status{});
+    return {};
+  };
+  d->loader = std::jthread([raw] {
+    const Status s = raw->core->load_reference(raw->opts.references);
+    if (!s.ok()) {
+      spdlog::error("the reference did not load: {}", s.message());
+      raw->reference.set_error(s.message());
+    }
+    raw->loaded.set_value(s);
   });
   return std::unique_ptr<Daemon>(new Daemon(std::move(d)));
 }

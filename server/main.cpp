@@ -28,6 +28,8 @@ int main(int argc, char** argv) {
   auto* f_listen = app.add_option("--listen", flags.listen, "host:port (default 127.0.0.1:50051; port 0 picks one)");
   auto* f_data = app.add_option("--data-dir", flags.data_dir, "Jobs database and blobs (default ./sscreg-data)");
   auto* f_ref = app.add_option("--reference", flags.references, "Reference cloud file(s), loaded at start");
+  auto* f_cache = app.add_option("--reference-cache", flags.reference_cache,
+                                 "Reference index cache file (default DATA_DIR/reference.cache; 'off' for none)");
   auto* f_workers = app.add_option("--workers", flags.workers, "Jobs run at once (default 1)");
   auto* f_threads = app.add_option("--threads", flags.threads, "Compute threads shared by the jobs (default: all cores)");
   auto* f_tokens = app.add_option("--tokens", flags.tokens_file, "Tokens file: '<tenant> <role> <sha256-hex>' per line");
@@ -54,6 +56,7 @@ int main(int argc, char** argv) {
   if (*f_data) o.data_dir = flags.data_dir;
   if (*f_ref) o.references = flags.references;
   if (*f_workers) o.workers = flags.workers;
+  if (*f_cache) o.reference_cache = flags.reference_cache;
   if (*f_threads) o.threads = flags.threads;
   if (*f_tokens) o.tokens_file = flags.tokens_file;
   if (*f_cert) o.tls_cert = flags.tls_cert;

@@ -35,6 +35,7 @@ Result<ServerOptions> load_config(const std::string& path, ServerOptions o) {
     if (key == "listen") SSCREG_TRY(read(v, key, path, o.listen));
     else if (key == "data_dir") SSCREG_TRY(read(v, key, path, o.data_dir));
     else if (key == "references") SSCREG_TRY(read(v, key, path, o.references));
+    else if (key == "reference_cache") SSCREG_TRY(read(v, key, path, o.reference_cache));
     else if (key == "workers") SSCREG_TRY(read(v, key, path, o.workers));
     else if (key == "threads") SSCREG_TRY(read(v, key, path, o.threads));
     else if (key == "tokens_file") SSCREG_TRY(read(v, key, path, o.tokens_file));

@@ -21,6 +21,7 @@ struct ServerOptions {
   std::string listen = "127.0.0.1:50051";  ///< host:port; port 0 picks a free one
   std::string data_dir = "sscreg-data";     ///< jobs.db, uploads/, jobs/
   std::vector<std::string> references;      ///< reference cloud files, loaded at start
+  std::string reference_cache;              ///< index cache file ("" = data_dir/reference.cache, "off" = none)
   int workers = 1;                          ///< jobs run at once
   int threads = 0;                          ///< compute threads shared by the jobs (0: all cores)
   std::string tokens_file;                  ///< empty: no auth, loopback only

@@ -171,6 +171,14 @@ grpc::ServerUnaryReactor* RegistrationService::GetReference(grpc::CallbackServer
     const std::string e = core_.reference.error();
     return reply(ctx, make_status(Code::kUnavailable, "the reference is {}", e.empty() ? "still loading" : "not loaded: " + e));
   }
+  fill_reference(*resp);
+  return reply(ctx, grpc::Status::OK);
+}
+
+void RegistrationService::fill_reference(v1::ReferenceInfo& out) const {
+  const auto ref = core_.reference.get();
+  if (!ref) return;
+  auto* resp = &out;
   for (const auto& f : ref->files()) resp->add_files(f);
   resp->set_input_points(ref->input_points());
   resp->set_working_points(ref->points().size());
@@ -180,7 +188,33 @@ grpc::ServerUnaryReactor* RegistrationService::GetReference(grpc::CallbackServer
   resp->set_memory_bytes(ref->memory_bytes());
   resp->set_build_seconds(ref->build_seconds());
   for (int k = 0; k < 3; ++k) resp->add_origin(ref->origin()[k]);
-  return reply(ctx, grpc::Status::OK);
+  resp->set_from_cache(ref->from_cache());
+}
+
+grpc::ServerUnaryReactor* RegistrationService::LoadReference(grpc::CallbackServerContext* ctx, const v1::LoadReferenceRequest* req,
+                                                             v1::ReferenceInfo* resp) {
+  auto c = core_.caller(ctx);
+  if (!c.ok()) return reply(ctx, c.status());
+  if (c->role != Role::kAdmin)
+    return reply(ctx, make_status(Code::kPermissionDenied, "role '{}' may not load references (admin only)", role_name(c->role)));
+  if (req->files().empty()) return reply(ctx, invalid_argument("files: at least one reference file is required"));
+  if (loading_.exchange(true)) return reply(ctx, make_status(Code::kFailedPrecondition, "another reference load is in progress"));
+  auto* reactor = ctx->DefaultReactor();
+  std::vector<std::string> files(req->files().begin(), req->files().end());
+  // Building takes seconds to minutes: off the gRPC threads; the reply comes when it serves.
+  std::lock_guard lock(loaders_mu_);
+  loaders_.emplace_back([this, reactor, resp, files = std::move(files)] {
+    const Status s = core_.load_reference(files);
+    if (s.ok()) fill_reference(*resp);
+    loading_ = false;
+    reactor->Finish(to_grpc(s));
+  });
+  return reactor;
+}
+
+RegistrationService::~RegistrationService() {
+  std::lock_guard lock(loaders_mu_);
+  loaders_.clear();  // joins
 }
 
 }  // namespace sscreg::server

@@ -3,7 +3,11 @@
 /// delegates to the stores or the scheduler and maps the Status; reactions never run the
 /// pipeline (the scheduler's workers do).
 
+#include <atomic>
+#include <functional>
 #include <map>
+#include <thread>
+#include <vector>
 #include <mutex>
 #include <string>
 
@@ -31,6 +35,9 @@ struct ServiceCore {
   ReferenceHolder& reference;
   Metrics& metrics;
   LimitOptions limits;
+  /// Builds (or reads from the cache) and swaps in a reference; blocking (called off the
+  /// gRPC threads).
+  std::function<Status(const std::vector<std::string>&)> load_reference;
 
   /// The caller from the `authorization` metadata.
   Result<Caller> caller(const grpc::CallbackServerContext* ctx) const;
@@ -58,9 +65,16 @@ class RegistrationService final : public v1::Registration::CallbackService {
   grpc::ServerUnaryReactor* CancelJob(grpc::CallbackServerContext* ctx, const v1::CancelJobRequest* req, v1::Job* resp) override;
   grpc::ServerUnaryReactor* GetReference(grpc::CallbackServerContext* ctx, const v1::GetReferenceRequest* req,
                                          v1::ReferenceInfo* resp) override;
+  grpc::ServerUnaryReactor* LoadReference(grpc::CallbackServerContext* ctx, const v1::LoadReferenceRequest* req,
+                                          v1::ReferenceInfo* resp) override;
+  ~RegistrationService() override;
 
  private:
+  void fill_reference(v1::ReferenceInfo& out) const;
   ServiceCore& core_;
+  std::atomic<bool> loading_{false};
+  std::mutex loaders_mu_;
+  std::vector<std::jthread> loaders_;
 };
 
 /// The reactors (upload_reactor.cpp, stream_reactors.cpp).

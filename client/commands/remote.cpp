@@ -263,13 +263,18 @@ Command add_cancel(CLI::App& app) {
 }
 
 Command add_reference(CLI::App& app) {
-  auto* sub = app.add_subcommand("reference", "Show the reference sscregd has loaded");
-  auto a = std::make_shared<Remote>();
-  add_connection(sub, *a);
+  auto* sub = app.add_subcommand("reference", "Show the reference sscregd has loaded; --load swaps in another (admin)");
+  struct Args {
+    Remote r;
+    std::vector<std::string> load;
+  };
+  auto a = std::make_shared<Args>();
+  add_connection(sub, a->r);
+  sub->add_option("--load", a->load, "Reference files (paths on the daemon's machine) to load and swap in");
   return {sub, [a]() -> int {
-            auto c = client::RemoteClient::connect(a->conn);
+            auto c = client::RemoteClient::connect(a->r.conn);
             if (!c.ok()) return fail(c.status());
-            auto r = (*c)->reference();
+            auto r = a->load.empty() ? (*c)->reference() : (*c)->load_reference(a->load);
             if (!r.ok()) return fail(r.status());
             std::printf("%s\n", to_json(*r).c_str());
             return kOk;

@@ -1,8 +1,15 @@
 #include "core/reference/reference_index.hpp"
 
 #include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <span>
+
+#include <nlohmann/json.hpp>
 
 #include "core/fine/gicp.hpp"
+#include "core/io/atomic_file.hpp"
+#include "core/io/byte_source.hpp"
 #include "core/io/point_io.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -19,6 +26,7 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
   auto index = std::make_shared<ReferenceIndex>();
   index->origin_ = origin;
   index->files_ = files;
+  index->opts_ = opts;
   cloud::Cloud all;
   all.origin = origin;
   all.resize(0, cloud::kNone);
@@ -47,6 +55,7 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
   fine::CovarianceOptions cov;
   cov.num_neighbors = opts.normal_neighbors;
   fine::estimate_normals_and_covariances(index->points_, *index->tree_, cov, index->normals_, index->covariances_);
+  for (const auto& p : index->points_) index->bounds_.add(index->origin_ + p.cast<double>());
   index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return std::shared_ptr<const ReferenceIndex>(std::move(index));
 }
@@ -70,10 +79,88 @@ Result<Eigen::Vector3d> ReferenceIndex::origin_for_files(const std::vector<std::
   return cloud::origin_for(box);
 }
 
-cloud::Box ReferenceIndex::bounds() const {
-  cloud::Box b;
-  for (const auto& p : points_) b.add(origin_ + p.cast<double>());
-  return b;
+namespace {
+
+constexpr char kMagic[8] = {'S', 'S', 'C', 'R', 'E', 'F', 'C', '1'};
+
+// What identifies the inputs: path, size, modification time.
+Result<nlohmann::json> stamps(const std::vector<std::string>& files) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& f : files) {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(f, ec);
+    if (ec) return not_found("{}: {}", f, ec.message());
+    const auto mtime = std::filesystem::last_write_time(f, ec).time_since_epoch().count();
+    out.push_back({{"path", std::filesystem::absolute(f).string()}, {"size", size}, {"mtime", static_cast<std::int64_t>(mtime)}});
+  }
+  return out;
+}
+
+}  // namespace
+
+Status ReferenceIndex::save_cache(const std::string& cache) const {
+  SSCREG_ASSIGN_OR_RETURN(nlohmann::json files, stamps(files_));
+  const nlohmann::json header = {{"files", files},
+                                 {"voxel_size_m", opts_.voxel_size_m},
+                                 {"normal_neighbors", opts_.normal_neighbors},
+                                 {"origin", {origin_.x(), origin_.y(), origin_.z()}},
+                                 {"input_points", input_points_},
+                                 {"points", points_.size()}};
+  const std::string h = header.dump();
+  SSCREG_ASSIGN_OR_RETURN(io::AtomicFile f, io::AtomicFile::create(cache));
+  auto bytes = [](const void* p, std::size_t n) { return std::span<const std::byte>(static_cast<const std::byte*>(p), n); };
+  const std::uint64_t hl = h.size();
+  SSCREG_TRY(f.write(bytes(kMagic, 8)));
+  SSCREG_TRY(f.write(bytes(&hl, 8)));
+  SSCREG_TRY(f.write(h));
+  SSCREG_TRY(f.write(bytes(points_.data(), points_.size() * sizeof(Eigen::Vector3f))));
+  SSCREG_TRY(f.write(bytes(normals_.data(), normals_.size() * sizeof(Eigen::Vector3f))));
+  SSCREG_TRY(f.write(bytes(covariances_.data(), covariances_.size() * sizeof(Eigen::Matrix3f))));
+  return f.commit();
+}
+
+Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::load_cache(const std::string& cache, const std::vector<std::string>& files,
+                                                                         const ReferenceOptions& opts) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!std::filesystem::exists(cache)) return not_found("{}: no reference cache", cache);
+  SSCREG_ASSIGN_OR_RETURN(auto src, io::open_file_source(cache));
+  char magic[8];
+  std::uint64_t hl = 0;
+  SSCREG_TRY(src->read_exact(0, std::as_writable_bytes(std::span<char>(magic, 8)), "cache magic"));
+  if (std::memcmp(magic, kMagic, 8) != 0) return make_status(Code::kDataLoss, "{}: not a reference cache (offset 0)", cache);
+  SSCREG_TRY(src->read_exact(8, std::as_writable_bytes(std::span<std::uint64_t>(&hl, 1)), "cache header length"));
+  if (hl > (1u << 26) || 16 + hl > src->size()) return make_status(Code::kDataLoss, "{}: header length {} at offset 8 is impossible", cache, hl);
+  std::string h(hl, '\0');
+  SSCREG_TRY(src->read_exact(16, std::as_writable_bytes(std::span<char>(h.data(), h.size())), "cache header"));
+  const auto header = nlohmann::json::parse(h, nullptr, false);
+  if (header.is_discarded()) return make_status(Code::kDataLoss, "{}: header at offset 16 is not JSON", cache);
+  SSCREG_ASSIGN_OR_RETURN(nlohmann::json now, stamps(files));
+  if (header.value("files", nlohmann::json()) != now || header.value("voxel_size_m", 0.0) != opts.voxel_size_m ||
+      header.value("normal_neighbors", 0) != opts.normal_neighbors)
+    return make_status(Code::kFailedPrecondition, "{}: stale (the reference files or options changed)", cache);
+  const std::size_t n = header.value("points", std::size_t{0});
+  const std::uint64_t need = 16 + hl + n * (12 + 12 + 36);
+  if (src->size() != need)
+    return make_status(Code::kDataLoss, "{}: {} bytes, expected {} for {} points (truncated?)", cache, src->size(), need, n);
+  auto index = std::make_shared<ReferenceIndex>();
+  index->files_ = files;
+  index->opts_ = opts;
+  index->origin_ = Eigen::Vector3d(header["origin"][0], header["origin"][1], header["origin"][2]);
+  index->input_points_ = header.value("input_points", std::uint64_t{0});
+  index->points_.resize(n);
+  index->normals_.resize(n);
+  index->covariances_.resize(n);
+  std::uint64_t off = 16 + hl;
+  SSCREG_TRY(src->read_exact(off, std::as_writable_bytes(std::span(index->points_)), "cache points"));
+  off += n * 12;
+  SSCREG_TRY(src->read_exact(off, std::as_writable_bytes(std::span(index->normals_)), "cache normals"));
+  off += n * 12;
+  SSCREG_TRY(src->read_exact(off, std::as_writable_bytes(std::span(index->covariances_)), "cache covariances"));
+  index->tree_ = std::make_unique<fine::KdTree>(index->points_);
+  index->from_cache_ = true;
+  for (const auto& p : index->points_) index->bounds_.add(index->origin_ + p.cast<double>());
+  index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return std::shared_ptr<const ReferenceIndex>(std::move(index));
 }
 
 std::size_t ReferenceIndex::memory_bytes() const {

@@ -28,6 +28,14 @@ class ReferenceIndex {
                                                              const Eigen::Vector3d& origin,
                                                              const ReferenceOptions& opts = {});
 
+  /// The index saved by save_cache() for the same files (sizes and modification times
+  /// unchanged) and options; NOT_FOUND when there is none, FAILED_PRECONDITION when it is
+  /// stale, DATA_LOSS when it is damaged. Loading skips reading, thinning and the PCA.
+  static Result<std::shared_ptr<const ReferenceIndex>> load_cache(const std::string& cache, const std::vector<std::string>& files,
+                                                                  const ReferenceOptions& opts = {});
+  /// Writes the index (points, normals, covariances, the file stamps) atomically.
+  Status save_cache(const std::string& cache) const;
+
   /// A frame for `files`: the centre of their declared bounds (read when a header has
   /// none), rounded to whole metres.
   static Result<Eigen::Vector3d> origin_for_files(const std::vector<std::string>& files);
@@ -36,7 +44,9 @@ class ReferenceIndex {
   /// The files it was built from.
   const std::vector<std::string>& files() const { return files_; }
   /// Bounds of the working points, absolute.
-  cloud::Box bounds() const;
+  const cloud::Box& bounds() const { return bounds_; }
+  /// Read from a cache file rather than built.
+  bool from_cache() const { return from_cache_; }
   /// Memory held by the points, normals, covariances and tree (estimate), bytes.
   std::size_t memory_bytes() const;
   const std::vector<Eigen::Vector3f>& points() const { return points_; }
@@ -49,6 +59,9 @@ class ReferenceIndex {
  private:
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
   std::vector<std::string> files_;
+  ReferenceOptions opts_;
+  cloud::Box bounds_;
+  bool from_cache_ = false;
   std::vector<Eigen::Vector3f> points_, normals_;
   std::vector<Eigen::Matrix3f> covariances_;
   std::unique_ptr<fine::KdTree> tree_;

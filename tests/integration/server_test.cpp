@@ -436,6 +436,69 @@ TEST_F(Server, PrometheusMetricsCountJobsUploadsAndRpcs) {
   EXPECT_EQ(m.find("sscreg_reference_points 0"), std::string::npos) << "the reference is loaded";
 }
 
+TEST_F(Server, ARestartReadsTheReferenceCacheAndAStaleCacheIsRebuilt) {
+  double built_s = 0;
+  {
+    auto d = start();
+    auto ref = connect(*d)->reference();
+    ASSERT_TRUE(ref.ok());
+    EXPECT_FALSE(ref->from_cache());
+    built_s = ref->build_seconds();
+  }
+  ASSERT_TRUE(std::filesystem::exists(tmp_.path("data") + "/reference.cache"));
+  {
+    auto d = start();
+    auto c = connect(*d);
+    auto ref = c->reference();
+    ASSERT_TRUE(ref.ok());
+    EXPECT_TRUE(ref->from_cache());
+    EXPECT_LT(ref->build_seconds(), 0.5 * built_s) << "reading the cache beats building";
+    // Same index: a job gives the same transforms as from a built reference.
+    auto j = c->submit(drive());
+    ASSERT_TRUE(j.ok());
+    EXPECT_EQ(wait_end(*c, j->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  }
+  // A damaged cache is ignored (and rewritten): the daemon builds and serves.
+  {
+    std::filesystem::resize_file(tmp_.path("data") + "/reference.cache", 1000);
+    auto d = start();
+    auto ref = connect(*d)->reference();
+    ASSERT_TRUE(ref.ok());
+    EXPECT_FALSE(ref->from_cache());
+  }
+  auto d = start();
+  EXPECT_TRUE(connect(*d)->reference()->from_cache());
+}
+
+TEST_F(Server, AdminSwapsTheReferenceWhileAJobRunsOnTheOldOne) {
+  ServerOptions o;
+  o.tokens_file = write_tokens();
+  {
+    std::ofstream(o.tokens_file, std::ios::app) << "ops admin " << server::Sha256::of("token-admin") << "\n";
+  }
+  auto d = start(o);
+  auto a = connect(*d, "token-a"), admin = connect(*d, "token-admin");
+  // Another reference: the same cloud written as PLY under another name.
+  auto cloud = io::read_cloud(sim("reference.las"));
+  ASSERT_TRUE(cloud.ok());
+  ASSERT_TRUE(io::write_cloud(tmp_.path("other.ply"), *cloud).ok());
+  auto job = a->submit(drive());
+  ASSERT_TRUE(job.ok());
+  for (int i = 0; i < 400 && a->get(job->id())->state() != v1::JOB_STATE_RUNNING; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(a->load_reference({tmp_.path("other.ply")}).status().code(), Code::kPermissionDenied);
+  auto swapped = admin->load_reference({tmp_.path("other.ply")});
+  ASSERT_TRUE(swapped.ok()) << swapped.status().to_string();
+  ASSERT_EQ(swapped->files_size(), 1);
+  EXPECT_EQ(swapped->files(0), tmp_.path("other.ply"));
+  EXPECT_EQ(admin->reference()->files(0), tmp_.path("other.ply"));
+  EXPECT_EQ(wait_end(*a, job->id()).state(), v1::JOB_STATE_SUCCEEDED) << "the running job kept its reference";
+  auto bad = admin->load_reference({tmp_.path("missing.las")});
+  EXPECT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("missing.las"), std::string::npos) << bad.status().message();
+  EXPECT_EQ(admin->reference()->files(0), tmp_.path("other.ply")) << "a failed load keeps the current reference";
+}
+
 // Runs the Python client (Debian's python3 and python3-grpcio); returns its exit status and stdout.
 std::pair<int, std::string> python_client(const std::string& args, const std::string& out_file) {
   const std::string cmd = std::string("SSCREG_PY_STUBS=") + SSCREG_PY_STUBS + " /usr/bin/python3 " + SSCREG_PY_CLIENT + " " + args +
