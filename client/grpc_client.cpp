@@ -49,6 +49,9 @@ Result<std::unique_ptr<RemoteClient>> RemoteClient::connect(const Connection& c)
   }
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(8 << 20);
+  // 1 MiB upload chunks travel in a few large HTTP/2 frames rather than 64 of 16 KiB.
+  args.SetInt(GRPC_ARG_HTTP2_MAX_FRAME_SIZE, (1 << 24) - 1);
+  args.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8 << 20);
   auto client = std::make_unique<RemoteClient>();
   client->conn_ = c;
   client->stub_ = v1::Registration::NewStub(grpc::CreateCustomChannel(c.address, creds, args));

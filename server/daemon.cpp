@@ -99,6 +99,7 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
   b.SetMaxSendMessageSize(opts.max_message_bytes);
   // Uploads are large streams: a deeper receive window keeps the sender from stalling.
   b.AddChannelArgument(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8 << 20);
+  b.AddChannelArgument(GRPC_ARG_HTTP2_MAX_FRAME_SIZE, (1 << 24) - 1);
   b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 60'000);
   b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20'000);
   b.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
