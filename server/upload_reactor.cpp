@@ -66,7 +66,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       return;
     }
     if (Status s = consume(); !s.ok()) {
-      Finish(to_grpc(s));
+      fail(s);
       return;
     }
     ++messages_;
@@ -148,9 +148,18 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     return points_->write(c);
   }
 
+  // Rejects the upload: its blobs go before the client hears why (so a client that looks
+  // finds nothing left), then the status.
+  void fail(const Status& s) {
+    file_.reset();
+    points_.reset();
+    if (!id_.empty()) core_.blobs.remove(id_);
+    Finish(to_grpc(s));
+  }
+
   void complete() {
     if (Status s = finish_upload(); !s.ok()) {
-      Finish(to_grpc(s));
+      fail(s);
       return;
     }
     accepted_ = true;
