@@ -64,6 +64,19 @@ void print_progress(const v1::Job& j) {
     std::fprintf(stderr, "\r%-10s %-24s %5.1f%%   ", state_name(j.state()), j.stage().c_str(), j.percent());
 }
 
+// Follows a job to its end: a progress line on a terminal, else one line per stage.
+Result<v1::Job> follow(client::RemoteClient& c, const std::string& id) {
+  const bool tty = stderr_is_tty();
+  std::string last_stage;
+  auto last = c.watch(id, [tty, &last_stage](const v1::Job& j) {
+    if (tty) print_progress(j);
+    else if (j.stage() != last_stage) std::fprintf(stderr, "%s %s\n", state_name(j.state()), j.stage().c_str());
+    last_stage = j.stage();
+  });
+  if (tty) std::fprintf(stderr, "\n");
+  return last;
+}
+
 int end_code(const v1::Job& j) {
   if (j.state() == v1::JOB_STATE_SUCCEEDED) return kOk;
   if (!j.error().empty()) print_error("job " + j.id() + " " + state_name(j.state()) + ": " + j.error());
@@ -117,10 +130,7 @@ Command add_submit(CLI::App& app) {
               return kOk;
             }
             std::fprintf(stderr, "sscreg: job %s queued; following it\n", job->id().c_str());
-            auto last = (*c)->watch(job->id(), [tty](const v1::Job& j) {
-              if (tty) print_progress(j);
-            });
-            if (tty) std::fprintf(stderr, "\n");
+            auto last = follow(**c, job->id());
             if (!last.ok()) return fail(last.status());
             std::printf("state %s, %.1f s\n%s\n", state_name(last->state()), last->finished_at() - last->started_at(),
                         last->id().c_str());
@@ -205,14 +215,7 @@ Command add_watch(CLI::App& app) {
   return {sub, [a]() -> int {
             auto c = client::RemoteClient::connect(a->r.conn);
             if (!c.ok()) return fail(c.status());
-            const bool tty = stderr_is_tty();
-            std::string last_stage;
-            auto last = (*c)->watch(a->id, [tty, &last_stage](const v1::Job& j) {
-              if (tty) print_progress(j);
-              else if (j.stage() != last_stage) std::fprintf(stderr, "%s %s\n", state_name(j.state()), j.stage().c_str());
-              last_stage = j.stage();
-            });
-            if (tty) std::fprintf(stderr, "\n");
+            auto last = follow(**c, a->id);
             if (!last.ok()) return fail(last.status());
             std::printf("%s\n", to_json(*last).c_str());
             return end_code(*last);

@@ -8,11 +8,12 @@
 
 namespace sscreg::quality {
 
-Eigen::Vector3d normal_at(const Eigen::Vector3d& core, const IndexedCloud& cloud, double radius_m, const Eigen::Vector3d& towards) {
+bool radius_pca(const Eigen::Vector3d& centre, const IndexedCloud& cloud, double radius_m, std::size_t min_points,
+                Eigen::Vector3d& mean, Eigen::Vector3d& lambda, Eigen::Matrix3d& V) {
   std::vector<std::uint32_t> nb;
-  cloud.tree->radius(core.cast<float>(), static_cast<float>(radius_m), nb);
-  if (nb.size() < 3) return Eigen::Vector3d::Zero();
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  cloud.tree->radius(centre.cast<float>(), static_cast<float>(radius_m), nb);
+  if (nb.size() < std::max<std::size_t>(3, min_points)) return false;
+  mean.setZero();
   for (auto i : nb) mean += (*cloud.points)[i].cast<double>();
   mean /= static_cast<double>(nb.size());
   Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
@@ -20,9 +21,19 @@ Eigen::Vector3d normal_at(const Eigen::Vector3d& core, const IndexedCloud& cloud
     const Eigen::Vector3d d = (*cloud.points)[i].cast<double>() - mean;
     C += d * d.transpose();
   }
+  C /= static_cast<double>(nb.size());
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
   es.computeDirect(C);
-  Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
+  lambda = es.eigenvalues();
+  V = es.eigenvectors();
+  return true;
+}
+
+Eigen::Vector3d normal_at(const Eigen::Vector3d& core, const IndexedCloud& cloud, double radius_m, const Eigen::Vector3d& towards) {
+  Eigen::Vector3d mean, lambda;
+  Eigen::Matrix3d V;
+  if (!radius_pca(core, cloud, radius_m, 3, mean, lambda, V)) return Eigen::Vector3d::Zero();
+  Eigen::Vector3d n = V.col(0).normalized();
   if (towards.squaredNorm() > 0 && n.dot(towards) < 0) n = -n;
   return n;
 }

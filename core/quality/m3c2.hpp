@@ -45,6 +45,12 @@ struct IndexedCloud {
   const fine::KdTree* tree = nullptr;
 };
 
+/// PCA of the cloud's points within `radius_m` of `centre`: their mean, the covariance's
+/// eigenvalues (ascending, divided by the count) and eigenvectors; false with fewer than
+/// `min_points`.
+bool radius_pca(const Eigen::Vector3d& centre, const IndexedCloud& cloud, double radius_m, std::size_t min_points,
+                Eigen::Vector3d& mean, Eigen::Vector3d& lambda, Eigen::Matrix3d& V);
+
 /// The unit normal at `core` from cloud points within `radius_m` (zero when fewer than 3),
 /// oriented to have a non-negative dot product with `towards` when given.
 Eigen::Vector3d normal_at(const Eigen::Vector3d& core, const IndexedCloud& cloud, double radius_m,

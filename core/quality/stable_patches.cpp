@@ -43,28 +43,6 @@ struct Candidate {
   StablePatch patch;
 };
 
-// PCA of the cloud's points on the disc around `c`: mean, eigenvalues (ascending), vectors.
-bool disc_pca(const Eigen::Vector3d& c, const IndexedCloud& cloud, double r, std::size_t min_points, Eigen::Vector3d& mean,
-              Eigen::Vector3d& lambda, Eigen::Matrix3d& V) {
-  std::vector<std::uint32_t> nb;
-  cloud.tree->radius(c.cast<float>(), static_cast<float>(r), nb);
-  if (nb.size() < min_points) return false;
-  mean.setZero();
-  for (auto i : nb) mean += (*cloud.points)[i].cast<double>();
-  mean /= static_cast<double>(nb.size());
-  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-  for (auto i : nb) {
-    const Eigen::Vector3d d = (*cloud.points)[i].cast<double>() - mean;
-    C += d * d.transpose();
-  }
-  C /= static_cast<double>(nb.size());
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-  es.computeDirect(C);
-  lambda = es.eigenvalues();
-  V = es.eigenvectors();
-  return true;
-}
-
 }  // namespace
 
 std::vector<StablePatch> select_stable_patches(const IndexedCloud& fragment, const IndexedCloud& reference,
@@ -95,9 +73,9 @@ std::vector<StablePatch> select_stable_patches(const IndexedCloud& fragment, con
   tbb::parallel_for(std::size_t(0), centres.size(), [&](std::size_t k) {
     Eigen::Vector3d mean, lambda;
     Eigen::Matrix3d V;
-    if (!disc_pca(centres[k].second, reference, r, o.min_points, mean, lambda, V)) return;
+    if (!radius_pca(centres[k].second, reference, r, o.min_points, mean, lambda, V)) return;
     // Re-centre on the reference surface and look again (the cell centroid can be off it).
-    if (!disc_pca(mean, reference, r, o.min_points, mean, lambda, V)) return;
+    if (!radius_pca(mean, reference, r, o.min_points, mean, lambda, V)) return;
     if (std::sqrt(std::max(0.0, lambda(0))) > o.max_roughness_m) return;        // rough
     if (lambda(1) < o.min_coverage * disc_var || lambda(2) < o.min_coverage * disc_var) return;  // partial
     Eigen::Vector3d n = V.col(0);
@@ -117,7 +95,7 @@ std::vector<StablePatch> select_stable_patches(const IndexedCloud& fragment, con
     // The fragment must cover the same disc, flat too.
     Eigen::Vector3d fm, fl;
     Eigen::Matrix3d fV;
-    if (!disc_pca(mean, fragment, r, o.min_points, fm, fl, fV)) return;
+    if (!radius_pca(mean, fragment, r, o.min_points, fm, fl, fV)) return;
     if (std::sqrt(std::max(0.0, fl(0))) > 3.0 * o.max_roughness_m) return;
     if (fl(1) < o.min_coverage * disc_var) return;
     cand[k].ok = true;

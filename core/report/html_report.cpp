@@ -119,23 +119,32 @@ std::string cross(double x, double y, const std::string& colour) {
   return fmt::format("<path d='M{0:.1f} {1:.1f}l8 8m0 -8l-8 8' transform='translate(-4 -4)' stroke='{2}' stroke-width='2'/>", x, y, colour);
 }
 
-// Plan view of the fragments' paths, alternating colours, labelled by index.
-std::string plan_view(const json& frags) {
+// The extent of every fragment's path: its south-west corner (ox, oy) and a chart over it
+// in metres from there, 5 m of margin. False when the report has no paths.
+bool path_chart(const json& frags, int w, int h, Chart& c, double& ox, double& oy) {
   std::vector<double> xs, ys;
   for (const auto& f : frags)
     for (const auto& p : f.value("path", json::array())) {
       xs.push_back(p[0]);
       ys.push_back(p[1]);
     }
-  if (xs.empty()) return "<p>No path in the report.</p>";
-  const double ox = *std::min_element(xs.begin(), xs.end()), oy = *std::min_element(ys.begin(), ys.end());
-  Chart c;
-  c.w = 760;
-  c.h = 420;
+  if (xs.empty()) return false;
+  ox = *std::min_element(xs.begin(), xs.end());
+  oy = *std::min_element(ys.begin(), ys.end());
+  c.w = w;
+  c.h = h;
   c.x0 = -5;
   c.x1 = *std::max_element(xs.begin(), xs.end()) - ox + 5;
   c.y0 = -5;
   c.y1 = *std::max_element(ys.begin(), ys.end()) - oy + 5;
+  return true;
+}
+
+// Plan view of the fragments' paths, alternating colours, labelled by index.
+std::string plan_view(const json& frags) {
+  Chart c;
+  double ox, oy;
+  if (!path_chart(frags, 760, 420, c, ox, oy)) return "<p>No path in the report.</p>";
   c.open(fmt::format("Fragment layout (plan view, origin E {:.1f} N {:.1f})", ox, oy), "east (m)", "north (m)", true);
   for (std::size_t k = 0; k < frags.size(); ++k) {
     const auto& path = frags[k].value("path", json::array());
@@ -259,23 +268,11 @@ std::string diverging(double v, double m) {
 
 // The path coloured by one drift component (each fragment's value).
 std::string coloured_path(const json& frags, const json& rows, const Param& p) {
-  std::vector<double> xs, ys;
-  for (const auto& f : frags)
-    for (const auto& q : f.value("path", json::array())) {
-      xs.push_back(q[0]);
-      ys.push_back(q[1]);
-    }
-  if (xs.empty() || rows.size() != frags.size()) return "";
-  const double ox = *std::min_element(xs.begin(), xs.end()), oy = *std::min_element(ys.begin(), ys.end());
+  Chart c;
+  double ox, oy;
+  if (rows.size() != frags.size() || !path_chart(frags, 370, 240, c, ox, oy)) return "";
   double m = 0;
   for (const auto& r : rows) m = std::max(m, std::abs(p.scale * r[p.key].get<double>()));
-  Chart c;
-  c.w = 370;
-  c.h = 240;
-  c.x0 = -5;
-  c.x1 = *std::max_element(xs.begin(), xs.end()) - ox + 5;
-  c.y0 = -5;
-  c.y1 = *std::max_element(ys.begin(), ys.end()) - oy + 5;
   c.open(fmt::format("path coloured by {} (scale +-{} {})", p.name, num(m), p.unit), "east (m)", "north (m)", true);
   for (std::size_t k = 0; k < frags.size(); ++k) {
     const double v = p.scale * rows[k][p.key].get<double>();
