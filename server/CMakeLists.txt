@@ -5,6 +5,7 @@ add_library(sscreg_server STATIC
   daemon.cpp
   jobs/job_scheduler.cpp
   jobs/sqlite_job_store.cpp
+  log/logging.cpp
   metrics/metrics.cpp
   options.cpp
   proto_convert.cpp

@@ -9,6 +9,7 @@
 
 #include "server/blob/dir_blob_store.hpp"
 #include "server/daemon.hpp"
+#include "server/log/logging.hpp"
 
 int main(int argc, char** argv) {
   using namespace sscreg::server;
@@ -19,9 +20,8 @@ int main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
-  spdlog::set_default_logger(spdlog::stderr_color_mt("sscregd"));  // logs on stderr, stdout stays clean
   CLI::App app{"sscregd: the sscreg registration daemon (gRPC sscreg.v1.Registration)"};
-  std::string config, hash_token, port_file;
+  std::string config, hash_token, port_file, log_format = "text";
   ServerOptions o;
   ServerOptions flags;
   app.add_option("--config", config, "YAML config file (keys: deploy/README.md); flags override it");
@@ -37,9 +37,14 @@ int main(int argc, char** argv) {
   auto* f_key = app.add_option("--tls-key", flags.tls_key, "PEM private key");
   auto* f_metrics = app.add_option("--metrics-listen", flags.metrics_listen, "host:port for Prometheus /metrics (default: off)");
   auto* f_insecure = app.add_flag("--insecure", flags.insecure, "Allow a non-loopback address without a tokens file");
+  app.add_option("--log-format", log_format, "text or json (one JSON object per line, with the job id)")->capture_default_str();
   app.add_option("--port-file", port_file, "Write the bound port to this file once listening (supervisors, tests)");
   app.add_option("--hash-token", hash_token, "Print the SHA-256 of a token for the tokens file, then exit");
   CLI11_PARSE(app, argc, argv);
+  if (const sscreg::Status s = configure_logging(log_format); !s.ok()) {
+    std::fprintf(stderr, "sscregd: --%s\n", s.message().c_str());
+    return 2;
+  }
   if (!hash_token.empty()) {
     std::printf("%s\n", Sha256::of(hash_token).c_str());
     return 0;

@@ -9,6 +9,7 @@
 
 #include "core/io/point_io.hpp"
 #include "core/pipeline/register.hpp"
+#include "server/log/logging.hpp"
 #include "server/proto_convert.hpp"
 #include "server/registration_service.hpp"
 #include "server/status_mapping.hpp"
@@ -218,6 +219,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     j.upload_bytes = bytes;
     bytes_ = bytes;
     SSCREG_TRY(core_.store.create(j));
+    const LogJobScope log_scope(id_);
     spdlog::info("job {} ({}, tenant {}): upload of {} bytes accepted in {:.3f} s (fsync + rename {:.3f} s)", id_, j.name,
                  caller_.tenant, bytes, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count(), commit_s_);
     core_.hub.publish(j);

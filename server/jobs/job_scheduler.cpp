@@ -8,6 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/pipeline/register.hpp"
+#include "server/log/logging.hpp"
 
 namespace sscreg::server {
 
@@ -105,6 +106,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
     running_[job.id] = ss;
   }
   std::stop_callback on_shutdown(worker_stop, [&] { ss.request_stop(); });
+  const LogJobScope log_scope(job.id);  // every line this worker logs names the job
   if (job.cancel_requested) ss.request_stop();
   spdlog::info("job {} ({}, tenant {}): attempt {} started", job.id, job.name, job.tenant, job.attempts);
   hub_.publish(job);

@@ -9,7 +9,10 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <thread>
+
+#include <nlohmann/json.hpp>
 
 #include "client/grpc_client.hpp"
 #include "core/io/point_io.hpp"
@@ -22,7 +25,8 @@ namespace {
 // A daemon child process, killed when the guard goes (tests stop their servers themselves).
 class DaemonProcess {
  public:
-  DaemonProcess(const std::string& data_dir, const std::string& reference, const std::string& port_file) {
+  DaemonProcess(const std::string& data_dir, const std::string& reference, const std::string& port_file,
+                const char* log_format = "text") {
     std::filesystem::remove(port_file);
     pid_ = ::fork();
     if (pid_ == 0) {
@@ -30,7 +34,7 @@ class DaemonProcess {
       std::FILE* f = std::freopen(log.c_str(), "a", stderr);
       (void)f;
       ::execl(SSCREGD, SSCREGD, "--listen", "127.0.0.1:0", "--data-dir", data_dir.c_str(), "--reference", reference.c_str(),
-              "--port-file", port_file.c_str(), "--threads", "2", static_cast<char*>(nullptr));
+              "--port-file", port_file.c_str(), "--threads", "2", "--log-format", log_format, static_cast<char*>(nullptr));
       ::_exit(127);
     }
     for (int i = 0; i < 500 && !std::filesystem::exists(port_file); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -204,6 +208,37 @@ TEST_F(Daemon, SigtermDrainsTheRunningJob) {
   ASSERT_TRUE(j.ok());
   EXPECT_EQ(j->state(), v1::JOB_STATE_SUCCEEDED);
   EXPECT_EQ(j->attempts(), 1u);
+}
+
+TEST_F(Daemon, JsonLogsCarryTheJobIdOnEveryLineOfItsWorker) {
+  const std::string data = tmp_.path("data");
+  std::string id;
+  {
+    DaemonProcess d(data, tmp_.path("sim") + "/reference.las", tmp_.path("port"), "json");
+    auto c = connect(d.port());
+    auto job = c->submit(drive());
+    ASSERT_TRUE(job.ok());
+    id = job->id();
+    ASSERT_EQ(c->watch(id, {})->state(), v1::JOB_STATE_SUCCEEDED);
+    EXPECT_EQ(d.stop(SIGTERM), 0);
+  }
+  std::istringstream log(test::read_file(data + ".log"));
+  std::string line;
+  int lines = 0, job_lines = 0;
+  while (std::getline(log, line)) {
+    const auto j = nlohmann::json::parse(line, nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << "not JSON: " << line;
+    for (const char* k : {"time", "level", "thread", "job", "msg"}) EXPECT_TRUE(j.contains(k)) << line;
+    ++lines;
+    const std::string msg = j["msg"];
+    if (msg.find("started") != std::string::npos || msg.find("succeeded") != std::string::npos ||
+        msg.find("upload of") != std::string::npos) {
+      EXPECT_EQ(j["job"], id) << line;
+      ++job_lines;
+    }
+  }
+  EXPECT_GE(lines, 5);
+  EXPECT_EQ(job_lines, 3);
 }
 
 TEST(DaemonConfig, RefusesANonLoopbackAddressWithoutTokens) {
