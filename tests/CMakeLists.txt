@@ -65,3 +65,12 @@ add_executable(bench_service bench/service_bench.cpp)
 target_link_libraries(bench_service PRIVATE sscreg_client CLI11::CLI11)
 add_executable(bench_identity_quality bench/identity_quality.cpp)
 target_link_libraries(bench_identity_quality PRIVATE sscreg_core)
+
+# The GICP peer benchmark needs PCL (libpcl-dev), which the build does not otherwise use:
+# built only when PCL is installed (tests/bench/gicp_peers.sh installs it).
+find_package(PCL 1.13 QUIET COMPONENTS common registration kdtree search features)
+if(PCL_FOUND)
+  add_executable(bench_gicp_peers bench/gicp_peers.cpp)
+  target_include_directories(bench_gicp_peers PRIVATE ${PCL_INCLUDE_DIRS})
+  target_link_libraries(bench_gicp_peers PRIVATE sscreg_test_support ${PCL_LIBRARIES} TBB::tbb)
+endif()

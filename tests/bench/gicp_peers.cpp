@@ -1,0 +1,132 @@
+// GICP engines like for like on one simulated 10 s street fragment at 5 cm (issue: speed
+// targets a-c): our GICP with both clouds' kd-trees and covariances built inside the timing,
+// ours with the reference side prebuilt (as the service runs it), PV-GICP, and PCL 1.13's
+// GeneralizedIterativeClosestPoint; same k = 20 neighbours for covariances, 50 iterations,
+// 1 m correspondence distance. Accuracy: the residual of the recovered known error.
+// Usage: bench_gicp_peers [--threads 1,2] [--no-pcl]
+#include <chrono>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/registration/gicp.h>
+#include <tbb/task_arena.h>
+
+#include "core/cloud/cloud.hpp"
+#include "core/fine/gicp.hpp"
+#include "core/fine/pv_gicp.hpp"
+#include "core/preprocess/voxel_grid.hpp"
+#include "tests/support/sim_fragment.hpp"
+
+using Clock = std::chrono::steady_clock;
+using namespace sscreg;
+
+namespace {
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+std::vector<Eigen::Vector3f> thin(const std::vector<Eigen::Vector3f>& p, double v) {
+  cloud::Cloud c;
+  c.resize(0, cloud::kNone);
+  c.xyz = p;
+  return preprocess::voxel_downsample(c, {v, 1}).cloud.xyz;
+}
+
+void residual(const Eigen::Matrix4d& T, const Eigen::Matrix4d& T_err, double& deg, double& mm) {
+  const Eigen::Matrix4d D = T * T_err;  // identity when the error is undone
+  const Eigen::Matrix3d R = D.topLeftCorner<3, 3>();
+  deg = Eigen::AngleAxisd(R).angle() * 180.0 / M_PI;
+  mm = 1000.0 * D.topRightCorner<3, 1>().norm();
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<int> threads = {1, 2};
+  bool pcl_on = true;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--no-pcl") pcl_on = false;
+    if (a == "--threads" && i + 1 < argc) {
+      threads.clear();
+      for (const char* s = argv[++i]; *s;) {
+        threads.push_back(std::atoi(s));
+        while (*s && *s != ',') ++s;
+        if (*s == ',') ++s;
+      }
+    }
+  }
+  const test::SimFragment f = test::sim_fragment("street", 1, 5.0, 10.0);
+  const auto src0 = thin(f.truth, 0.05), tgt = thin(f.target, 0.05);
+  Eigen::Matrix4d T_err = Eigen::Matrix4d::Identity();
+  T_err.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.15 * M_PI / 180.0, Eigen::Vector3d(0.2, 0.1, 1.0).normalized()).toRotationMatrix();
+  T_err.topRightCorner<3, 1>() = Eigen::Vector3d(0.10, -0.07, 0.03);
+  std::vector<Eigen::Vector3f> src(src0.size());
+  for (std::size_t i = 0; i < src.size(); ++i)
+    src[i] = (T_err.topLeftCorner<3, 3>() * src0[i].cast<double>() + T_err.topRightCorner<3, 1>()).cast<float>();
+  std::printf("fragment: %zu source / %zu reference points at 5 cm (street preset, seed 1, t = 5-15 s)\n", src.size(), tgt.size());
+  fine::GicpOptions go;
+  go.max_iterations = 50;
+  go.max_correspondence_distance_m = 1.0;
+  fine::CovarianceOptions co;
+  co.num_neighbors = 20;
+
+  for (int n : threads) {
+    tbb::task_arena arena(n);
+    arena.execute([&] {
+      double deg, mm;
+      // (a) everything inside the timing.
+      auto t0 = Clock::now();
+      fine::KdTree ts(src), tt(tgt);
+      const auto cs = fine::estimate_covariances(src, ts, co), ct = fine::estimate_covariances(tgt, tt, co);
+      const double prep = since(t0);
+      const auto r = fine::gicp(src, cs, {&tgt, &tt, &ct}, Eigen::Matrix4d::Identity(), go);
+      const double total = since(t0);
+      residual(r.T_target_source, T_err, deg, mm);
+      std::printf("%d thread(s) ours GICP, all built inside: %.3f s (trees + covariances %.3f s, %d iterations), residual %.4f deg %.2f mm\n",
+                  n, total, prep, r.iterations, deg, mm);
+      // (b) the reference side prebuilt (the service's reference index).
+      t0 = Clock::now();
+      fine::KdTree ts2(src);
+      const auto cs2 = fine::estimate_covariances(src, ts2, co);
+      const auto r2 = fine::gicp(src, cs2, {&tgt, &tt, &ct}, Eigen::Matrix4d::Identity(), go);
+      const double t_b = since(t0);
+      residual(r2.T_target_source, T_err, deg, mm);
+      std::printf("%d thread(s) ours GICP, reference prebuilt: %.3f s, residual %.4f deg %.2f mm\n", n, t_b, deg, mm);
+      // (c) PV-GICP (selection + GICP), reference normals and covariances prebuilt.
+      std::vector<Eigen::Vector3f> tn;
+      std::vector<Eigen::Matrix3f> tc;
+      fine::estimate_normals_and_covariances(tgt, tt, co, tn, tc);
+      fine::PvGicpOptions po;
+      po.source_voxel_m = 0.05;
+      po.gicp = go;
+      t0 = Clock::now();
+      const auto pv = fine::pv_gicp(src, tgt, tn, Eigen::Matrix4d::Identity(), po, &tc);
+      const double t_c = since(t0);
+      residual(pv.gicp.T_target_source, T_err, deg, mm);
+      std::printf("%d thread(s) ours PV-GICP, reference prebuilt: %.3f s (selection %.3f, GICP %.3f; %zu of %zu source points), residual %.4f deg %.2f mm\n",
+                  n, t_c, pv.seconds_selection, pv.seconds_gicp, pv.source_points, src.size(), deg, mm);
+    });
+  }
+  if (pcl_on) {
+    pcl::PointCloud<pcl::PointXYZ>::Ptr ps(new pcl::PointCloud<pcl::PointXYZ>), pt(new pcl::PointCloud<pcl::PointXYZ>), out(new pcl::PointCloud<pcl::PointXYZ>);
+    for (const auto& p : src) ps->push_back({p.x(), p.y(), p.z()});
+    for (const auto& p : tgt) pt->push_back({p.x(), p.y(), p.z()});
+    pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> g;
+    g.setCorrespondenceRandomness(20);
+    g.setMaximumIterations(50);
+    g.setMaxCorrespondenceDistance(1.0);
+    g.setTransformationEpsilon(1e-6);
+    g.setInputSource(ps);
+    g.setInputTarget(pt);
+    const auto t0 = Clock::now();
+    g.align(*out);
+    const double t = since(t0);
+    double deg, mm;
+    residual(g.getFinalTransformation().cast<double>(), T_err, deg, mm);
+    std::printf("PCL 1.13 GICP (1 thread; its only mode), trees + covariances inside: %.3f s, converged %d, residual %.4f deg %.2f mm\n", t,
+                g.hasConverged() ? 1 : 0, deg, mm);
+  }
+  return 0;
+}
