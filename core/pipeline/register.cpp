@@ -305,6 +305,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // platform's path per fragment (0.5 s slice centroids) for the plan views.
   std::vector<Eigen::Vector3d> centroids(frags.size(), Eigen::Vector3d::Zero());
   std::vector<nlohmann::json> paths(frags.size());
+  std::vector<std::vector<Eigen::Vector3f>> path_local(frags.size());  // uncorrected, job frame
   std::vector<drift::FragmentPose> poses(frags.size());
   for (std::size_t k = 0; k < frags.size(); ++k) {
     std::map<long, std::pair<Eigen::Vector3d, std::size_t>> slices;
@@ -318,7 +319,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     if (!frags[k].indices.empty()) centroids[k] /= static_cast<double>(frags[k].indices.size());
     paths[k] = nlohmann::json::array();
     for (const auto& [key, sl] : slices) {
-      const Eigen::Vector3d p = drive.origin + sl.first / static_cast<double>(sl.second);
+      const Eigen::Vector3d c = sl.first / static_cast<double>(sl.second);
+      path_local[k].push_back(c.cast<float>());
+      const Eigen::Vector3d p = drive.origin + c;
       paths[k].push_back({std::round(p.x() * 10) / 10, std::round(p.y() * 10) / 10});
     }
     poses[k] = {frags[k].t_begin, frags[k].t_end, frags[k].trajectory_length_m, centroids[k],
@@ -342,18 +345,11 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       pts.reserve(frags[k].indices.size());
       for (auto i : frags[k].indices) pts.push_back(R * work.xyz[i] + tt);
       const fine::KdTree tree(pts);
-      // The street direction: the path of the platform, as the centroids of 0.5 s slices
-      // (the profilers see both sides of the vehicle); the points' main axis when the
-      // platform barely moved (a stop).
-      std::map<long, std::pair<Eigen::Vector3d, std::size_t>> slices;
-      for (std::size_t m = 0; m < pts.size(); ++m) {
-        auto& sl = slices[static_cast<long>(std::floor(work.gps_time[frags[k].indices[m]] / 0.5))];
-        if (sl.second == 0) sl.first.setZero();
-        sl.first += pts[m].cast<double>();
-        ++sl.second;
-      }
+      // The street direction: the path of the platform (the 0.5 s slice centroids of 5a,
+      // corrected; the profilers see both sides of the vehicle); the points' main axis when
+      // the platform barely moved (a stop).
       std::vector<Eigen::Vector3f> path;
-      for (const auto& [key, sl] : slices) path.push_back((sl.first / static_cast<double>(sl.second)).cast<float>());
+      for (const auto& q : path_local[k]) path.push_back(R * q + tt);
       Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
       for (const auto& q : path) {
         lo = lo.cwiseMin(q);
