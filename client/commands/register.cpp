@@ -90,14 +90,19 @@ Command add_evaluate(CLI::App& app) {
               print_error(*out + "/report.json: not JSON: " + e.what());
               return static_cast<int>(kBadInput);
             }
-            auto ev = sim::evaluate_report(*sim_dir, rep);
+            auto truth = sim::load_truth(*sim_dir);  // read once for both evaluations
+            if (!truth.ok()) {
+              print_error(truth.status().message());
+              return static_cast<int>(kBadInput);
+            }
+            auto ev = sim::evaluate_report(*truth, rep);
             if (!ev.ok()) {
               print_error(ev.status().message());
               return static_cast<int>(kBadInput);
             }
             // The corrected cloud as delivered, when it is there.
             if (std::ifstream(*out + "/registered.las")) {
-              auto cc = sim::evaluate_corrected(*sim_dir, *out + "/registered.las", rep);
+              auto cc = sim::evaluate_corrected(*truth, *out + "/registered.las", rep);
               if (!cc.ok()) {
                 print_error(cc.status().message());
                 return static_cast<int>(kBadInput);

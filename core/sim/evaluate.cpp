@@ -21,10 +21,27 @@ double percentile(std::vector<double> v, double q) {
 }
 }  // namespace
 
+Result<SimTruth> load_truth(const std::string& sim_dir) {
+  SimTruth s;
+  SSCREG_ASSIGN_OR_RETURN(s.recorded, io::read_cloud(sim_dir + "/source.las"));
+  SSCREG_ASSIGN_OR_RETURN(s.truth, io::read_cloud(sim_dir + "/truth.las"));
+  if (s.recorded.size() != s.truth.size()) return invalid_argument("{}: source.las and truth.las differ in size", sim_dir);
+  return s;
+}
+
 Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohmann::json& report) {
-  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud rec, io::read_cloud(sim_dir + "/source.las"));
-  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud tru, io::read_cloud(sim_dir + "/truth.las"));
-  if (rec.size() != tru.size()) return invalid_argument("{}: source.las and truth.las differ in size", sim_dir);
+  SSCREG_ASSIGN_OR_RETURN(SimTruth sim, load_truth(sim_dir));
+  return evaluate_report(sim, report);
+}
+
+Result<nlohmann::json> evaluate_corrected(const std::string& sim_dir, const std::string& registered, const nlohmann::json& report) {
+  SSCREG_ASSIGN_OR_RETURN(SimTruth sim, load_truth(sim_dir));
+  return evaluate_corrected(sim, registered, report);
+}
+
+Result<nlohmann::json> evaluate_report(const SimTruth& sim, const nlohmann::json& report) {
+  const cloud::Cloud& rec = sim.recorded;
+  const cloud::Cloud& tru = sim.truth;
   const Eigen::Vector3d o = tru.origin;
   nlohmann::json rows = nlohmann::json::array();
   std::vector<double> excess, errors, floors, agreement;
@@ -119,9 +136,9 @@ Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohman
                           {"quality_agreement_mean_m", mean(agreement)}}}};
 }
 
-Result<nlohmann::json> evaluate_corrected(const std::string& sim_dir, const std::string& registered, const nlohmann::json& report) {
-  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud rec, io::read_cloud(sim_dir + "/source.las"));
-  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud tru, io::read_cloud(sim_dir + "/truth.las"));
+Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string& registered, const nlohmann::json& report) {
+  const cloud::Cloud& rec = sim.recorded;
+  const cloud::Cloud& tru = sim.truth;
   SSCREG_ASSIGN_OR_RETURN(cloud::Cloud reg, io::read_cloud(registered));
   if (reg.size() != tru.size() || rec.size() != tru.size())
     return invalid_argument("{}: {} points, the truth has {}", registered, reg.size(), tru.size());

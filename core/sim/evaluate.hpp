@@ -9,17 +9,27 @@
 #include <nlohmann/json.hpp>
 
 #include "core/base/status.hpp"
+#include "core/cloud/cloud.hpp"
 
 namespace sscreg::sim {
+
+/// A simulated drive's recorded points and their true positions (same points, same order).
+struct SimTruth {
+  cloud::Cloud recorded, truth;
+};
+/// Reads `sim_dir`/source.las and truth.las once, for several evaluations.
+Result<SimTruth> load_truth(const std::string& sim_dir);
 
 /// `sim_dir` holds source.las and truth.las (same points, same order); `report` is a
 /// report.json of a registration of source.las. Static surfaces only (truth classes).
 Result<nlohmann::json> evaluate_report(const std::string& sim_dir, const nlohmann::json& report);
+Result<nlohmann::json> evaluate_report(const SimTruth& sim, const nlohmann::json& report);
 
 /// The corrected cloud itself (`registered`, same points and order as source.las) against
 /// the truth: RMS / mean / p90 / max of the static points' errors, per fragment RMS, and the
 /// largest step of the correction at a fragment boundary (mean correction of the points in
 /// the 0.05 s before the boundary versus the 0.05 s after).
 Result<nlohmann::json> evaluate_corrected(const std::string& sim_dir, const std::string& registered, const nlohmann::json& report);
+Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string& registered, const nlohmann::json& report);
 
 }  // namespace sscreg::sim
