@@ -4,13 +4,13 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <unordered_map>
 
 #include <fmt/format.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
 
 #include "core/fine/gicp.hpp"
+#include "core/preprocess/voxel_grid.hpp"
 
 namespace sscreg::coarse {
 
@@ -19,30 +19,8 @@ using Clock = std::chrono::steady_clock;
 }
 
 Thinned thin(const std::vector<Eigen::Vector3f>& points, double voxel_m, int normal_neighbors) {
-  struct Acc {
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    std::uint32_t n = 0;
-    std::size_t first = 0;
-  };
-  std::unordered_map<std::uint64_t, Acc> cells;
-  cells.reserve(points.size() / 4 + 16);
-  const double inv = 1.0 / voxel_m;
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    const auto key = [&](float v) { return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF; };
-    const std::uint64_t k = key(points[i].x()) | (key(points[i].y()) << 21) | (key(points[i].z()) << 42);
-    auto [it, fresh] = cells.try_emplace(k);
-    if (fresh) it->second.first = i;
-    it->second.sum += points[i].cast<double>();
-    ++it->second.n;
-  }
-  // Deterministic order: by the first input point of each voxel.
-  std::vector<const Acc*> acc;
-  acc.reserve(cells.size());
-  for (const auto& [k, a] : cells) acc.push_back(&a);
-  std::sort(acc.begin(), acc.end(), [](const Acc* a, const Acc* b) { return a->first < b->first; });
   Thinned t;
-  t.points.reserve(acc.size());
-  for (const Acc* a : acc) t.points.push_back((a->sum / a->n).cast<float>());
+  t.points = preprocess::voxel_centroids(points, voxel_m);
   t.tree = std::make_unique<fine::KdTree>(t.points);
   fine::CovarianceOptions co;
   co.num_neighbors = normal_neighbors;

@@ -19,10 +19,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   PvGicpResult res;
   const auto t0 = std::chrono::steady_clock::now();
   // The fragment at its working resolution, placed by the initial pose.
-  cloud::Cloud c;
-  c.resize(0, cloud::kNone);
-  c.xyz = source;
-  std::vector<Eigen::Vector3f> src = preprocess::voxel_downsample(c, {opts.source_voxel_m, 1}).cloud.xyz;
+  std::vector<Eigen::Vector3f> src = preprocess::voxel_centroids(source, opts.source_voxel_m);
   const Eigen::Matrix3f R0 = initial.topLeftCorner<3, 3>().cast<float>();
   const Eigen::Vector3f t0v = initial.topRightCorner<3, 1>().cast<float>();
   std::vector<Eigen::Vector3f> placed(src.size());

@@ -89,4 +89,11 @@ VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions&
   return out;
 }
 
+std::vector<Eigen::Vector3f> voxel_centroids(const std::vector<Eigen::Vector3f>& points, double voxel_size_m) {
+  cloud::Cloud c;
+  c.resize(0, cloud::kNone);
+  c.xyz = points;
+  return voxel_downsample(c, {voxel_size_m, 1}).cloud.xyz;
+}
+
 }  // namespace sscreg::preprocess

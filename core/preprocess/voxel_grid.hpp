@@ -34,4 +34,7 @@ struct VoxelGridResult {
 /// Threading: uses the calling task arena (parallel sort and reduction).
 VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions& opts = {});
 
+/// The voxel centroids of points already in one local frame (the lattice of that frame).
+std::vector<Eigen::Vector3f> voxel_centroids(const std::vector<Eigen::Vector3f>& points, double voxel_size_m);
+
 }  // namespace sscreg::preprocess

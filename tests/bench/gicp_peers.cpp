@@ -27,13 +27,6 @@ using namespace sscreg;
 namespace {
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-std::vector<Eigen::Vector3f> thin(const std::vector<Eigen::Vector3f>& p, double v) {
-  cloud::Cloud c;
-  c.resize(0, cloud::kNone);
-  c.xyz = p;
-  return preprocess::voxel_downsample(c, {v, 1}).cloud.xyz;
-}
-
 void residual(const Eigen::Matrix4d& T, const Eigen::Matrix4d& T_err, double& deg, double& mm) {
   const Eigen::Matrix4d D = T * T_err;  // identity when the error is undone
   const Eigen::Matrix3d R = D.topLeftCorner<3, 3>();
@@ -58,7 +51,7 @@ int main(int argc, char** argv) {
     }
   }
   const test::SimFragment f = test::sim_fragment("street", 1, 5.0, 10.0);
-  const auto src0 = thin(f.truth, 0.05), tgt = thin(f.target, 0.05);
+  const auto src0 = preprocess::voxel_centroids(f.truth, 0.05), tgt = preprocess::voxel_centroids(f.target, 0.05);
   Eigen::Matrix4d T_err = Eigen::Matrix4d::Identity();
   T_err.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.15 * M_PI / 180.0, Eigen::Vector3d(0.2, 0.1, 1.0).normalized()).toRotationMatrix();
   T_err.topRightCorner<3, 1>() = Eigen::Vector3d(0.10, -0.07, 0.03);
