@@ -1,8 +1,9 @@
 #include "core/quality/stable_patches.hpp"
 
+#include "core/preprocess/voxel_grid.hpp"
+
 #include <algorithm>
 #include <cmath>
-#include <unordered_map>
 
 #include <Eigen/Eigenvalues>
 #include <fmt/format.h>
@@ -51,21 +52,7 @@ std::vector<StablePatch> select_stable_patches(const IndexedCloud& fragment, con
   const Eigen::Vector3d street = Eigen::Vector3d(street_in.x(), street_in.y(), 0.0).normalized();
   const Eigen::Vector3d across = up.cross(street);
   // Candidate centres: one per occupied cell of the fragment.
-  struct Cell {
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();  // Eigen does not zero on construction
-    std::uint32_t n = 0;
-  };
-  std::unordered_map<std::uint64_t, Cell> cells;
-  const double inv = 1.0 / o.candidate_spacing_m;
-  for (const auto& p : *fragment.points) {
-    auto key = [&](float v) { return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF; };
-    auto& c = cells[key(p.x()) | (key(p.y()) << 21) | (key(p.z()) << 42)];
-    c.sum += p.cast<double>();
-    ++c.n;
-  }
-  std::vector<std::pair<std::uint64_t, Eigen::Vector3d>> centres;
-  for (const auto& [k, c] : cells) centres.emplace_back(k, c.sum / c.n);
-  std::sort(centres.begin(), centres.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  const std::vector<Eigen::Vector3f> centres = preprocess::voxel_centroids(*fragment.points, o.candidate_spacing_m);
   const double r = o.patch_radius_m;
   const double disc_var = r * r / 4.0;  // in-plane variance of a uniformly covered disc
   const double cos_tol = std::cos(o.axis_tolerance_deg * M_PI / 180.0);
@@ -73,7 +60,7 @@ std::vector<StablePatch> select_stable_patches(const IndexedCloud& fragment, con
   tbb::parallel_for(std::size_t(0), centres.size(), [&](std::size_t k) {
     Eigen::Vector3d mean, lambda;
     Eigen::Matrix3d V;
-    if (!radius_pca(centres[k].second, reference, r, o.min_points, mean, lambda, V)) return;
+    if (!radius_pca(centres[k].cast<double>(), reference, r, o.min_points, mean, lambda, V)) return;
     // Re-centre on the reference surface and look again (the cell centroid can be off it).
     if (!radius_pca(mean, reference, r, o.min_points, mean, lambda, V)) return;
     if (std::sqrt(std::max(0.0, lambda(0))) > o.max_roughness_m) return;        // rough
