@@ -19,6 +19,10 @@ add_library(sscreg_core
   io/info.cpp
   io/las_header.cpp
   io/las_io.cpp
+  io/laz/arith.cpp
+  io/laz/items10.cpp
+  io/laz/items14.cpp
+  io/laz/laz.cpp
   io/line_reader.cpp
   io/pcd_io.cpp
   io/ply_io.cpp

@@ -271,7 +271,7 @@ std::vector<std::byte> serialize_header(LasHeader& h) {
   store_le<std::uint16_t>(b + 94, h.header_size);
   store_le<std::uint32_t>(b + 96, h.offset_to_points);
   store_le<std::uint32_t>(b + 100, static_cast<std::uint32_t>(h.vlrs.size()));
-  b[104] = std::byte{h.point_format};
+  b[104] = std::byte{static_cast<std::uint8_t>(h.point_format | (h.compressed ? 0x80u : 0u))};
   store_le<std::uint16_t>(b + 105, h.record_length);
   const bool legacy_ok = h.point_format < 6 && h.point_count <= 0xFFFFFFFFull;
   store_le<std::uint32_t>(b + 107, legacy_ok ? static_cast<std::uint32_t>(h.point_count) : 0u);

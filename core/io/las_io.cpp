@@ -6,9 +6,13 @@
 #include <cstring>
 #include <limits>
 
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include "core/io/atomic_file.hpp"
 #include "core/io/field_map.hpp"
 #include "core/io/las_header.hpp"
+#include "core/io/laz/laz.hpp"
 
 namespace sscreg::io::las {
 
@@ -43,14 +47,175 @@ RecordLayout layout_of(unsigned f) {
   return l;
 }
 
+// Where the reader's point records come from: the file as it is (LAS), or decoded chunk
+// by chunk (LAZ). Used sequentially: `first` is where the previous call ended.
+class RecordFeed {
+ public:
+  virtual ~RecordFeed() = default;
+  virtual Status read(std::uint64_t first, std::size_t n, std::byte* dst) = 0;
+};
+
+class LasFeed final : public RecordFeed {
+ public:
+  LasFeed(const ByteSource& src, const LasHeader& h) : src_(src), start_(h.offset_to_points), rl_(h.record_length) {}
+  Status read(std::uint64_t first, std::size_t n, std::byte* dst) override {
+    return src_.read_exact(start_ + first * rl_, std::span<std::byte>(dst, n * rl_), "point records");
+  }
+
+ private:
+  const ByteSource& src_;
+  std::uint64_t start_;
+  std::size_t rl_;
+};
+
+const Vlr* find_laszip_vlr(const LasHeader& h) {
+  for (const auto& v : h.vlrs)
+    if (v.user_id == "laszip encoded" && v.record_id == 22204) return &v;
+  return nullptr;
+}
+
+// LAZ: chunks are decoded in batches, several at once (one codec per thread).
+class LazFeed final : public RecordFeed {
+ public:
+  static Result<std::unique_ptr<LazFeed>> open(const ByteSource& src, const LasHeader& h) {
+    const std::string& file = src.name();
+    const Vlr* vlr = find_laszip_vlr(h);
+    if (vlr == nullptr) {
+      return invalid_argument("{}: point format byte {} marks the points compressed but there is no laszip VLR "
+                              "(user \"laszip encoded\", record 22204)",
+                              file, h.point_format | 0x80);
+    }
+    SSCREG_ASSIGN_OR_RETURN(laz::LazVlr lv, laz::parse_vlr(vlr->data, file));
+    SSCREG_TRY(laz::check_supported(lv, h.point_format, h.record_length, file));
+    auto feed = std::unique_ptr<LazFeed>(new LazFeed(src, h, lv));
+    SSCREG_TRY(feed->read_table());
+    return feed;
+  }
+
+  const std::vector<laz::Chunk>& chunks() const { return chunks_; }
+  const laz::LazVlr& vlr() const { return vlr_; }
+
+  Status read(std::uint64_t first, std::size_t n, std::byte* dst) override {
+    while (n > 0) {
+      if (first < buffer_first_ || first >= buffer_first_ + buffer_points_) SSCREG_TRY(fill(first));
+      const std::uint64_t at = first - buffer_first_;
+      const std::size_t take = static_cast<std::size_t>(std::min<std::uint64_t>(n, buffer_points_ - at));
+      std::memcpy(dst, buffer_.data() + at * rl_, take * rl_);
+      dst += take * rl_;
+      first += take;
+      n -= take;
+    }
+    return {};
+  }
+
+ private:
+  LazFeed(const ByteSource& src, const LasHeader& h, laz::LazVlr v)
+      : src_(src), h_(h), vlr_(std::move(v)), rl_(h.record_length),
+        codecs_([this] { return std::make_unique<laz::ChunkCodec>(vlr_); }) {}
+
+  Status read_table() {
+    const std::string& file = src_.name();
+    const std::uint64_t first_chunk = std::uint64_t{h_.offset_to_points} + 8;
+    if (h_.point_count == 0) return {};
+    std::array<std::byte, 8> b{};
+    SSCREG_TRY(src_.read_exact(h_.offset_to_points, b, "the LAZ chunk table offset"));
+    std::int64_t table = load_le<std::int64_t>(b.data());
+    if (table == -1) {  // written to a stream: the offset is the file's last 8 bytes
+      if (src_.size() < 8) return make_status(Code::kDataLoss, "{}: too short for a LAZ chunk table offset", file);
+      SSCREG_TRY(src_.read_exact(src_.size() - 8, b, "the LAZ chunk table offset at the end of the file"));
+      table = load_le<std::int64_t>(b.data());
+    }
+    if (table < static_cast<std::int64_t>(first_chunk) || static_cast<std::uint64_t>(table) + 8 > src_.size()) {
+      return make_status(Code::kDataLoss,
+                         "{}: byte offset {}: the LAZ chunk table offset {} lies outside the file ({} bytes){}", file,
+                         h_.offset_to_points, table, src_.size(),
+                         static_cast<std::uint64_t>(table) == first_chunk - 8 || table == static_cast<std::int64_t>(first_chunk)
+                             ? ": the writer was interrupted before it wrote the chunk table"
+                             : ": truncated or corrupt file");
+    }
+    std::array<std::byte, 8> head{};
+    SSCREG_TRY(src_.read_exact(static_cast<std::uint64_t>(table), head, "the LAZ chunk table header"));
+    const auto version = load_le<std::uint32_t>(head.data());
+    const auto count = load_le<std::uint32_t>(head.data() + 4);
+    if (version != 0) {
+      return make_status(Code::kDataLoss, "{}: byte offset {}: LAZ chunk table version {}, expected 0", file, table,
+                         version);
+    }
+    std::uint64_t end = src_.size();
+    if (h_.evlr_count > 0 && h_.evlr_start > static_cast<std::uint64_t>(table)) end = std::min(end, h_.evlr_start);
+    std::vector<std::uint8_t> coded(static_cast<std::size_t>(end - static_cast<std::uint64_t>(table) - 8));
+    SSCREG_TRY(src_.read_exact(static_cast<std::uint64_t>(table) + 8, std::as_writable_bytes(std::span(coded)),
+                               "the LAZ chunk table"));
+    const bool variable = vlr_.chunk_size == laz::LazVlr::kVariableChunks;
+    SSCREG_ASSIGN_OR_RETURN(chunks_,
+                            laz::decode_chunk_table(coded, count, variable, first_chunk, h_.point_count, vlr_.chunk_size,
+                                                    static_cast<std::uint64_t>(table) - first_chunk, file));
+    starts_.resize(chunks_.size());
+    std::uint64_t p = 0;
+    for (std::size_t i = 0; i < chunks_.size(); ++i) {
+      starts_[i] = p;
+      p += chunks_[i].points;
+    }
+    return {};
+  }
+
+  // Decodes the batch of chunks that starts with the one holding point `first`.
+  Status fill(std::uint64_t first) {
+    const auto it = std::upper_bound(starts_.begin(), starts_.end(), first);
+    if (it == starts_.begin()) return internal_error("{}: LAZ point {} before the first chunk", src_.name(), first);
+    const std::size_t c0 = static_cast<std::size_t>(it - starts_.begin()) - 1;
+    const std::size_t batch = 8;
+    const std::size_t c1 = std::min(chunks_.size(), c0 + batch);
+    std::uint64_t points = 0;
+    std::vector<std::uint64_t> at(c1 - c0);
+    for (std::size_t c = c0; c < c1; ++c) {
+      at[c - c0] = points;
+      points += chunks_[c].points;
+    }
+    buffer_.resize(static_cast<std::size_t>(points) * rl_);
+    std::vector<Status> status(c1 - c0);
+    tbb::parallel_for(c0, c1, [&](std::size_t c) {
+      const laz::Chunk& ch = chunks_[c];
+      auto& bytes = scratch_.local();
+      bytes.resize(static_cast<std::size_t>(ch.bytes));
+      Status s = src_.read_exact(ch.offset, std::as_writable_bytes(std::span(bytes)), "a LAZ chunk");
+      if (s.ok()) {
+        s = codecs_.local()->decode(bytes, ch.points,
+                                    reinterpret_cast<std::uint8_t*>(buffer_.data()) + at[c - c0] * rl_);
+      }
+      if (!s.ok()) {
+        status[c - c0] = Status(s.code(), fmt::format("{}: LAZ chunk {} of {} (byte offset {}, {} bytes, {} points): {}",
+                                                      src_.name(), c, chunks_.size(), ch.offset, ch.bytes, ch.points,
+                                                      s.message()));
+      }
+    });
+    for (auto& s : status)
+      if (!s.ok()) return s;
+    buffer_first_ = starts_[c0];
+    buffer_points_ = points;
+    return {};
+  }
+
+  const ByteSource& src_;
+  LasHeader h_;
+  laz::LazVlr vlr_;
+  std::size_t rl_;
+  std::vector<laz::Chunk> chunks_;
+  std::vector<std::uint64_t> starts_;
+  std::vector<std::byte> buffer_;
+  std::uint64_t buffer_first_ = 0, buffer_points_ = 0;
+  tbb::enumerable_thread_specific<std::unique_ptr<laz::ChunkCodec>> codecs_;
+  tbb::enumerable_thread_specific<std::vector<std::uint8_t>> scratch_;
+};
+
 class LasReader final : public PointReader {
  public:
   LasReader(std::unique_ptr<ByteSource> src, LasHeader header)
       : src_(std::move(src)), header_(std::move(header)), layout_(layout_of(header_.point_format)) {
     info_.path = src_->name();
-    info_.format = Format::kLas;
-    info_.format_detail = fmt::format("LAS {}.{} point format {}", header_.version_major, header_.version_minor,
-                                      header_.point_format);
+    info_.format = header_.compressed ? Format::kLaz : Format::kLas;
+    info_.format_detail = fmt::format("{} {}.{} point format {}", header_.compressed ? "LAZ" : "LAS",
+                                      header_.version_major, header_.version_minor, header_.point_format);
     info_.point_count = header_.point_count;
     info_.attrs = header_.attrs();
     info_.extra_bytes_per_point = header_.extra_bytes();
@@ -61,12 +226,27 @@ class LasReader final : public PointReader {
   }
 
   Status init() {
+    if (header_.compressed) {
+      SSCREG_ASSIGN_OR_RETURN(auto laz, LazFeed::open(*src_, header_));
+      const std::uint64_t bytes = src_->size();
+      info_.format_detail += fmt::format(", {} chunk{} ({}), {:.1f}:1 compressed", laz->chunks().size(),
+                                         laz->chunks().size() == 1 ? "" : "s",
+                                         laz->vlr().chunk_size == laz::LazVlr::kVariableChunks
+                                             ? std::string("variable size")
+                                             : fmt::format("{} points each", laz->vlr().chunk_size),
+                                         bytes > 0 ? static_cast<double>(header_.point_count) * header_.record_length /
+                                                         static_cast<double>(bytes)
+                                                   : 0.0);
+      feed_ = std::move(laz);
+    } else {
+      feed_ = std::make_unique<LasFeed>(*src_, header_);
+    }
     // Origin: the header's box centre when the first point lies near it (a stale header
     // box is common), else the first point itself.
     Eigen::Vector3d first = header_.offset;
     if (header_.point_count > 0) {
       std::vector<std::byte> rec(header_.record_length);
-      SSCREG_TRY(src_->read_exact(header_.offset_to_points, rec, "the first point record"));
+      SSCREG_TRY(feed_->read(0, 1, rec.data()));
       first = position(rec.data());
     }
     const cloud::Box& hb = header_.bounds;
@@ -88,10 +268,8 @@ class LasReader final : public PointReader {
     out.extra_bytes_per_point = info_.extra_bytes_per_point;
     out.resize(n, info_.attrs);
     if (n == 0) return std::size_t{0};
-    const std::size_t rl = header_.record_length;
-    buffer_.resize(n * rl);
-    const std::uint64_t at = header_.offset_to_points + next_ * rl;
-    SSCREG_TRY(src_->read_exact(at, buffer_, "point records"));
+    buffer_.resize(n * header_.record_length);
+    SSCREG_TRY(feed_->read(next_, n, buffer_.data()));
     decode(buffer_.data(), n, out);
     next_ += n;
     return n;
@@ -146,6 +324,7 @@ class LasReader final : public PointReader {
   LasHeader header_;
   RecordLayout layout_;
   CloudInfo info_;
+  std::unique_ptr<RecordFeed> feed_;
   std::uint64_t next_ = 0;
   std::vector<std::byte> buffer_;
 };
@@ -156,12 +335,23 @@ class LasWriter final : public PointWriter {
     h_.point_count = 0;
     h_.points_by_return.fill(0);
     h_.bounds = cloud::Box();
+    std::erase_if(h_.vlrs, [](const Vlr& v) { return v.user_id == "laszip encoded" && v.record_id == 22204; });
+    if (h_.compressed) {
+      laz_vlr_ = laz::vlr_for(h_.point_format, h_.extra_bytes());
+      Vlr v;
+      v.user_id = "laszip encoded";
+      v.record_id = 22204;
+      v.description = "sscreg LAZ writer";
+      v.data = laz::serialize_vlr(laz_vlr_);
+      h_.vlrs.push_back(std::move(v));
+    }
   }
 
   Status start() {
     LasHeader probe = h_;
     header_bytes_ = serialize_header(probe).size();
-    std::vector<std::byte> zeros(header_bytes_);
+    // LAZ: the chunk table's offset follows the header; it is known only at the end.
+    std::vector<std::byte> zeros(header_bytes_ + (h_.compressed ? 8 : 0));
     return file_.write(zeros);
   }
 
@@ -232,15 +422,28 @@ class LasWriter final : public PointWriter {
       if (rn >= 1 && rn <= (max_returns_15 ? 15u : 5u)) ++h_.points_by_return[rn - 1];
     }
     h_.point_count += c.size();
-    return file_.write(buffer_);
+    if (!h_.compressed) return file_.write(buffer_);
+    pending_.insert(pending_.end(), buffer_.begin(), buffer_.end());
+    const std::size_t batch = std::size_t{laz_vlr_.chunk_size} * h_.record_length * kChunksPerBatch;
+    if (pending_.size() >= batch) SSCREG_TRY(compress(batch));
+    return {};
   }
 
   Status close() override {
     if (h_.version_minor < 4 && h_.point_count > 0xFFFFFFFFull)
       return invalid_argument("{}: {} points do not fit LAS 1.2 (at most 4294967295); write LAS 1.4", file_.path(),
                               h_.point_count);
+    if (h_.compressed) {
+      SSCREG_TRY(compress(pending_.size()));
+      const std::uint64_t table_at = file_.bytes_written();
+      const std::vector<std::uint8_t> table = laz::encode_chunk_table(chunks_, false);
+      SSCREG_TRY(file_.write(std::as_bytes(std::span(table))));
+      std::array<std::byte, 8> at{};
+      store_le<std::int64_t>(at.data(), static_cast<std::int64_t>(table_at));
+      SSCREG_TRY(file_.write_at(header_bytes_, at));
+    }
     if (!h_.evlrs.empty()) {
-      h_.evlr_start = header_bytes_ + h_.point_count * h_.record_length;
+      h_.evlr_start = h_.compressed ? file_.bytes_written() : header_bytes_ + h_.point_count * h_.record_length;
       SSCREG_TRY(file_.write(serialize_evlrs(h_)));
     }
     const std::vector<std::byte> header = serialize_header(h_);
@@ -249,24 +452,48 @@ class LasWriter final : public PointWriter {
     return file_.commit();
   }
 
+  /// Chunks compressed per batch (in parallel) while writing LAZ.
+  static constexpr std::size_t kChunksPerBatch = 8;
+
+  /// Compresses the first `bytes` of pending records (whole chunks, plus a last partial
+  /// one only at the end) and appends them to the file.
+  Status compress(std::size_t bytes) {
+    const std::size_t rl = h_.record_length;
+    const std::size_t chunk_bytes = std::size_t{laz_vlr_.chunk_size} * rl;
+    const std::size_t n = (bytes + chunk_bytes - 1) / chunk_bytes;
+    std::vector<std::vector<std::uint8_t>> out(n);
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t i) {
+      auto& codec = codecs_.local();
+      if (!codec) codec = std::make_unique<laz::ChunkCodec>(laz_vlr_);
+      const std::size_t from = i * chunk_bytes, to = std::min(bytes, from + chunk_bytes);
+      codec->encode(reinterpret_cast<const std::uint8_t*>(pending_.data()) + from, (to - from) / rl, out[i]);
+    });
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t from = i * chunk_bytes, to = std::min(bytes, from + chunk_bytes);
+      chunks_.push_back({file_.bytes_written(), out[i].size(), (to - from) / rl});
+      SSCREG_TRY(file_.write(std::as_bytes(std::span(out[i]))));
+    }
+    pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(bytes));
+    return {};
+  }
+
  private:
   AtomicFile file_;
   LasHeader h_;
   RecordLayout layout_;
   std::size_t header_bytes_ = 0;
   std::vector<std::byte> buffer_;
+  // LAZ
+  laz::LazVlr laz_vlr_;
+  std::vector<std::byte> pending_;
+  std::vector<laz::Chunk> chunks_;
+  tbb::enumerable_thread_specific<std::unique_ptr<laz::ChunkCodec>> codecs_;
 };
 
 }  // namespace
 
 Result<std::unique_ptr<PointReader>> open_reader(std::unique_ptr<ByteSource> src) {
   SSCREG_ASSIGN_OR_RETURN(LasHeader h, read_header(*src));
-  if (h.compressed) {
-    return unimplemented(
-        "{}: LAZ-compressed point data (point format byte {} / laszip VLR) is not supported yet; "
-        "decompress it to LAS first",
-        src->name(), h.point_format | 0x80);
-  }
   auto reader = std::make_unique<LasReader>(std::move(src), std::move(h));
   SSCREG_TRY(reader->init());
   return std::unique_ptr<PointReader>(std::move(reader));

@@ -103,17 +103,18 @@ Result<std::unique_ptr<PointReader>> open_reader(const std::string& path, const 
 Result<std::unique_ptr<PointWriter>> open_writer(const std::string& path, const WriteOptions& opts) {
   Format f = opts.format != Format::kUnknown ? opts.format : format_from_extension(path);
   switch (f) {
-    case Format::kLas: {
+    case Format::kLas:
+    case Format::kLaz: {
       las::LasHeader layout = opts.las ? *opts.las : las::choose_layout(cloud::kNone, Eigen::Vector3d::Zero());
+      layout.compressed = f == Format::kLaz;
       return las::open_writer(path, std::move(layout));
     }
     case Format::kPly: return ply::open_writer(path, opts);
     case Format::kPcd: return pcd::open_writer(path, opts);
     case Format::kText: return text::open_writer(path, opts);
-    case Format::kLaz: return unimplemented("{}: writing LAZ is not supported yet; write .las", path);
     case Format::kUnknown: break;
   }
-  return invalid_argument("{}: cannot tell the output format from the extension; use .las, .ply, .pcd, .xyz, .csv or .txt",
+  return invalid_argument("{}: cannot tell the output format from the extension; use .las, .laz, .ply, .pcd, .xyz, .csv or .txt",
                           path);
 }
 
@@ -140,7 +141,7 @@ Result<cloud::Cloud> read_cloud(const std::string& path, const ReadOptions& opts
 Status write_cloud(const std::string& path, const cloud::Cloud& c, const WriteOptions& opts) {
   WriteOptions o = opts;
   const Format f = o.format != Format::kUnknown ? o.format : format_from_extension(path);
-  if (f == Format::kLas && !o.las) {
+  if ((f == Format::kLas || f == Format::kLaz) && !o.las) {
     Eigen::Vector3d offset = cloud::origin_for(c.bounds());
     offset = (offset / 1000.0).array().round() * 1000.0;
     o.las = las::choose_layout(c.attrs, offset);
