@@ -28,7 +28,9 @@ sscreg_add_test(io
   unit/io/bad_input_test.cpp
   unit/io/trajectory_test.cpp
   fuzz/las_fuzz_target.cpp
-  unit/io/fuzz_replay_test.cpp)
+  unit/io/fuzz_replay_test.cpp
+  unit/io/laz_test.cpp
+  fuzz/laz_fuzz_target.cpp)
 sscreg_add_test(preprocess unit/preprocess/voxel_grid_test.cpp unit/preprocess/static_filter_test.cpp)
 sscreg_add_test(coarse unit/coarse/coarse_test.cpp)
 sscreg_add_test(drift unit/drift/correction_test.cpp)
@@ -58,6 +60,11 @@ if(SSCREG_BUILD_FUZZ)
   target_compile_options(fuzz_las PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(fuzz_las PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(fuzz_las PRIVATE sscreg_core)
+  add_executable(fuzz_laz fuzz/laz_fuzz_target.cpp fuzz/fuzz_main.cpp)
+  target_compile_definitions(fuzz_laz PRIVATE SSCREG_FUZZ_LAZ_CODEC)
+  target_compile_options(fuzz_laz PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(fuzz_laz PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(fuzz_laz PRIVATE sscreg_core)
 endif()
 
 # Benchmarks (not tests): tests/bench/*.sh run them.

@@ -422,12 +422,37 @@ class LasWriter final : public PointWriter {
       if (rn >= 1 && rn <= (max_returns_15 ? 15u : 5u)) ++h_.points_by_return[rn - 1];
     }
     h_.point_count += c.size();
-    if (!h_.compressed) return file_.write(buffer_);
-    pending_.insert(pending_.end(), buffer_.begin(), buffer_.end());
+    return emit(buffer_);
+  }
+
+  /// Writes records already in this layout unchanged; counts and bounds are taken from them.
+  Status write_records(std::span<const std::byte> records) {
+    const std::size_t rl = h_.record_length;
+    const std::size_t n = records.size() / rl;
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::byte* r = records.data() + i * rl;
+      for (int a = 0; a < 3; ++a) {
+        const double back = load_le<std::int32_t>(r + 4 * a) * h_.scale[a] + h_.offset[a];
+        h_.bounds.min[a] = std::min(h_.bounds.min[a], back);
+        h_.bounds.max[a] = std::max(h_.bounds.max[a], back);
+      }
+      const unsigned rn = layout_.extended ? (static_cast<unsigned>(r[14]) & 15u) : (static_cast<unsigned>(r[14]) & 7u);
+      if (rn >= 1 && rn <= (layout_.extended ? 15u : 5u)) ++h_.points_by_return[rn - 1];
+    }
+    h_.point_count += n;
+    return emit(records.first(n * rl));
+  }
+
+ private:
+  Status emit(std::span<const std::byte> records) {
+    if (!h_.compressed) return file_.write(records);
+    pending_.insert(pending_.end(), records.begin(), records.end());
     const std::size_t batch = std::size_t{laz_vlr_.chunk_size} * h_.record_length * kChunksPerBatch;
     if (pending_.size() >= batch) SSCREG_TRY(compress(batch));
     return {};
   }
+
+ public:
 
   Status close() override {
     if (h_.version_minor < 4 && h_.point_count > 0xFFFFFFFFull)
@@ -499,7 +524,8 @@ Result<std::unique_ptr<PointReader>> open_reader(std::unique_ptr<ByteSource> src
   return std::unique_ptr<PointReader>(std::move(reader));
 }
 
-Result<std::unique_ptr<PointWriter>> open_writer(const std::string& path, LasHeader layout) {
+namespace {
+Status check_writable(const std::string& path, const LasHeader& layout) {
   const unsigned f = layout.point_format;
   const bool ok14 = layout.version_minor == 4 && (f <= 3 || (f >= 6 && f <= 8));
   const bool ok12 = layout.version_minor == 2 && f <= 3;
@@ -508,9 +534,52 @@ Result<std::unique_ptr<PointWriter>> open_writer(const std::string& path, LasHea
                             "with formats 0-3 and 6-8",
                             path, layout.version_major, layout.version_minor, f);
   }
-  if (layout.record_length < standard_record_length(f)) layout.record_length = standard_record_length(f);
   for (int a = 0; a < 3; ++a)
     if (!(layout.scale[a] > 0.0)) return invalid_argument("{}: LAS scale must be positive", path);
+  return {};
+}
+}  // namespace
+
+Result<CopyStats> copy_records(const std::string& in, const std::string& out, bool compressed,
+                               const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
+  SSCREG_ASSIGN_OR_RETURN(auto src, open_file_source(in));
+  SSCREG_ASSIGN_OR_RETURN(LasHeader h, read_header(*src));
+  LasHeader layout = writable_layout(h);
+  if (layout.point_format != h.point_format || layout.record_length != h.record_length) {
+    return unimplemented("{}: point format {} cannot be copied record by record (written as format {})", in,
+                         h.point_format, layout.point_format);
+  }
+  layout.compressed = compressed;
+  SSCREG_TRY(check_writable(out, layout));
+  std::unique_ptr<RecordFeed> feed;
+  if (h.compressed) {
+    SSCREG_ASSIGN_OR_RETURN(auto laz, LazFeed::open(*src, h));
+    feed = std::move(laz);
+  } else {
+    feed = std::make_unique<LasFeed>(*src, h);
+  }
+  SSCREG_ASSIGN_OR_RETURN(AtomicFile file, AtomicFile::create(out));
+  LasWriter writer(std::move(file), std::move(layout));
+  SSCREG_TRY(writer.start());
+  const std::size_t batch = 1u << 20;
+  std::vector<std::byte> records;
+  for (std::uint64_t at = 0; at < h.point_count;) {
+    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(batch, h.point_count - at));
+    records.resize(n * h.record_length);
+    SSCREG_TRY(feed->read(at, n, records.data()));
+    SSCREG_TRY(writer.write_records(records));
+    at += n;
+    if (progress) progress(at, h.point_count);
+  }
+  SSCREG_TRY(writer.close());
+  SSCREG_ASSIGN_OR_RETURN(auto written, open_file_source(out));
+  return CopyStats{h.point_count, src->size(), written->size()};
+}
+
+Result<std::unique_ptr<PointWriter>> open_writer(const std::string& path, LasHeader layout) {
+  SSCREG_TRY(check_writable(path, layout));
+  if (layout.record_length < standard_record_length(layout.point_format))
+    layout.record_length = standard_record_length(layout.point_format);
   SSCREG_ASSIGN_OR_RETURN(AtomicFile file, AtomicFile::create(path));
   auto writer = std::make_unique<LasWriter>(std::move(file), std::move(layout));
   SSCREG_TRY(writer->start());

@@ -32,6 +32,8 @@ std::string lower_extension(const std::string& path) {
   return ext;
 }
 
+}  // namespace
+
 Format format_from_extension(const std::string& path) {
   const std::string ext = lower_extension(path);
   if (ext == ".las") return Format::kLas;
@@ -42,7 +44,6 @@ Format format_from_extension(const std::string& path) {
   return Format::kUnknown;
 }
 
-}  // namespace
 
 Format detect_format(const ByteSource& src) {
   std::byte head[512] = {};

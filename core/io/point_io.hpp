@@ -78,10 +78,12 @@ struct WriteOptions {
   char delimiter = ',';              ///< text
 };
 
+/// The format an output path asks for by its extension (kUnknown if none matches).
+Format format_from_extension(const std::string& path);
 /// Guesses the format from the first bytes (and, for text, the extension).
 Format detect_format(const ByteSource& src);
 
-/// Opens a reader for `path` (format from content). LAZ is refused with a clear message.
+/// Opens a reader for `path` (format from content).
 Result<std::unique_ptr<PointReader>> open_reader(const std::string& path, const ReadOptions& opts = {});
 /// Opens a reader over any byte source (uploads, memory, the fuzzer).
 Result<std::unique_ptr<PointReader>> open_reader(std::unique_ptr<ByteSource> src, const ReadOptions& opts = {});

@@ -134,7 +134,7 @@ void Point14Item::start_decode(const LayerBytes* layers) {
   for (unsigned i = 0; i < kLayers; ++i) {
     // The XY layer is always decoded; the others only when they carry bytes.
     has_[i] = i == kXY || layers[i].size > 0;
-    dec_[i].start(layers[i].data, has_[i] ? layers[i].size : 0);
+    if (has_[i]) dec_[i].start(layers[i].data, layers[i].size);
   }
 }
 
@@ -543,7 +543,7 @@ std::uint16_t* Rgb14Item::switch_to(unsigned context) {
 void Rgb14Item::start_decode(const LayerBytes* bytes) {
   for (unsigned i = 0; i < layers(); ++i) {
     has_[i] = bytes[i].size > 0;
-    dec_[i].start(bytes[i].data, bytes[i].size);
+    if (has_[i]) dec_[i].start(bytes[i].data, bytes[i].size);
   }
 }
 
@@ -646,7 +646,7 @@ std::uint8_t* Byte14Item::switch_to(unsigned context) {
 void Byte14Item::start_decode(const LayerBytes* layers) {
   for (unsigned i = 0; i < n_; ++i) {
     has_[i] = layers[i].size > 0;
-    dec_[i].start(layers[i].data, layers[i].size);
+    if (has_[i]) dec_[i].start(layers[i].data, layers[i].size);
   }
 }
 

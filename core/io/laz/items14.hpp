@@ -82,7 +82,11 @@ class Rgb14Item {
   void start_decode(const LayerBytes* layers);
   void init(const std::uint8_t* raw, unsigned context);
   void decode(std::uint8_t* out, unsigned context);
-  bool failed() const { return dec_[0].overrun() || dec_[0].corrupt() || dec_[1].overrun() || dec_[1].corrupt(); }
+  bool failed() const {
+    for (unsigned i = 0; i < 2; ++i)
+      if (has_[i] && (dec_[i].overrun() || dec_[i].corrupt())) return true;
+    return false;
+  }
   void start_encode();
   void encode(const std::uint8_t* in, unsigned context);
   void finish(std::vector<std::uint8_t>* layers);

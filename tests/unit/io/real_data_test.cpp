@@ -125,18 +125,6 @@ TEST(RealData, CrsIsReported) {
   EXPECT_NE((*autzen)["crs_wkt"].get<std::string>().find("Lambert"), std::string::npos);
 }
 
-TEST(RealData, LazIsRefusedClearly) {
-  SSCREG_REQUIRE_REAL_DATA();
-  for (const char* f : {"pdal_las/simple.laz", "pdal_autzen/autzen_trim.laz", "unavco_lone_star/lone-star.copc.laz",
-                        "ign_lidarhd/append-bug.laz"}) {
-    auto r = open_reader(test::real_data(f));
-    ASSERT_FALSE(r.ok()) << f;
-    EXPECT_EQ(r.status().code(), Code::kUnimplemented);
-    EXPECT_NE(r.status().message().find("LAZ"), std::string::npos);
-    EXPECT_NE(r.status().message().find(f), std::string::npos);
-  }
-}
-
 TEST(RealData, PlyAndPcdCopiesOfTheSameScanAgree) {
   SSCREG_REQUIRE_REAL_DATA();
   // README: 251370668.pcd holds the same float records in the same order as target.ply.
