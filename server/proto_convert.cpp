@@ -13,6 +13,7 @@ void to_proto(const JobRecord& j, v1::Job& out) {
     out.mutable_options()->set_fragmentation(o.value("fragmentation", ""));
     out.mutable_options()->set_coarse(o.value("coarse", ""));
     out.mutable_options()->set_plain_gicp(o.value("plain_gicp", false));
+    out.mutable_options()->set_compress_output(o.value("compress_output", false));
   }
   out.mutable_options()->set_priority(j.priority);
   out.set_stage(j.stage);
@@ -32,7 +33,11 @@ void to_proto(const JobRecord& j, v1::Job& out) {
 }
 
 std::string options_json(const v1::JobOptions& o) {
-  return nlohmann::json{{"fragmentation", o.fragmentation()}, {"coarse", o.coarse()}, {"plain_gicp", o.plain_gicp()}}.dump();
+  return nlohmann::json{{"fragmentation", o.fragmentation()},
+                        {"coarse", o.coarse()},
+                        {"plain_gicp", o.plain_gicp()},
+                        {"compress_output", o.compress_output()}}
+      .dump();
 }
 
 void to_proto(const std::string& job_id, const nlohmann::json& r, const std::string& text, v1::Report& out) {

@@ -136,9 +136,9 @@ grpc::ServerWriteReactor<v1::DownloadChunk>* RegistrationService::Download(grpc:
   auto j = core_.visible_job(*c, req->id());
   if (!j.ok()) return finished_reactor<R>(to_grpc(j.status()));
   const std::string& a = req->artifact();
-  if (a != "registered.las" && a != "report.json" && a != "report.html")
-    return finished_reactor<R>(
-        to_grpc(invalid_argument("artifact must be 'registered.las', 'report.json' or 'report.html', got '{}'", a)));
+  if (a != "registered.las" && a != "registered.laz" && a != "report.json" && a != "report.html")
+    return finished_reactor<R>(to_grpc(invalid_argument(
+        "artifact must be 'registered.las', 'registered.laz', 'report.json' or 'report.html', got '{}'", a)));
   if (j->state != JobState::kSucceeded)
     return finished_reactor<R>(to_grpc(make_status(Code::kFailedPrecondition, "job {} is {}: artefacts exist once it succeeded",
                                                    j->id, job_state_name(j->state))));

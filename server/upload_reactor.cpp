@@ -34,6 +34,7 @@ const char* extension(v1::FileFormat f) {
     case v1::FILE_FORMAT_PLY: return "ply";
     case v1::FILE_FORMAT_PCD: return "pcd";
     case v1::FILE_FORMAT_TEXT: return "txt";
+    case v1::FILE_FORMAT_LAZ: return "laz";
     default: return "bin";
   }
 }

@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "client/commands/commands.hpp"
+#include "core/io/point_io.hpp"
 #include "core/pipeline/register.hpp"
 #include "core/report/html_report.hpp"
 #include "core/sim/evaluate.hpp"
@@ -19,6 +20,7 @@ struct RegisterArgs {
   std::string coarse = "auto";
   std::string apply = "smooth";
   double compare_fixed = 0;
+  std::string output_format;  ///< "las", "laz" or "" (as the source)
 };
 
 int run_register(const RegisterArgs& a) {
@@ -30,6 +32,9 @@ int run_register(const RegisterArgs& a) {
   opts.geometric_filter = a.static_filter;
   opts.apply = a.apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
   opts.compare_fixed_s = a.compare_fixed;
+  // A drive delivered as LAZ comes back as LAZ unless asked otherwise.
+  opts.compress_cloud = a.output_format == "laz" ||
+                        (a.output_format.empty() && io::format_from_extension(a.in.source) == io::Format::kLaz);
   const bool tty = stderr_is_tty();
   auto progress = [tty](const std::string& stage, std::size_t done, std::size_t total) {
     if (tty) std::fprintf(stderr, "\r%-10s %zu/%zu   ", stage.c_str(), done, total);
@@ -41,8 +46,8 @@ int run_register(const RegisterArgs& a) {
     return rep.status().code() == Code::kInvalidArgument || rep.status().code() == Code::kDataLoss ? kBadInput : kFailure;
   }
   std::printf("%s\n", (*rep)["summary"].dump(2).c_str());
-  std::fprintf(stderr, "sscreg: report in %s/report.json, corrected drive in %s/registered.las\n", a.in.out_dir.c_str(),
-               a.in.out_dir.c_str());
+  std::fprintf(stderr, "sscreg: report in %s/report.json, corrected drive in %s/%s\n", a.in.out_dir.c_str(),
+               a.in.out_dir.c_str(), pipeline::cloud_name(opts).c_str());
   return kOk;
 }
 }  // namespace
@@ -69,6 +74,9 @@ Command add_register(CLI::App& app) {
   sub->add_option("--compare-fixed", a->compare_fixed,
                   "Also register with fixed fragments of SECONDS and report their drift beside SSC's (the paper's comparison)")
       ->check(CLI::PositiveNumber);
+  sub->add_option("--output-format", a->output_format,
+                  "The corrected drive as registered.las or registered.laz (default: LAZ when the source is .laz)")
+      ->check(CLI::IsMember({"las", "laz"}));
   return {sub, [a] { return run_register(*a); }};
 }
 
@@ -101,8 +109,11 @@ Command add_evaluate(CLI::App& app) {
               return static_cast<int>(kBadInput);
             }
             // The corrected cloud as delivered, when it is there.
-            if (std::ifstream(*out + "/registered.las")) {
-              auto cc = sim::evaluate_corrected(*truth, *out + "/registered.las", rep);
+            std::string cloud = *out + "/registered.las";
+            if (rep.contains("outputs") && rep["outputs"].value("cloud", nlohmann::json()).is_string())
+              cloud = *out + "/" + rep["outputs"]["cloud"].get<std::string>();
+            if (std::ifstream(cloud)) {
+              auto cc = sim::evaluate_corrected(*truth, cloud, rep);
               if (!cc.ok()) {
                 print_error(cc.status().message());
                 return static_cast<int>(kBadInput);

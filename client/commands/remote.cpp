@@ -4,6 +4,9 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
 
 #include <google/protobuf/util/json_util.h>
 
@@ -93,6 +96,7 @@ Command add_submit(CLI::App& app) {
     std::string fragmentation = "ssc", coarse = "auto";
     bool plain_gicp = false, wait = false;
     int priority = 0;
+    std::string output_format;
   };
   auto a = std::make_shared<Args>();
   add_connection(sub, a->r);
@@ -104,9 +108,15 @@ Command add_submit(CLI::App& app) {
   sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels");
   sub->add_option("--priority", a->priority, "Higher runs first");
   sub->add_flag("--wait", a->wait, "Follow the job until it ends; exit 0 only if it succeeded");
+  sub->add_option("--output-format", a->output_format,
+                  "The corrected drive as registered.las or registered.laz (default: LAZ when the file is .laz)")
+      ->check(CLI::IsMember({"las", "laz"}));
   return {sub, [a]() -> int {
             auto c = client::RemoteClient::connect(a->r.conn);
             if (!c.ok()) return fail(c.status());
+            const std::string ext = std::filesystem::path(a->s.file).extension().string();
+            a->s.options.set_compress_output(a->output_format == "laz" ||
+                                             (a->output_format.empty() && (ext == ".laz" || ext == ".LAZ")));
             a->s.options.set_fragmentation(a->fragmentation);
             a->s.options.set_coarse(a->coarse);
             a->s.options.set_plain_gicp(a->plain_gicp);
@@ -223,7 +233,7 @@ Command add_watch(CLI::App& app) {
 }
 
 Command add_fetch(CLI::App& app) {
-  auto* sub = app.add_subcommand("fetch", "Download a finished job's registered.las, report.json and report.html into a directory");
+  auto* sub = app.add_subcommand("fetch", "Download a finished job's report.json, report.html and registered.las (or .laz) into a directory");
   struct Args {
     Remote r;
     std::string id, out;
@@ -237,11 +247,19 @@ Command add_fetch(CLI::App& app) {
             if (!c.ok()) return fail(c.status());
             std::error_code ec;
             std::filesystem::create_directories(a->out, ec);
-            for (const char* art : {"report.json", "report.html", "registered.las"}) {
+            for (const char* art : {"report.json", "report.html"}) {
               const Status s = (*c)->download(a->id, art, a->out + "/" + art);
               if (!s.ok()) return fail(s);
             }
-            std::fprintf(stderr, "sscreg: %s/report.json, report.html and registered.las\n", a->out.c_str());
+            // The report names the corrected drive (registered.las or registered.laz).
+            std::string cloud = "registered.las";
+            if (std::ifstream f(a->out + "/report.json"); f) {
+              const auto rep = nlohmann::json::parse(f, nullptr, false);
+              if (rep.is_object() && rep.contains("outputs") && rep["outputs"].value("cloud", nlohmann::json()).is_string())
+                cloud = rep["outputs"]["cloud"].get<std::string>();
+            }
+            if (const Status s = (*c)->download(a->id, cloud, a->out + "/" + cloud); !s.ok()) return fail(s);
+            std::fprintf(stderr, "sscreg: %s/report.json, report.html and %s\n", a->out.c_str(), cloud.c_str());
             return kOk;
           }};
 }

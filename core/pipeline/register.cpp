@@ -48,6 +48,8 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
 
 }  // namespace
 
+std::string cloud_name(const RegisterOptions& opts) { return opts.compress_cloud ? "registered.laz" : "registered.las"; }
+
 Status apply_job_flags(const std::string& fragmentation, const std::string& coarse, bool plain_gicp, RegisterOptions& opts) {
   if (fragmentation.rfind("fixed:", 0) == 0) {
     double s = 0;
@@ -392,10 +394,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     const io::CloudInfo& info = reader->info();
     io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
                                          : io::las::choose_layout(info.attrs, (info.origin / 1000.0).array().round() * 1000.0);
-    SSCREG_ASSIGN_OR_RETURN(auto writer, io::open_writer(in.out_dir + "/registered.las",
+    SSCREG_ASSIGN_OR_RETURN(auto writer, io::open_writer(in.out_dir + "/" + cloud_name(opts),
                                                          [&] {
                                                            io::WriteOptions o;
-                                                           o.format = io::Format::kLas;
+                                                           o.format = opts.compress_cloud ? io::Format::kLaz : io::Format::kLas;
                                                            o.las = layout;
                                                            return o;
                                                          }()));
@@ -516,6 +518,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                         {"references", in.references},
                         {"fragments", fragments},
                         {"apply", opts.apply == drift::ApplyMode::kSmooth ? "smooth" : "piecewise"},
+                        {"outputs", {{"cloud", opts.write_cloud ? nlohmann::json(cloud_name(opts)) : nlohmann::json()}}},
                         {"drift", drift_json},
                         {"summary",
                          {{"fragments", frags.size()},

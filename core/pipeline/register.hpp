@@ -70,6 +70,8 @@ struct RegisterOptions {
   double compare_fixed_s = 0.0;
   /// Write registered.las (the comparison run does not).
   bool write_cloud = true;
+  /// Write the corrected drive compressed, as registered.laz, instead of registered.las.
+  bool compress_cloud = false;
   /// M3C2 on stable patches per fragment, after registration [4.2].
   bool quality = true;
   quality::QualityOptions quality_options;
@@ -84,6 +86,9 @@ struct RegisterInput {
   /// reading `references`, and the job runs in its frame.
   std::shared_ptr<const reference::ReferenceIndex> reference;
 };
+
+/// The corrected drive's file name in the output directory: registered.las or registered.laz.
+std::string cloud_name(const RegisterOptions& opts);
 
 /// Applies the job flags users give (CLI and API alike): fragmentation "ssc" | "fixed:SECONDS",
 /// coarse "auto" | "always" | "off" ("" keeps the defaults), plain GICP. Errors name the flag.

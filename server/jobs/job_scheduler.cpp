@@ -117,6 +117,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   {
     const auto o = nlohmann::json::parse(job.options_json, nullptr, false);
     options_ok = pipeline::apply_job_flags(o.value("fragmentation", ""), o.value("coarse", ""), o.value("plain_gicp", false), opts);
+    opts.compress_cloud = o.value("compress_output", false);
   }
   if (!options_ok.ok()) result = options_ok;
   auto ref = options_ok.ok() ? reference_.wait(ss.get_token()) : nullptr;

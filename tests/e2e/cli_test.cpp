@@ -2,6 +2,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cstring>
+
 #include <sys/wait.h>
 
 #include <array>
@@ -77,6 +79,30 @@ TEST(Cli, ConvertRoundTripsThroughEveryFormat) {
     ASSERT_EQ(a->classification[i], b->classification[i]);
     ASSERT_EQ(a->rgb[i], b->rgb[i]);
   }
+}
+
+TEST(Cli, ConvertCompressesToLazAndBackLosslessly) {
+  SSCREG_REQUIRE_REAL_DATA();
+  sscreg::test::TempDir tmp;
+  const std::string src = sscreg::test::real_data("pdal_las/test1_4.las");  // 1.16e-6 scale: no float path
+  const CliRun z = run("convert " + src + " " + tmp.path("t.laz"));
+  ASSERT_EQ(z.code, 0) << z.err;
+  EXPECT_THAT(z.err, ::testing::HasSubstr("ratio"));
+  const CliRun info = run("info " + tmp.path("t.laz"));
+  ASSERT_EQ(info.code, 0) << info.err;
+  EXPECT_THAT(info.out, ::testing::HasSubstr("LAZ 1.4 point format 6, 1 chunk"));
+  ASSERT_EQ(run("convert " + tmp.path("t.laz") + " " + tmp.path("t.las")).code, 0);
+  const std::string a = sscreg::test::read_file(src), b = sscreg::test::read_file(tmp.path("t.las"));
+  std::uint32_t oa, ob;
+  std::memcpy(&oa, a.data() + 96, 4);
+  std::memcpy(&ob, b.data() + 96, 4);
+  EXPECT_TRUE(a.substr(oa) == b.substr(ob)) << "point records differ after LAS -> LAZ -> LAS";
+  // A damaged LAZ is refused with the file named, exit code 3 (bad input).
+  std::string cut = sscreg::test::read_file(tmp.path("t.laz"));
+  sscreg::test::write_file(tmp.path("cut.laz"), cut.substr(0, cut.size() - 40));
+  const CliRun bad = run("convert " + tmp.path("cut.laz") + " " + tmp.path("x.las"));
+  EXPECT_EQ(bad.code, 3) << bad.err;
+  EXPECT_THAT(bad.err, ::testing::HasSubstr("cut.laz"));
 }
 
 TEST(Cli, SimulateWritesADriveAndRefusesUnknownPresets) {

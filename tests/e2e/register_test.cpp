@@ -85,6 +85,42 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   EXPECT_LT(err, 0.6 * ident) << ev->dump(2);
 }
 
+TEST(Register, LazDriveAndReferenceGiveTheSameResultAndALazCloud) {
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 4), sim_dir).ok());
+  for (const char* f : {"source", "reference"}) {
+    const std::string cmd = std::string(SSCREG_CLI) + " convert " + sim_dir + "/" + f + ".las " + sim_dir + "/" + f +
+                            ".laz 2>/dev/null";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << f;
+  }
+  auto run_cli = [&](const std::string& ext, const std::string& out) {
+    const std::string cmd = std::string(SSCREG_CLI) + " register --source " + sim_dir + "/source." + ext +
+                            " --reference " + sim_dir + "/reference." + ext + " --out " + out + " >/dev/null 2>&1";
+    return std::system(cmd.c_str());
+  };
+  ASSERT_EQ(run_cli("las", tmp.path("las")), 0);
+  ASSERT_EQ(run_cli("laz", tmp.path("laz")), 0);
+  const auto a = nlohmann::json::parse(test::read_file(tmp.path("las") + "/report.json"));
+  const auto b = nlohmann::json::parse(test::read_file(tmp.path("laz") + "/report.json"));
+  EXPECT_EQ(a["outputs"]["cloud"], "registered.las");
+  EXPECT_EQ(b["outputs"]["cloud"], "registered.laz");
+  ASSERT_EQ(a["fragments"].size(), b["fragments"].size());
+  for (std::size_t k = 0; k < a["fragments"].size(); ++k)
+    EXPECT_EQ(a["fragments"][k]["transform"], b["fragments"][k]["transform"]) << "fragment " << k;
+  // The corrected drive: the same points, compressed.
+  auto las = io::read_cloud(tmp.path("las") + "/registered.las");
+  auto laz = io::read_cloud(tmp.path("laz") + "/registered.laz");
+  ASSERT_TRUE(las.ok() && laz.ok()) << laz.status().to_string();
+  ASSERT_EQ(las->size(), laz->size());
+  for (std::size_t i = 0; i < las->size(); i += 37) {
+    ASSERT_LT((las->absolute(i) - laz->absolute(i)).norm(), 1e-6) << i;
+    ASSERT_EQ(las->gps_time[i], laz->gps_time[i]);
+  }
+  EXPECT_LT(std::filesystem::file_size(tmp.path("laz") + "/registered.laz"),
+            std::filesystem::file_size(tmp.path("las") + "/registered.las") / 4);
+}
+
 TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
   // The tiny drive turned by 25 deg and shifted by 42 m (the coarse preset's offset): the
   // drive-level coarse registration gives every fragment its prior; with the coarse stage
