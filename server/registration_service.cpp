@@ -142,7 +142,13 @@ grpc::ServerWriteReactor<v1::DownloadChunk>* RegistrationService::Download(grpc:
   if (j->state != JobState::kSucceeded)
     return finished_reactor<R>(to_grpc(make_status(Code::kFailedPrecondition, "job {} is {}: artefacts exist once it succeeded",
                                                    j->id, job_state_name(j->state))));
-  return make_download_reactor(core_.blobs.output_dir(j->id) + "/" + a);
+  const std::string dir = core_.blobs.output_dir(j->id);
+  if (a.rfind("registered.", 0) == 0 && !std::filesystem::exists(dir + "/" + a)) {
+    const std::string other = a == "registered.las" ? "registered.laz" : "registered.las";
+    if (std::filesystem::exists(dir + "/" + other))
+      return finished_reactor<R>(to_grpc(not_found("job {} wrote its corrected drive as {}, not {}", j->id, other, a)));
+  }
+  return make_download_reactor(dir + "/" + a);
 }
 
 grpc::ServerUnaryReactor* RegistrationService::CancelJob(grpc::CallbackServerContext* ctx, const v1::CancelJobRequest* req,

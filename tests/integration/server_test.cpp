@@ -15,6 +15,7 @@
 
 #include "client/grpc_client.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "core/io/las_io.hpp"
 #include "core/io/point_io.hpp"
 #include "core/sim/urban_drive.hpp"
 #include "server/blob/dir_blob_store.hpp"
@@ -127,6 +128,29 @@ TEST_F(Server, SubmitWatchReportDownload) {
   ASSERT_TRUE(ref.ok());
   EXPECT_GT(ref->working_points(), 1000u);
   EXPECT_EQ(ref->bounds_size(), 6);
+}
+
+TEST_F(Server, ALazUploadComesBackAsRegisteredLaz) {
+  auto d = start();
+  auto c = connect(*d);
+  const std::string laz = tmp_.path("source.laz");
+  ASSERT_TRUE(io::las::copy_records(sim("source.las"), laz, true).ok());
+  client::SubmitArgs a = drive("laz");
+  a.file = laz;
+  a.options.set_compress_output(true);
+  auto job = c->submit(a);
+  ASSERT_TRUE(job.ok()) << job.status().to_string();
+  EXPECT_TRUE(job->options().compress_output());
+  const v1::Job last = wait_end(*c, job->id());
+  ASSERT_EQ(last.state(), v1::JOB_STATE_SUCCEEDED) << last.error();
+  ASSERT_TRUE(c->download(job->id(), "registered.laz", tmp_.path("registered.laz")).ok());
+  EXPECT_EQ(c->download(job->id(), "registered.las", tmp_.path("no.las")).code(), Code::kNotFound);
+  EXPECT_EQ(c->download(job->id(), "registered.zip", tmp_.path("no.zip")).code(), Code::kInvalidArgument);
+  auto src = io::read_cloud(sim("source.las"));
+  auto reg = io::read_cloud(tmp_.path("registered.laz"));
+  ASSERT_TRUE(src.ok() && reg.ok()) << reg.status().to_string();
+  EXPECT_EQ(reg->size(), src->size());
+  EXPECT_EQ(reg->gps_time, src->gps_time);
 }
 
 TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
