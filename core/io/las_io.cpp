@@ -270,7 +270,15 @@ class LasReader final : public PointReader {
     if (n == 0) return std::size_t{0};
     buffer_.resize(n * header_.record_length);
     SSCREG_TRY(feed_->read(next_, n, buffer_.data()));
-    decode(buffer_.data(), n, out);
+    // Records to attribute arrays: independent per point, so in parallel for big batches.
+    constexpr std::size_t kGrain = 1u << 16;
+    if (n <= kGrain) {
+      decode(buffer_.data(), 0, n, out);
+    } else {
+      tbb::parallel_for(std::size_t{0}, (n + kGrain - 1) / kGrain, [&](std::size_t b) {
+        decode(buffer_.data(), b * kGrain, std::min(n, (b + 1) * kGrain), out);
+      });
+    }
     next_ += n;
     return n;
   }
@@ -282,12 +290,12 @@ class LasReader final : public PointReader {
             load_le<std::int32_t>(r + 8) * header_.scale.z() + header_.offset.z()};
   }
 
-  void decode(const std::byte* buf, std::size_t n, Cloud& out) const {
+  void decode(const std::byte* buf, std::size_t begin, std::size_t end, Cloud& out) const {
     const std::size_t rl = header_.record_length;
     const Eigen::Vector3d base = header_.offset - info_.origin;
     const Eigen::Vector3d& s = header_.scale;
     const std::uint16_t extra = info_.extra_bytes_per_point;
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = begin; i < end; ++i) {
       const std::byte* r = buf + i * rl;
       out.xyz[i] = Eigen::Vector3f(static_cast<float>(load_le<std::int32_t>(r) * s.x() + base.x()),
                                    static_cast<float>(load_le<std::int32_t>(r + 4) * s.y() + base.y()),

@@ -7,6 +7,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <map>
+#include <memory>
 #include <vector>
 
 #include "core/io/laz/laz.hpp"
@@ -19,14 +21,23 @@ extern "C" int sscreg_fuzz_laz(const std::uint8_t* data, std::size_t size) {
   const unsigned extra = (data[0] >> 3) & 3u;
   const bool round_trip = (data[0] & 0x20u) != 0;
   const laz::LazVlr vlr = laz::vlr_for(format, extra);
-  laz::ChunkCodec codec(vlr);
+  // Codecs are reused across inputs, as the reader reuses one per thread: every chunk must
+  // start from freshly reset models whatever the previous chunk left behind.
+  static std::map<unsigned, std::pair<std::unique_ptr<laz::ChunkCodec>, std::unique_ptr<laz::ChunkCodec>>> cache;
+  auto& slot = cache[format * 8 + extra];
+  if (!slot.first) {
+    slot.first = std::make_unique<laz::ChunkCodec>(vlr);
+    slot.second = std::make_unique<laz::ChunkCodec>(vlr);
+  }
+  laz::ChunkCodec& codec = *slot.first;
+  laz::ChunkCodec& decoder = *slot.second;
   const std::size_t rl = codec.record_length();
   data += 1;
   size -= 1;
   if (!round_trip) {
     const std::uint64_t points = 1 + (static_cast<std::uint64_t>(data[0]) | (static_cast<std::uint64_t>(data[1] & 0x0Fu) << 8));
     std::vector<std::uint8_t> records(points * rl);
-    (void)codec.decode(std::span<const std::uint8_t>(data + 2, size - 2), points, records.data());
+    (void)decoder.decode(std::span<const std::uint8_t>(data + 2, size - 2), points, records.data());
     return 0;
   }
   const std::size_t points = size / rl;
@@ -35,7 +46,6 @@ extern "C" int sscreg_fuzz_laz(const std::uint8_t* data, std::size_t size) {
   std::vector<std::uint8_t> chunk;
   codec.encode(in.data(), points, chunk);
   std::vector<std::uint8_t> out(in.size());
-  laz::ChunkCodec decoder(vlr);
   const auto status = decoder.decode(chunk, points, out.data());
   if (!status.ok() || out != in) __builtin_trap();
   return 0;
