@@ -35,6 +35,7 @@ add_library(sscreg_core
   preprocess/static_filter.cpp
   preprocess/voxel_grid.cpp
   reference/reference_index.cpp
+  reference/tiles.cpp
   report/html_report.cpp
   sim/drift.cpp
   sim/evaluate.cpp

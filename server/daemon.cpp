@@ -137,7 +137,16 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
   d->core->load_reference = [raw, cache](const std::vector<std::string>& refs) -> Status {
     spdlog::info("loading the reference: {} file(s)", refs.size());
     Result<std::shared_ptr<const reference::ReferenceIndex>> idx = make_status(Code::kNotFound, "no cache");
-    if (!cache.empty()) {
+    const ServerOptions& o = raw->opts;
+    if (o.reference_memory_budget > 0) {
+      // Tiled: the tile cache (built when missing or stale); jobs take the tiles they need.
+      reference::TileOptions t;
+      t.tile_size_m = o.reference_tile_size_m;
+      t.margin_m = o.reference_tile_margin_m;
+      t.memory_budget_bytes = o.reference_memory_budget;
+      idx = reference::ReferenceIndex::open_tiled(cache + ".tiles", refs, {}, t);
+      if (!idx.ok()) return idx.status();
+    } else if (!cache.empty()) {
       idx = reference::ReferenceIndex::load_cache(cache, refs);
       if (!idx.ok() && idx.status().code() != Code::kNotFound) spdlog::warn("reference cache not used: {}", idx.status().message());
     }
@@ -150,10 +159,11 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
         if (Status s = (*idx)->save_cache(cache); !s.ok()) spdlog::warn("reference cache not written: {}", s.message());
       }
     }
-    spdlog::info("reference loaded{}: {} points read, {} kept, {:.1f} s", (*idx)->from_cache() ? " from the cache" : "",
-                 (*idx)->input_points(), (*idx)->points().size(), (*idx)->build_seconds());
+    spdlog::info("reference loaded{}{}: {} points read, {} kept, {:.1f} s", (*idx)->tiled() ? " (tiled)" : "",
+                 (*idx)->from_cache() ? " from the cache" : "", (*idx)->input_points(), (*idx)->working_points(),
+                 (*idx)->build_seconds());
     raw->reference.set(*idx);
-    raw->metrics.reference_points((*idx)->points().size());
+    raw->metrics.reference_points((*idx)->working_points());
     raw->server->GetHealthCheckService()->SetServingStatus(true);
     return {};
   };

@@ -30,6 +30,9 @@ int main(int argc, char** argv) {
   auto* f_ref = app.add_option("--reference", flags.references, "Reference cloud file(s), loaded at start");
   auto* f_cache = app.add_option("--reference-cache", flags.reference_cache,
                                  "Reference index cache file (default DATA_DIR/reference.cache; 'off' for none)");
+  auto* f_budget = app.add_option("--reference-memory-budget", flags.reference_memory_budget,
+                                  "Tiled reference: bytes of tiles held in memory (default 0: one index, no tiles)");
+  auto* f_tile = app.add_option("--reference-tile-size", flags.reference_tile_size_m, "Tiled reference: tile size, m (default 200)");
   auto* f_workers = app.add_option("--workers", flags.workers, "Jobs run at once (default 1)");
   auto* f_threads = app.add_option("--threads", flags.threads, "Compute threads shared by the jobs (default: all cores)");
   auto* f_tokens = app.add_option("--tokens", flags.tokens_file, "Tokens file: '<tenant> <role> <sha256-hex>' per line");
@@ -62,6 +65,8 @@ int main(int argc, char** argv) {
   if (*f_ref) o.references = flags.references;
   if (*f_workers) o.workers = flags.workers;
   if (*f_cache) o.reference_cache = flags.reference_cache;
+  if (*f_budget) o.reference_memory_budget = flags.reference_memory_budget;
+  if (*f_tile) o.reference_tile_size_m = flags.reference_tile_size_m;
   if (*f_threads) o.threads = flags.threads;
   if (*f_tokens) o.tokens_file = flags.tokens_file;
   if (*f_cert) o.tls_cert = flags.tls_cert;

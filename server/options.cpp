@@ -1,5 +1,7 @@
 #include "server/options.hpp"
 
+#include <cmath>
+
 #include <set>
 
 #include <yaml-cpp/yaml.h>
@@ -36,6 +38,9 @@ Result<ServerOptions> load_config(const std::string& path, ServerOptions o) {
     else if (key == "data_dir") SSCREG_TRY(read(v, key, path, o.data_dir));
     else if (key == "references") SSCREG_TRY(read(v, key, path, o.references));
     else if (key == "reference_cache") SSCREG_TRY(read(v, key, path, o.reference_cache));
+    else if (key == "reference_memory_budget") SSCREG_TRY(read(v, key, path, o.reference_memory_budget));
+    else if (key == "reference_tile_size_m") SSCREG_TRY(read(v, key, path, o.reference_tile_size_m));
+    else if (key == "reference_tile_margin_m") SSCREG_TRY(read(v, key, path, o.reference_tile_margin_m));
     else if (key == "workers") SSCREG_TRY(read(v, key, path, o.workers));
     else if (key == "threads") SSCREG_TRY(read(v, key, path, o.threads));
     else if (key == "tokens_file") SSCREG_TRY(read(v, key, path, o.tokens_file));
@@ -76,6 +81,11 @@ Status validate(const ServerOptions& o) {
   if (o.tls_cert.empty() != o.tls_key.empty()) return invalid_argument("TLS needs both --tls-cert and --tls-key");
   if (o.workers < 1) return invalid_argument("workers must be at least 1, got {}", o.workers);
   if (o.threads < 0) return invalid_argument("threads must be 0 (all cores) or more, got {}", o.threads);
+  if (o.reference_memory_budget > 0 && (o.reference_tile_size_m < 2 || std::fmod(o.reference_tile_size_m, 2.0) != 0.0))
+    return invalid_argument("reference_tile_size_m must be an even number of metres (at least 2), got {}",
+                            o.reference_tile_size_m);
+  if (o.reference_memory_budget > 0 && o.reference_cache == "off")
+    return invalid_argument("a tiled reference (reference_memory_budget > 0) needs its tile cache: reference_cache cannot be 'off'");
   return {};
 }
 

@@ -22,6 +22,12 @@ struct ServerOptions {
   std::string data_dir = "sscreg-data";     ///< jobs.db, uploads/, jobs/
   std::vector<std::string> references;      ///< reference cloud files, loaded at start
   std::string reference_cache;              ///< index cache file ("" = data_dir/reference.cache, "off" = none)
+  /// Tiled reference (references larger than memory): tiles of this many metres held in
+  /// at most reference_memory_budget bytes; each job gets the tiles around its drive.
+  /// 0 (default): the whole reference in one index.
+  std::uint64_t reference_memory_budget = 0;
+  double reference_tile_size_m = 200.0;
+  double reference_tile_margin_m = 60.0;   ///< reference taken around a drive's bounds
   int workers = 1;                          ///< jobs run at once
   int threads = 0;                          ///< compute threads shared by the jobs (0: all cores)
   std::string tokens_file;                  ///< empty: no auth, loopback only

@@ -187,7 +187,7 @@ void RegistrationService::fill_reference(v1::ReferenceInfo& out) const {
   auto* resp = &out;
   for (const auto& f : ref->files()) resp->add_files(f);
   resp->set_input_points(ref->input_points());
-  resp->set_working_points(ref->points().size());
+  resp->set_working_points(ref->working_points());
   const auto b = ref->bounds();
   for (int k = 0; k < 3; ++k) resp->add_bounds(b.min[k]);
   for (int k = 0; k < 3; ++k) resp->add_bounds(b.max[k]);
@@ -195,6 +195,16 @@ void RegistrationService::fill_reference(v1::ReferenceInfo& out) const {
   resp->set_build_seconds(ref->build_seconds());
   for (int k = 0; k < 3; ++k) resp->add_origin(ref->origin()[k]);
   resp->set_from_cache(ref->from_cache());
+  if (ref->tiled()) {
+    const auto t = ref->tile_stats();
+    resp->set_tiles(static_cast<std::uint32_t>(t.tiles));
+    resp->set_tiles_loaded(static_cast<std::uint32_t>(t.loaded));
+    resp->set_memory_budget_bytes(t.budget_bytes);
+    resp->set_tile_size_m(t.tile_size_m);
+    resp->set_tile_loads(t.loads);
+    resp->set_tile_hits(t.hits);
+    resp->set_tile_evictions(t.evictions);
+  }
 }
 
 grpc::ServerUnaryReactor* RegistrationService::LoadReference(grpc::CallbackServerContext* ctx, const v1::LoadReferenceRequest* req,

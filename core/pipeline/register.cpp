@@ -95,8 +95,16 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   if (drive.empty()) return invalid_argument("{}: the source drive has no points", in.source);
   if (!drive.has(cloud::kGpsTime))
     return invalid_argument("{}: the source has no GPS time; registration by distance frames is not available yet", in.source);
-  // The job frame: the prebuilt reference's, else the drive's own origin.
-  if (in.reference) drive.rebase(in.reference->origin());
+  // The job frame: the prebuilt reference's, else the drive's own origin. A tiled
+  // reference gives the index over the tiles around this drive.
+  std::shared_ptr<const reference::ReferenceIndex> served = in.reference;
+  double assemble_s = 0.0;
+  if (served && served->tiled()) {
+    const auto ta = Clock::now();
+    SSCREG_ASSIGN_OR_RETURN(served, served->for_drive(drive.bounds()));
+    assemble_s = since(ta);
+  }
+  if (served) drive.rebase(served->origin());
   std::optional<io::Trajectory> traj;
   if (!in.trajectory.empty()) {
     SSCREG_ASSIGN_OR_RETURN(io::Trajectory tr, io::read_trajectory(in.trajectory));
@@ -116,17 +124,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     work.gps_time.push_back(drive.gps_time[i]);
     work_to_drive.push_back(static_cast<std::uint32_t>(i));
   }
-  const double read_s = since(t);
+  const double read_s = since(t) - assemble_s;
   if (stop.stop_requested()) return cancelled;
 
   // 2. The reference, in the drive's frame.
   t = Clock::now();
   report("reference", 0, 1);
-  std::shared_ptr<const reference::ReferenceIndex> ref = in.reference;
+  std::shared_ptr<const reference::ReferenceIndex> ref = served;
   if (!ref) {
     SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, drive.origin, opts.reference));
   }
-  const double reference_s = since(t);
+  const double reference_s = since(t) + assemble_s;
   if (stop.stop_requested()) return cancelled;
 
   // Without classes, the geometric filter (not in the reference; foliage scatter).

@@ -6,6 +6,7 @@
 #include <span>
 
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include "core/fine/gicp.hpp"
 #include "core/io/atomic_file.hpp"
@@ -163,7 +164,76 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::load_cache(const s
   return std::shared_ptr<const ReferenceIndex>(std::move(index));
 }
 
+Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::open_tiled(const std::string& cache,
+                                                                         const std::vector<std::string>& files,
+                                                                         const ReferenceOptions& opts, const TileOptions& t) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto store = TileStore::open(cache, files, opts, t);
+  bool built = false;
+  if (!store.ok() && (store.status().code() == Code::kNotFound || store.status().code() == Code::kFailedPrecondition)) {
+    if (store.status().code() == Code::kFailedPrecondition) spdlog::info("{}", store.status().message());
+    SSCREG_TRY(TileStore::build(files, cache, opts, t));
+    built = true;
+    store = TileStore::open(cache, files, opts, t);
+  }
+  if (!store.ok()) return store.status();
+  auto index = std::make_shared<ReferenceIndex>();
+  index->files_ = files;
+  index->opts_ = opts;
+  index->tiles_ = *store;
+  index->bounds_ = (*store)->bounds();
+  index->origin_ = cloud::origin_for(index->bounds_);
+  index->input_points_ = (*store)->input_points();
+  index->from_cache_ = !built;
+  index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return std::shared_ptr<const ReferenceIndex>(std::move(index));
+}
+
+Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::for_drive(const cloud::Box& drive) const {
+  if (!tiles_) return internal_error("for_drive on an untiled reference");
+  const auto t0 = std::chrono::steady_clock::now();
+  const double m = tiles_->options().margin_m;
+  cloud::Box around = drive;
+  around.min -= Eigen::Vector3d(m, m, m);
+  around.max += Eigen::Vector3d(m, m, m);
+  SSCREG_ASSIGN_OR_RETURN(auto tiles, tiles_->acquire(around));
+  if (tiles.empty()) {
+    return invalid_argument("the drive (x {:.1f}..{:.1f}, y {:.1f}..{:.1f}) is more than {:.0f} m from every reference tile "
+                            "(reference x {:.1f}..{:.1f}, y {:.1f}..{:.1f})",
+                            drive.min.x(), drive.max.x(), drive.min.y(), drive.max.y(), m, bounds_.min.x(), bounds_.max.x(),
+                            bounds_.min.y(), bounds_.max.y());
+  }
+  auto index = std::make_shared<ReferenceIndex>();
+  index->files_ = files_;
+  index->opts_ = opts_;
+  index->origin_ = cloud::origin_for(drive);
+  index->input_points_ = input_points_;
+  index->from_cache_ = true;
+  std::size_t n = 0;
+  for (const auto& t : tiles) n += t->points.size();
+  index->points_.reserve(n);
+  index->normals_.reserve(n);
+  index->covariances_.reserve(n);
+  for (const auto& t : tiles) {
+    const Eigen::Vector3f shift = (t->origin - index->origin_).cast<float>();
+    for (const auto& p : t->points) {
+      index->points_.push_back(p + shift);
+      index->bounds_.add(index->origin_ + index->points_.back().cast<double>());
+    }
+    index->normals_.insert(index->normals_.end(), t->normals.begin(), t->normals.end());
+    index->covariances_.insert(index->covariances_.end(), t->covariances.begin(), t->covariances.end());
+  }
+  index->tree_ = std::make_unique<fine::KdTree>(index->points_);
+  index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return std::shared_ptr<const ReferenceIndex>(std::move(index));
+}
+
+TileStats ReferenceIndex::tile_stats() const { return tiles_ ? tiles_->stats() : TileStats{}; }
+
+std::uint64_t ReferenceIndex::working_points() const { return tiles_ ? tiles_->working_points() : points_.size(); }
+
 std::size_t ReferenceIndex::memory_bytes() const {
+  if (tiles_) return static_cast<std::size_t>(tiles_->stats().memory_bytes);
   // points + normals (12 B each), covariances (36 B), kd-tree (~ index + nodes, ~8 B/point).
   return points_.size() * (12 + 12 + 36 + 8);
 }

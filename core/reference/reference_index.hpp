@@ -12,6 +12,7 @@
 #include "core/base/status.hpp"
 #include "core/cloud/cloud.hpp"
 #include "core/fine/kdtree.hpp"
+#include "core/reference/tiles.hpp"
 
 namespace sscreg::reference {
 
@@ -36,6 +37,21 @@ class ReferenceIndex {
   /// Writes the index (points, normals, covariances, the file stamps) atomically.
   Status save_cache(const std::string& cache) const;
 
+  /// A tiled reference for references larger than memory: opens the tile cache `cache`
+  /// (building it first when it is missing or stale). It holds only the tile directory;
+  /// for_drive() assembles the index a drive registers against from the tiles around it,
+  /// read on demand and kept within tiles.memory_budget_bytes.
+  static Result<std::shared_ptr<const ReferenceIndex>> open_tiled(const std::string& cache, const std::vector<std::string>& files,
+                                                                  const ReferenceOptions& opts, const TileOptions& tiles);
+  bool tiled() const { return tiles_ != nullptr; }
+  /// Tiled: an (untiled) index over the tiles within the tile margin of `drive_bounds`
+  /// (absolute), in a frame centred on the drive. INVALID_ARGUMENT when no tile is near.
+  Result<std::shared_ptr<const ReferenceIndex>> for_drive(const cloud::Box& drive_bounds) const;
+  /// Tiled: what is loaded (empty stats otherwise).
+  TileStats tile_stats() const;
+  /// Points at the working resolution (all tiles' when tiled).
+  std::uint64_t working_points() const;
+
   /// A frame for `files`: the centre of their declared bounds (read when a header has
   /// none), rounded to whole metres.
   static Result<Eigen::Vector3d> origin_for_files(const std::vector<std::string>& files);
@@ -47,7 +63,8 @@ class ReferenceIndex {
   const cloud::Box& bounds() const { return bounds_; }
   /// Read from a cache file rather than built.
   bool from_cache() const { return from_cache_; }
-  /// Memory held by the points, normals, covariances and tree (estimate), bytes.
+  /// Memory held by the points, normals, covariances and tree (estimate), bytes; tiled:
+  /// by the tiles loaded now.
   std::size_t memory_bytes() const;
   const std::vector<Eigen::Vector3f>& points() const { return points_; }
   const std::vector<Eigen::Vector3f>& normals() const { return normals_; }
@@ -67,6 +84,7 @@ class ReferenceIndex {
   std::unique_ptr<fine::KdTree> tree_;
   std::uint64_t input_points_ = 0;
   double build_seconds_ = 0.0;
+  std::shared_ptr<TileStore> tiles_;  ///< tiled: the store (points_ etc. stay empty)
 };
 
 }  // namespace sscreg::reference
