@@ -153,6 +153,49 @@ TEST_F(Server, ALazUploadComesBackAsRegisteredLaz) {
   EXPECT_EQ(reg->gps_time, src->gps_time);
 }
 
+TEST_F(Server, ATiledReferenceServesJobsWithinItsMemoryBudget) {
+  ServerOptions o;
+  o.reference_memory_budget = 64ull << 20;
+  o.reference_tile_size_m = 40;
+  auto d = start(o);
+  auto c = connect(*d);
+  auto before = c->reference();
+  ASSERT_TRUE(before.ok()) << before.status().to_string();
+  EXPECT_GT(before->tiles(), 10u);
+  EXPECT_EQ(before->tiles_loaded(), 0u) << "no tile is read before a job needs it";
+  EXPECT_EQ(before->memory_budget_bytes(), 64ull << 20);
+  EXPECT_EQ(before->tile_size_m(), 40.0);
+  EXPECT_GT(before->working_points(), 100000u);
+  auto job = c->submit(drive("tiled"));
+  ASSERT_TRUE(job.ok()) << job.status().to_string();
+  const v1::Job last = wait_end(*c, job->id());
+  ASSERT_EQ(last.state(), v1::JOB_STATE_SUCCEEDED) << last.error();
+  auto after = c->reference();
+  ASSERT_TRUE(after.ok());
+  EXPECT_GT(after->tile_loads(), 0u);
+  EXPECT_GT(after->tiles_loaded(), 0u);
+  EXPECT_LE(after->memory_bytes(), after->memory_budget_bytes());
+  auto rep = c->report(job->id());
+  ASSERT_TRUE(rep.ok());
+  EXPECT_GE(rep->fragments(), 1u);
+  // A second job over the same streets finds its tiles in memory.
+  auto again = c->submit(drive("tiled again"));
+  ASSERT_TRUE(again.ok());
+  ASSERT_EQ(wait_end(*c, again->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  auto third = c->reference();
+  ASSERT_TRUE(third.ok());
+  EXPECT_EQ(third->tile_loads(), after->tile_loads()) << "tiles read again although they fit the budget";
+  EXPECT_GT(third->tile_hits(), after->tile_hits());
+  // A restart opens the tile cache instead of building it.
+  c.reset();
+  d.reset();
+  auto d2 = start(o);
+  auto c2 = connect(*d2);
+  auto reopened = c2->reference();
+  ASSERT_TRUE(reopened.ok());
+  EXPECT_TRUE(reopened->from_cache());
+}
+
 TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
   auto d = start();
   auto c = connect(*d);
