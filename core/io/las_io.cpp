@@ -164,8 +164,10 @@ class LazFeed final : public RecordFeed {
     const auto it = std::upper_bound(starts_.begin(), starts_.end(), first);
     if (it == starts_.begin()) return internal_error("{}: LAZ point {} before the first chunk", src_.name(), first);
     const std::size_t c0 = static_cast<std::size_t>(it - starts_.begin()) - 1;
-    const std::size_t batch = 8;
-    const std::size_t c1 = std::min(chunks_.size(), c0 + batch);
+    // Up to 8 chunks (decoded in parallel), and not more than ~4M points at once.
+    std::size_t c1 = c0 + 1;
+    for (std::uint64_t n = chunks_[c0].points; c1 < chunks_.size() && c1 < c0 + 8 && n + chunks_[c1].points <= (4u << 20); ++c1)
+      n += chunks_[c1].points;
     std::uint64_t points = 0;
     std::vector<std::uint64_t> at(c1 - c0);
     for (std::size_t c = c0; c < c1; ++c) {

@@ -35,7 +35,13 @@ constexpr int kMultiMinus = -10;
 constexpr int kMultiUnchanged = kMulti - kMultiMinus + 1;  // 511
 constexpr int kMultiCodeFull = kMulti - kMultiMinus + 2;   // 512
 
-std::int32_t quantize(float f) { return f >= 0 ? static_cast<std::int32_t>(f + 0.5f) : static_cast<std::int32_t>(f - 0.5f); }
+// Rounds the multiplier of two time differences; ratios beyond the int range (a tiny
+// previous difference) saturate, which the coder then treats as an extreme multiplier.
+std::int32_t quantize(float f) {
+  if (!(f > -2147483520.0f)) return INT32_MIN;
+  if (!(f < 2147483520.0f)) return INT32_MAX;
+  return f >= 0 ? static_cast<std::int32_t>(f + 0.5f) : static_cast<std::int32_t>(f - 0.5f);
+}
 
 }  // namespace
 

@@ -198,6 +198,14 @@ Result<std::vector<Chunk>> decode_chunk_table(std::span<const std::uint8_t> byte
     if (chunks[i].bytes == 0) {
       return make_status(Code::kDataLoss, "{}: chunk {} of {} has 0 bytes in the chunk table: corrupt", file, i, count);
     }
+    // Bounds that keep a damaged table from asking for absurd memory: even identical
+    // points take a byte per ~150 (measured), and chunks are 50,000 points by default.
+    if (chunks[i].points > kMaxChunkPoints || chunks[i].points > chunks[i].bytes * kMaxPointsPerByte) {
+      return make_status(Code::kDataLoss,
+                         "{}: chunk {} of {} declares {} points in {} bytes: corrupt chunk table or header (at most {} "
+                         "points per chunk and {} per byte are accepted)",
+                         file, i, count, chunks[i].points, chunks[i].bytes, kMaxChunkPoints, kMaxPointsPerByte);
+    }
     chunks[i].offset = offset;
     offset += chunks[i].bytes;
     points += chunks[i].points;

@@ -67,6 +67,10 @@ LazVlr vlr_for(unsigned point_format, unsigned extra_bytes, std::uint32_t chunk_
 /// item is one we decode; the message names the file and the first unsupported item.
 Status check_supported(const LazVlr& vlr, unsigned point_format, unsigned record_length, const std::string& file);
 
+/// Limits on what a chunk may declare (see decode_chunk_table).
+inline constexpr std::uint64_t kMaxChunkPoints = 10'000'000;
+inline constexpr std::uint64_t kMaxPointsPerByte = 2000;
+
 /// One chunk of the file: where its bytes are and how many points it holds.
 struct Chunk {
   std::uint64_t offset = 0, bytes = 0, points = 0;

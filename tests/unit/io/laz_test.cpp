@@ -426,6 +426,13 @@ TEST_F(DamagedLaz, CorruptChunkTableAndUnsupportedItemsAreRefused) {
   }
 }
 
+TEST_F(DamagedLaz, AChunkClaimingAbsurdlyManyPointsIsRefusedBeforeAnyAllocation) {
+  // Found by the fuzzer (an out-of-memory): 75 bytes of chunk claiming 1.4 billion points.
+  const std::string f = test::read_file(std::string(SSCREG_FUZZ_CORPUS_DIR) + "/regressions/laz-huge-chunk-claim");
+  const std::string err = read_all(bytes(f, "claim.laz"));
+  EXPECT_NE(err.find("claim.laz: chunk 0 of 1 declares 1426063620 points in 75 bytes"), std::string::npos) << err;
+}
+
 TEST_F(DamagedLaz, FlippedBytesNeverCrashAndMostlyError) {
   SSCREG_REQUIRE_REAL_DATA();
   const std::string good = test::read_file(test::real_data("pdal_las/simple.laz"));
