@@ -67,7 +67,7 @@ grpc::ServerReadReactor<v1::SubmitRequest>* RegistrationService::Submit(grpc::Ca
   if (!c->may_submit())
     return finished_reactor<grpc::ServerReadReactor<v1::SubmitRequest>>(
         grpc::Status(grpc::StatusCode::PERMISSION_DENIED, fmt::format("role '{}' may not submit jobs", role_name(c->role))));
-  return make_upload_reactor(core_, *c, response);
+  return make_upload_reactor(core_, ctx, *c, response);
 }
 
 grpc::ServerUnaryReactor* RegistrationService::GetJob(grpc::CallbackServerContext* ctx, const v1::GetJobRequest* req, v1::Job* resp) {

@@ -78,7 +78,8 @@ class RegistrationService final : public v1::Registration::CallbackService {
 };
 
 /// The reactors (upload_reactor.cpp, stream_reactors.cpp).
-grpc::ServerReadReactor<v1::SubmitRequest>* make_upload_reactor(ServiceCore& core, Caller caller, v1::Job* response);
+grpc::ServerReadReactor<v1::SubmitRequest>* make_upload_reactor(ServiceCore& core, grpc::CallbackServerContext* ctx,
+                                                                Caller caller, v1::Job* response);
 grpc::ServerWriteReactor<v1::JobEvent>* make_watch_reactor(ServiceCore& core, const JobRecord& job);
 grpc::ServerWriteReactor<v1::DownloadChunk>* make_download_reactor(const std::string& path);
 /// A reactor that finishes at once with `status`.

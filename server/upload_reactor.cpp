@@ -41,7 +41,8 @@ const char* extension(v1::FileFormat f) {
 
 class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
  public:
-  UploadReactor(ServiceCore& core, Caller caller, v1::Job* response) : core_(core), caller_(std::move(caller)), response_(response) {
+  UploadReactor(ServiceCore& core, grpc::CallbackServerContext* ctx, Caller caller, v1::Job* response)
+      : core_(core), ctx_(ctx), caller_(std::move(caller)), response_(response) {
     if (Status s = core_.acquire_upload(caller_.tenant); !s.ok()) {
       Finish(to_grpc(s));
       return;
@@ -159,7 +160,14 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     Finish(to_grpc(s));
   }
 
+  // The call ended: the client closed its side (an upload to accept), or the deadline
+  // passed or the client cancelled (nothing is kept).
   void complete() {
+    if (ctx_->IsCancelled()) {
+      fail(make_status(Code::kDeadlineExceeded, "the call ended (deadline or cancellation) before the upload completed: "
+                                                "nothing was kept"));
+      return;
+    }
     if (Status s = finish_upload(); !s.ok()) {
       fail(s);
       return;
@@ -219,6 +227,10 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     j.created_at = unix_now();
     j.upload_bytes = bytes;
     bytes_ = bytes;
+    // Checked again just before the job exists: a client whose deadline passed while the
+    // drive was verified must not find a job it was told failed.
+    if (ctx_->IsCancelled())
+      return make_status(Code::kDeadlineExceeded, "the call's deadline passed while the upload was verified: nothing was kept");
     SSCREG_TRY(core_.store.create(j));
     const LogJobScope log_scope(id_);
     spdlog::info("job {} ({}, tenant {}): upload of {} bytes accepted in {:.3f} s (fsync + rename {:.3f} s)", id_, j.name,
@@ -230,6 +242,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   }
 
   ServiceCore& core_;
+  grpc::CallbackServerContext* ctx_;
   Caller caller_;
   v1::Job* response_;
   v1::SubmitRequest req_;
@@ -250,8 +263,9 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
 
 }  // namespace
 
-grpc::ServerReadReactor<v1::SubmitRequest>* make_upload_reactor(ServiceCore& core, Caller caller, v1::Job* response) {
-  return new UploadReactor(core, std::move(caller), response);
+grpc::ServerReadReactor<v1::SubmitRequest>* make_upload_reactor(ServiceCore& core, grpc::CallbackServerContext* ctx,
+                                                                Caller caller, v1::Job* response) {
+  return new UploadReactor(core, ctx, std::move(caller), response);
 }
 
 }  // namespace sscreg::server

@@ -196,6 +196,62 @@ TEST_F(Server, ATiledReferenceServesJobsWithinItsMemoryBudget) {
   EXPECT_TRUE(reopened->from_cache());
 }
 
+TEST_F(Server, DeadlinesEndUploadsAndWatchesAndNothingHalfDoneIsKept) {
+  auto d = start();
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(d->port()), grpc::InsecureChannelCredentials());
+  auto stub = v1::Registration::NewStub(channel);
+  {
+    // An upload slower than its deadline: DEADLINE_EXCEEDED, no job, no partial blob.
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(400));
+    v1::Job resp;
+    auto w = stub->Submit(&ctx, &resp);
+    v1::SubmitRequest spec;
+    spec.mutable_spec()->set_name("slow");
+    spec.mutable_spec()->set_expected_size(8u << 20);
+    spec.mutable_spec()->set_sha256(std::string(64, '0'));
+    ASSERT_TRUE(w->Write(spec));
+    v1::SubmitRequest chunk;
+    chunk.set_chunk(std::string(1u << 16, 'x'));
+    ASSERT_TRUE(w->Write(chunk));
+    std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    w->Write(chunk);  // fails: the call is over
+    w->WritesDone();
+    const grpc::Status s = w->Finish();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << s.error_message();
+  }
+  auto c = connect(*d);
+  auto jobs = c->list(v1::JOB_STATE_UNSPECIFIED, 100, "");
+  ASSERT_TRUE(jobs.ok());
+  EXPECT_EQ(jobs->jobs_size(), 0) << "a job exists although its upload missed the deadline";
+  bool clean = false;
+  for (int i = 0; i < 50 && !clean; ++i) {
+    clean = true;
+    for (const char* sub : {"/blobs/jobs", "/blobs/uploads"}) {
+      const std::string dir = tmp_.path("data") + sub;
+      if (std::filesystem::exists(dir) && !std::filesystem::is_empty(dir)) clean = false;
+    }
+    if (!clean) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_TRUE(clean) << "the partial upload was left behind";
+  // A watch with a deadline shorter than the job ends with DEADLINE_EXCEEDED; the job and
+  // the daemon carry on.
+  auto job = c->submit(drive("watched"));
+  ASSERT_TRUE(job.ok()) << job.status().to_string();
+  {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
+    v1::WatchJobRequest req;
+    req.set_id(job->id());
+    auto r = stub->WatchJob(&ctx, req);
+    v1::JobEvent ev;
+    while (r->Read(&ev)) {
+    }
+    EXPECT_EQ(r->Finish().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  }
+  EXPECT_EQ(wait_end(*c, job->id()).state(), v1::JOB_STATE_SUCCEEDED);
+}
+
 TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
   auto d = start();
   auto c = connect(*d);
