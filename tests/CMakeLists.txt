@@ -71,6 +71,8 @@ endif()
 # Benchmarks (not tests): tests/bench/*.sh run them.
 add_executable(bench_service bench/service_bench.cpp)
 target_link_libraries(bench_service PRIVATE sscreg_client CLI11::CLI11)
+add_executable(bench_reference bench/reference_bench.cpp)
+target_link_libraries(bench_reference PRIVATE sscreg_core)
 add_executable(bench_laz bench/laz_bench.cpp)
 target_link_libraries(bench_laz PRIVATE sscreg_core TBB::tbb)
 add_executable(bench_identity_quality bench/identity_quality.cpp)
