@@ -1,5 +1,7 @@
 #include "client/grpc_client.hpp"
 
+#include "grpc/health/v1/health.grpc.pb.h"
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -54,7 +56,8 @@ Result<std::unique_ptr<RemoteClient>> RemoteClient::connect(const Connection& c)
   args.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8 << 20);
   auto client = std::make_unique<RemoteClient>();
   client->conn_ = c;
-  client->stub_ = v1::Registration::NewStub(grpc::CreateCustomChannel(c.address, creds, args));
+  client->channel_ = grpc::CreateCustomChannel(c.address, creds, args);
+  client->stub_ = v1::Registration::NewStub(client->channel_);
   return client;
 }
 
@@ -200,6 +203,16 @@ Result<v1::ReferenceInfo> RemoteClient::reference() {
   v1::ReferenceInfo out;
   SSCREG_TRY(from_grpc(stub_->GetReference(&ctx, r, &out)));
   return out;
+}
+
+Result<std::string> RemoteClient::health() {
+  grpc::ClientContext ctx;
+  prepare(ctx, true);
+  auto stub = grpc::health::v1::Health::NewStub(channel_);
+  grpc::health::v1::HealthCheckRequest req;
+  grpc::health::v1::HealthCheckResponse resp;
+  SSCREG_TRY(from_grpc(stub->Check(&ctx, req, &resp)));
+  return grpc::health::v1::HealthCheckResponse::ServingStatus_Name(resp.status());
 }
 
 Result<v1::ReferenceInfo> RemoteClient::load_reference(const std::vector<std::string>& files) {

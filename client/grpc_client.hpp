@@ -44,6 +44,8 @@ class RemoteClient {
   Status download(const std::string& id, const std::string& artifact, const std::string& out_path);
   Result<v1::Job> cancel(const std::string& id);
   Result<v1::ReferenceInfo> reference();
+  /// grpc.health.v1 status of the daemon ("SERVING", "NOT_SERVING", ...).
+  Result<std::string> health();
   /// Admin: loads and swaps in another reference; returns when it serves.
   Result<v1::ReferenceInfo> load_reference(const std::vector<std::string>& files);
 
@@ -52,6 +54,7 @@ class RemoteClient {
  private:
   void prepare(grpc::ClientContext& ctx, bool unary) const;
   Connection conn_;
+  std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Registration::Stub> stub_;
 };
 

@@ -32,6 +32,7 @@ Command add_watch(CLI::App& app);
 Command add_fetch(CLI::App& app);
 Command add_cancel(CLI::App& app);
 Command add_reference(CLI::App& app);
+Command add_health(CLI::App& app);
 
 /// Prints "sscreg: <message>" on stderr.
 void print_error(const std::string& message);

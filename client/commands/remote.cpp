@@ -264,6 +264,20 @@ Command add_fetch(CLI::App& app) {
           }};
 }
 
+Command add_health(CLI::App& app) {
+  auto* sub = app.add_subcommand("health", "Ask sscregd's grpc.health.v1 service; exit 0 only when SERVING (probes, scripts)");
+  auto a = std::make_shared<Remote>();
+  add_connection(sub, *a);
+  return {sub, [a]() -> int {
+            auto c = client::RemoteClient::connect(a->conn);
+            if (!c.ok()) return fail(c.status());
+            auto h = (*c)->health();
+            if (!h.ok()) return fail(h.status());
+            std::printf("%s\n", h->c_str());
+            return *h == "SERVING" ? kOk : kFailure;
+          }};
+}
+
 Command add_cancel(CLI::App& app) {
   auto* sub = app.add_subcommand("cancel", "Cancel a job on sscregd");
   struct Args {

@@ -4,6 +4,8 @@
 
 #include <signal.h>
 #include <sys/wait.h>
+
+#include <tuple>
 #include <unistd.h>
 
 #include <chrono>
@@ -120,6 +122,34 @@ TEST_F(Daemon, SigkillMidJobLosesNothingAndTheJobRunsAgain) {
   EXPECT_EQ(again->state(), v1::JOB_STATE_SUCCEEDED) << again->error();
   EXPECT_EQ(again->attempts(), 2u);
   EXPECT_TRUE(c->report(killed_id).ok());
+}
+
+TEST_F(Daemon, TheHealthVerbExitsZeroOnlyWhenServing) {
+  const std::string ref = tmp_.path("sim") + "/reference.las";
+  auto health = [&](int port) {
+    const std::string out = tmp_.path("health.out");
+    const std::string cmd = std::string(SSCREG_CLI) + " health --server 127.0.0.1:" + std::to_string(port) + " >" + out + " 2>&1";
+    const int rc = std::system(cmd.c_str());
+    return std::pair{WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, test::read_file(out)};
+  };
+  DaemonProcess d(tmp_.path("data"), ref, tmp_.path("port"));
+  ASSERT_GT(d.port(), 0);
+  // The reference loads in the background: NOT_SERVING (exit 1) until then, then SERVING.
+  auto [rc, out] = health(d.port());
+  for (int i = 0; i < 600 && rc != 0; ++i) {
+    EXPECT_EQ(rc, 1) << out;
+    EXPECT_NE(out.find("NOT_SERVING"), std::string::npos) << out;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    std::tie(rc, out) = health(d.port());
+  }
+  EXPECT_EQ(rc, 0) << out;
+  EXPECT_EQ(out, "SERVING\n");
+  // Nobody listening: a failure naming the address, not SERVING.
+  const int port = d.port();
+  d.stop(SIGTERM);
+  std::tie(rc, out) = health(port);
+  EXPECT_NE(rc, 0);
+  EXPECT_EQ(out.find("SERVING\n"), std::string::npos) << out;
 }
 
 TEST_F(Daemon, SigkillDuringAnUploadLeavesNoJobAndNoBlobs) {
