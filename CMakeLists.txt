@@ -44,6 +44,10 @@ find_package(SQLite3 REQUIRED)
 find_package(OpenSSL REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
+# cpp-httplib (the dashboard): Debian ships it compiled, with OpenSSL/zlib/brotli support
+# switched on by its pkg-config flags, which every includer must share.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 add_subdirectory(core)
 add_subdirectory(proto)

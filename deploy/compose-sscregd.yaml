@@ -6,4 +6,5 @@ references:
   - "/var/lib/sscreg/reference/reference.las"
 workers: 1
 metrics_listen: "0.0.0.0:9464"
+dashboard_listen: "0.0.0.0:8080"
 insecure: true

@@ -11,6 +11,7 @@ services:
     ports:
       - "50051:50051"
       - "9464:9464"
+      - "8080:8080"
     volumes:
       - sscreg-data:/var/lib/sscreg
       - ./reference:/var/lib/sscreg/reference:ro

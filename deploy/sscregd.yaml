@@ -29,6 +29,9 @@ tls_cert: ""
 tls_key: ""
 # Prometheus /metrics ("" = off).
 metrics_listen: "0.0.0.0:9464"
+# The web dashboard and its JSON API (/api/jobs...; "" = off); it asks for a token like the
+# gRPC API (open it as http://HOST:8080/#token=TOKEN, a viewer token sees every tenant).
+dashboard_listen: "0.0.0.0:8080"
 insecure: false
 # gRPC message size limit, bytes.
 max_message_bytes: 8388608

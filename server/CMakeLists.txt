@@ -3,6 +3,7 @@ add_library(sscreg_server STATIC
   auth/token_auth.cpp
   blob/dir_blob_store.cpp
   daemon.cpp
+  dashboard/dashboard.cpp
   jobs/job_scheduler.cpp
   jobs/sqlite_job_store.cpp
   log/logging.cpp
@@ -16,7 +17,8 @@ add_library(sscreg_server STATIC
 target_include_directories(sscreg_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sscreg_server
   PUBLIC sscreg_core sscreg_proto gRPC::grpc++ OpenSSL::Crypto
-  PRIVATE gRPC::grpc++_reflection prometheus-cpp::pull SQLite::SQLite3 yaml-cpp TBB::tbb spdlog::spdlog Threads::Threads)
+  PRIVATE gRPC::grpc++_reflection prometheus-cpp::pull SQLite::SQLite3 yaml-cpp TBB::tbb spdlog::spdlog Threads::Threads
+          PkgConfig::HTTPLIB)
 
 add_executable(sscregd main.cpp)
 target_link_libraries(sscregd PRIVATE sscreg_server CLI11::CLI11 spdlog::spdlog)

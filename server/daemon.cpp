@@ -1,5 +1,7 @@
 #include "server/daemon.hpp"
 
+#include "server/dashboard/dashboard.hpp"
+
 #include <filesystem>
 #include <fstream>
 #include <condition_variable>
@@ -32,6 +34,7 @@ struct Daemon::Impl {
   std::promise<Status> loaded;
   std::shared_future<Status> loaded_future = loaded.get_future().share();
   std::jthread loader;
+  std::unique_ptr<Dashboard> dashboard;
   bool stopped = false;
 };
 
@@ -49,6 +52,7 @@ Daemon::Daemon(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Daemon::~Daemon() { shutdown(0.0); }
 int Daemon::port() const { return impl_->port; }
 int Daemon::metrics_port() const { return impl_->metrics.port(); }
+int Daemon::dashboard_port() const { return impl_->dashboard ? impl_->dashboard->port() : 0; }
 Status Daemon::wait_reference() { return impl_->loaded_future.get(); }
 
 Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
@@ -111,6 +115,9 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
     spdlog::warn("no tokens file: every caller is tenant 'local' with the admin role; listening on loopback only");
   spdlog::info("listening on {} (port {}){}", opts.listen, d->port, opts.tls_cert.empty() ? "" : " with TLS");
   d->scheduler->start();
+  if (!opts.dashboard_listen.empty()) {
+    SSCREG_ASSIGN_OR_RETURN(d->dashboard, Dashboard::start(*d->core, opts.dashboard_listen));
+  }
   if (!opts.metrics_listen.empty()) {
     SSCREG_TRY(d->metrics.serve(opts.metrics_listen));
     spdlog::info("metrics on http://{}/metrics (port {})", opts.metrics_listen, d->metrics.port());
@@ -182,6 +189,7 @@ void Daemon::shutdown(double grace_s) {
   if (!impl_ || impl_->stopped) return;
   impl_->stopped = true;
   impl_->server->GetHealthCheckService()->SetServingStatus(false);
+  if (impl_->dashboard) impl_->dashboard->stop();
   // New calls are refused at once; streams in flight get the grace period.
   impl_->server->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(static_cast<int>(1000 * std::min(grace_s, 5.0))));
   impl_->scheduler->stop(grace_s);

@@ -24,6 +24,8 @@ class Daemon {
   int port() const;
   /// The metrics endpoint's port (0 when off).
   int metrics_port() const;
+  /// The dashboard's port (0 when off).
+  int dashboard_port() const;
   /// Blocks until the reference is loaded or failed to load; returns its status.
   Status wait_reference();
   /// Graceful stop: no new calls, running jobs get `grace_s`, then are re-queued.

@@ -39,6 +39,8 @@ int main(int argc, char** argv) {
   auto* f_cert = app.add_option("--tls-cert", flags.tls_cert, "PEM certificate (with --tls-key: TLS on)");
   auto* f_key = app.add_option("--tls-key", flags.tls_key, "PEM private key");
   auto* f_metrics = app.add_option("--metrics-listen", flags.metrics_listen, "host:port for Prometheus /metrics (default: off)");
+  auto* f_dash = app.add_option("--dashboard-listen", flags.dashboard_listen,
+                                "host:port for the web dashboard and its JSON API (default: off)");
   auto* f_insecure = app.add_flag("--insecure", flags.insecure, "Allow a non-loopback address without a tokens file");
   app.add_option("--log-format", log_format, "text or json (one JSON object per line, with the job id)")->capture_default_str();
   app.add_option("--port-file", port_file, "Write the bound port to this file once listening (supervisors, tests)");
@@ -73,6 +75,7 @@ int main(int argc, char** argv) {
   if (*f_key) o.tls_key = flags.tls_key;
   if (*f_insecure) o.insecure = flags.insecure;
   if (*f_metrics) o.metrics_listen = flags.metrics_listen;
+  if (*f_dash) o.dashboard_listen = flags.dashboard_listen;
 
   auto d = Daemon::start(o);
   if (!d.ok()) {

@@ -47,6 +47,7 @@ Result<ServerOptions> load_config(const std::string& path, ServerOptions o) {
     else if (key == "tls_cert") SSCREG_TRY(read(v, key, path, o.tls_cert));
     else if (key == "tls_key") SSCREG_TRY(read(v, key, path, o.tls_key));
     else if (key == "metrics_listen") SSCREG_TRY(read(v, key, path, o.metrics_listen));
+    else if (key == "dashboard_listen") SSCREG_TRY(read(v, key, path, o.dashboard_listen));
     else if (key == "insecure") SSCREG_TRY(read(v, key, path, o.insecure));
     else if (key == "max_message_bytes") SSCREG_TRY(read(v, key, path, o.max_message_bytes));
     else if (key == "drain_timeout_s") SSCREG_TRY(read(v, key, path, o.drain_timeout_s));
@@ -79,6 +80,9 @@ Status validate(const ServerOptions& o) {
     return invalid_argument("listen address {} is not loopback and no tokens file is set: anyone could submit and read "
                             "jobs. Set --tokens FILE, or --insecure to accept that.", o.listen);
   if (o.tls_cert.empty() != o.tls_key.empty()) return invalid_argument("TLS needs both --tls-cert and --tls-key");
+  if (!o.dashboard_listen.empty() && o.tokens_file.empty() && !is_loopback(o.dashboard_listen) && !o.insecure)
+    return invalid_argument("dashboard address {} is not loopback and no tokens file is set: anyone could read the jobs. "
+                            "Set --tokens FILE, or --insecure to accept that.", o.dashboard_listen);
   if (o.workers < 1) return invalid_argument("workers must be at least 1, got {}", o.workers);
   if (o.threads < 0) return invalid_argument("threads must be 0 (all cores) or more, got {}", o.threads);
   if (o.reference_memory_budget > 0 && (o.reference_tile_size_m < 2 || std::fmod(o.reference_tile_size_m, 2.0) != 0.0))

@@ -33,6 +33,7 @@ struct ServerOptions {
   std::string tokens_file;                  ///< empty: no auth, loopback only
   std::string tls_cert, tls_key;            ///< both set: TLS
   std::string metrics_listen;               ///< host:port of the Prometheus /metrics endpoint ("" = off)
+  std::string dashboard_listen;             ///< host:port of the web dashboard and its JSON API ("" = off)
   bool insecure = false;                    ///< allow a non-loopback address without tokens
   LimitOptions limits;
   int max_message_bytes = 8 << 20;          ///< gRPC max receive/send message

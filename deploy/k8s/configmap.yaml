@@ -20,6 +20,7 @@ data:
     tls_cert: "/etc/sscreg/secret/tls.crt"
     tls_key: "/etc/sscreg/secret/tls.key"
     metrics_listen: "0.0.0.0:9464"
+    dashboard_listen: "0.0.0.0:8080"
     drain_timeout_s: 30
     limits:
       max_upload_bytes: 17179869184

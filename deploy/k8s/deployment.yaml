@@ -32,6 +32,7 @@ spec:
           ports:
             - {name: grpc, containerPort: 50051}
             - {name: metrics, containerPort: 9464}
+            - {name: dashboard, containerPort: 8080}
           # NOT_SERVING until the reference is loaded: ready only then; a large reference
           # may take minutes the first time (its cache is built), hence the startup probe.
           startupProbe:

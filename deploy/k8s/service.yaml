@@ -8,3 +8,4 @@ spec:
   ports:
     - {name: grpc, port: 50051, targetPort: grpc, appProtocol: grpc}
     - {name: metrics, port: 9464, targetPort: metrics}
+    - {name: dashboard, port: 8080, targetPort: dashboard}

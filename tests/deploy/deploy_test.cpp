@@ -49,7 +49,7 @@ TEST(Deploy, TheExampleConfigListsValidKeysAndPassesValidation) {
   const YAML::Node root = YAML::LoadFile(kDeploy + "/sscregd.yaml");
   for (const char* key : {"listen", "data_dir", "references", "reference_cache", "reference_memory_budget",
                           "reference_tile_size_m", "reference_tile_margin_m", "workers", "threads", "tokens_file",
-                          "tls_cert", "tls_key", "metrics_listen", "insecure", "max_message_bytes", "drain_timeout_s",
+                          "tls_cert", "tls_key", "metrics_listen", "dashboard_listen", "insecure", "max_message_bytes", "drain_timeout_s",
                           "limits"})
     EXPECT_TRUE(root[key]) << key << " is missing from deploy/sscregd.yaml";
 }
@@ -70,6 +70,7 @@ TEST(Deploy, KubernetesObjectsParseAndAgreeWithTheirConfig) {
   for (const auto& p : c["ports"]) ports[p["name"].as<std::string>()] = p["containerPort"].as<std::string>();
   EXPECT_EQ(ports["grpc"], port_of(o.listen));
   EXPECT_EQ(ports["metrics"], port_of(o.metrics_listen));
+  EXPECT_EQ(ports["dashboard"], port_of(o.dashboard_listen));
   for (const char* probe : {"startupProbe", "readinessProbe", "livenessProbe"})
     EXPECT_EQ(c[probe]["grpc"]["port"].as<std::string>(), port_of(o.listen)) << probe << " must ask grpc.health.v1";
   // The config's paths live on the mounts: data, the secret (tokens, TLS), the config itself.

@@ -252,6 +252,76 @@ TEST_F(Server, DeadlinesEndUploadsAndWatchesAndNothingHalfDoneIsKept) {
   EXPECT_EQ(wait_end(*c, job->id()).state(), v1::JOB_STATE_SUCCEEDED);
 }
 
+// The page's body as headless Chromium renders it (its scripts ran: fetches and polling),
+// without the script's own text.
+std::string render(const std::string& url, const test::TempDir& tmp) {
+  const std::string out = tmp.path("dom.html");
+  const std::string cmd = "chromium --headless --no-sandbox --disable-gpu --disable-dev-shm-usage --virtual-time-budget=2500 "
+                          "--dump-dom '" + url + "' >" + out + " 2>/dev/null";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const std::string dom = test::read_file(out);
+  return dom.substr(0, dom.find("<script"));
+}
+
+// The percent shown in the job table's row for `id` (-1 when absent).
+double shown_percent(const std::string& dom, const std::string& id) {
+  const auto row = dom.find("data-job-id=\"" + id + "\"");
+  if (row == std::string::npos) return -1;
+  const auto pct = dom.find("class=\"pct\">", row);
+  if (pct == std::string::npos) return -1;
+  return std::atof(dom.c_str() + pct + 12);
+}
+
+TEST_F(Server, TheDashboardShowsProgressAndPlotsAndRefusesWithoutAToken) {
+  if (std::system("command -v chromium >/dev/null 2>&1") != 0) FAIL() << "chromium is not installed (scripts/setup.sh installs it)";
+  ServerOptions o;
+  o.tokens_file = write_tokens();
+  o.dashboard_listen = "127.0.0.1:0";
+  auto d = start(o);
+  ASSERT_GT(d->dashboard_port(), 0);
+  const std::string base = "http://127.0.0.1:" + std::to_string(d->dashboard_port()) + "/";
+  // Without a token: the API refuses, the page says what it needs.
+  const std::string none = render(base, tmp_);
+  EXPECT_NE(none.find("id=\"need-token\""), std::string::npos) << none.substr(0, 2000);
+  EXPECT_NE(none.find("401: "), std::string::npos);
+  EXPECT_EQ(none.find("data-job-id"), std::string::npos);
+  const std::string wrong = render(base + "#token=not-a-token", tmp_);
+  EXPECT_NE(wrong.find("401: "), std::string::npos);
+
+  auto a = connect(*d, "token-a");
+  auto job = a->submit(drive("on the dashboard"));
+  ASSERT_TRUE(job.ok()) << job.status().to_string();
+  // Progress advances on the page while the job runs (each render polls the API anew).
+  std::vector<double> seen;
+  for (int i = 0; i < 40; ++i) {
+    const std::string dom = render(base + "#token=token-view", tmp_);
+    const double p = shown_percent(dom, job->id());
+    ASSERT_GE(p, 0.0) << "the job is not listed";
+    if (seen.empty() || p != seen.back()) seen.push_back(p);
+    auto j = a->get(job->id());
+    ASSERT_TRUE(j.ok());
+    if (j->state() == v1::JOB_STATE_SUCCEEDED && p == 100.0) break;
+  }
+  ASSERT_GE(seen.size(), 2u) << "the page never showed the progress change";
+  for (std::size_t i = 1; i < seen.size(); ++i) EXPECT_GT(seen[i], seen[i - 1]) << "progress went backwards";
+  EXPECT_EQ(seen.back(), 100.0);
+  // The finished job's page: summary, one table row per fragment, six drift plots.
+  auto rep = a->report(job->id());
+  ASSERT_TRUE(rep.ok());
+  const std::string page = render(base + "#job=" + job->id() + "&token=token-view", tmp_);
+  EXPECT_NE(page.find("id=\"summary\""), std::string::npos) << page.substr(0, 3000);
+  std::size_t rows = 0;
+  for (std::size_t at = page.find("id=\"fragments\""); (at = page.find("<tr><td>", at)) != std::string::npos; ++at) ++rows;
+  EXPECT_EQ(rows, rep->fragments());
+  std::size_t plots = 0;
+  for (std::size_t at = 0; (at = page.find("<svg class=\"drift\"", at)) != std::string::npos; ++at) ++plots;
+  EXPECT_EQ(plots, 6u);
+  EXPECT_NE(page.find("<polyline"), std::string::npos);
+  // Tenant b cannot see tenant a's job through the dashboard API either.
+  const std::string other = render(base + "#job=" + job->id() + "&token=token-b", tmp_);
+  EXPECT_NE(other.find("404: "), std::string::npos) << other.substr(0, 2000);
+}
+
 TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
   auto d = start();
   auto c = connect(*d);
