@@ -14,6 +14,7 @@ The token comes from --token or $SSCREG_TOKEN. Exit codes: 0 ok, 1 the job or ca
 """
 import argparse
 import hashlib
+import json
 import os
 import sys
 
@@ -109,7 +110,10 @@ def main():
             return 0 if job.state == pb.JOB_STATE_SUCCEEDED else 1
         if args.verb == "fetch":
             os.makedirs(args.out, exist_ok=True)
-            for artifact in ("report.json", "report.html", "registered.las"):
+            for artifact in ("report.json", "report.html", "cloud"):
+                if artifact == "cloud":  # the report names it: registered.las or registered.laz
+                    with open(os.path.join(args.out, "report.json")) as f:
+                        artifact = (json.load(f).get("outputs") or {}).get("cloud") or "registered.las"
                 path = os.path.join(args.out, artifact)
                 total, got = None, 0
                 with open(path + ".part", "wb") as out:
