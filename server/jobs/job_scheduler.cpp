@@ -22,6 +22,7 @@ double percent_of(const std::string& stage, std::size_t done, std::size_t total)
   if (stage == "fragment") return 8.0 + 7.0 * f;
   if (stage == "coarse") return 15.0;
   if (stage == "fine") return 20.0 + 70.0 * f;
+  if (stage == "quality") return 90.0 + 2.0 * f;
   if (stage == "write") return 92.0;
   if (stage == "done") return 99.0;
   return 0.0;
@@ -130,13 +131,15 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
     std::mutex pm;
     std::string last_stage;
     std::size_t best_done = 0;
+    double best_pct = 0.0;
     auto progress = [&](const std::string& stage, std::size_t done, std::size_t total) {
       std::lock_guard lock(pm);
       if (stage == last_stage && done <= best_done) return;  // fragments report out of order
       if (stage != last_stage) best_done = 0;
       last_stage = stage;
       best_done = std::max(best_done, done);
-      const double pct = percent_of(stage, best_done, total);
+      // What users see only moves forward, whatever a stage's share is estimated at.
+      const double pct = best_pct = std::max(best_pct, percent_of(stage, best_done, total));
       (void)store_.update_progress(job.id, stage, static_cast<std::uint32_t>(best_done), static_cast<std::uint32_t>(total), pct);
       JobRecord snap = job;
       snap.state = JobState::kRunning;

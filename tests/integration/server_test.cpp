@@ -108,7 +108,10 @@ TEST_F(Server, SubmitWatchReportDownload) {
   EXPECT_EQ(last->attempts(), 1u);
   EXPECT_GT(last->stage_seconds().at("total_s"), 0.0);
   ASSERT_GE(events.size(), 3u) << "progress events, not just the end";
-  for (std::size_t i = 1; i < events.size(); ++i) EXPECT_GE(events[i].state(), events[i - 1].state()) << "states only move forward";
+  for (std::size_t i = 1; i < events.size(); ++i) {
+    EXPECT_GE(events[i].state(), events[i - 1].state()) << "states only move forward";
+    EXPECT_GE(events[i].percent(), events[i - 1].percent()) << "progress only moves forward (stage " << events[i].stage() << ")";
+  }
 
   auto rep = c->report(job->id());
   ASSERT_TRUE(rep.ok()) << rep.status().to_string();
@@ -256,8 +259,9 @@ TEST_F(Server, DeadlinesEndUploadsAndWatchesAndNothingHalfDoneIsKept) {
 // without the script's own text.
 std::string render(const std::string& url, const test::TempDir& tmp) {
   const std::string out = tmp.path("dom.html");
+  // Its own profile directory: no dependence on HOME or an earlier browser's state.
   const std::string cmd = "chromium --headless --no-sandbox --disable-gpu --disable-dev-shm-usage --virtual-time-budget=2500 "
-                          "--dump-dom '" + url + "' >" + out + " 2>/dev/null";
+                          "--user-data-dir=" + tmp.path("chromium-profile") + " --dump-dom '" + url + "' >" + out + " 2>/dev/null";
   EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
   const std::string dom = test::read_file(out);
   return dom.substr(0, dom.find("<script"));
