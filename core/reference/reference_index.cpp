@@ -1,5 +1,6 @@
 #include "core/reference/reference_index.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -203,10 +204,23 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::for_drive(const cl
                             drive.min.x(), drive.max.x(), drive.min.y(), drive.max.y(), m, bounds_.min.x(), bounds_.max.x(),
                             bounds_.min.y(), bounds_.max.y());
   }
+  std::vector<std::pair<int, int>> keys;
+  cloud::Box squares;
+  const double half = tiles_->options().tile_size_m / 2;
+  for (const auto& t : tiles) {
+    keys.emplace_back(t->ix, t->iy);
+    squares.add(t->origin - Eigen::Vector3d(half, half, 0));
+    squares.add(t->origin + Eigen::Vector3d(half, half, 0));
+  }
+  std::sort(keys.begin(), keys.end());
+  std::lock_guard lock(assembled_mu_);
+  if (assembled_.keys == keys) {
+    if (auto same = assembled_.shared.lock()) return same;  // the same tiles: no second assembly
+  }
   auto index = std::make_shared<ReferenceIndex>();
   index->files_ = files_;
   index->opts_ = opts_;
-  index->origin_ = cloud::origin_for(drive);
+  index->origin_ = cloud::origin_for(squares);  // the tiles' centre: the same for every drive on them
   index->input_points_ = input_points_;
   index->from_cache_ = true;
   std::size_t n = 0;
@@ -225,7 +239,13 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::for_drive(const cl
   }
   index->tree_ = std::make_unique<fine::KdTree>(index->points_);
   index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return std::shared_ptr<const ReferenceIndex>(std::move(index));
+  std::shared_ptr<const ReferenceIndex> out = std::move(index);
+  assembled_.keys = std::move(keys);
+  assembled_.shared = out;
+  // Kept for the next drive only while it fits the budget beside the loaded tiles.
+  const TileStats s = tiles_->stats();
+  assembled_.kept = s.memory_bytes + out->memory_bytes() <= s.budget_bytes ? out : nullptr;
+  return out;
 }
 
 TileStats ReferenceIndex::tile_stats() const { return tiles_ ? tiles_->stats() : TileStats{}; }

@@ -4,6 +4,7 @@
 /// fragment of a job (the daemon will keep it in memory across jobs).
 
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -45,7 +46,10 @@ class ReferenceIndex {
                                                                   const ReferenceOptions& opts, const TileOptions& tiles);
   bool tiled() const { return tiles_ != nullptr; }
   /// Tiled: an (untiled) index over the tiles within the tile margin of `drive_bounds`
-  /// (absolute), in a frame centred on the drive. INVALID_ARGUMENT when no tile is near.
+  /// (absolute), in a frame centred on those tiles. INVALID_ARGUMENT when no tile is near.
+  /// The last index assembled is kept and given to the next drive needing the same tiles
+  /// (no second assembly) while it fits the memory budget beside the loaded tiles, and
+  /// shared for as long as any job holds it.
   Result<std::shared_ptr<const ReferenceIndex>> for_drive(const cloud::Box& drive_bounds) const;
   /// Tiled: what is loaded (empty stats otherwise).
   TileStats tile_stats() const;
@@ -85,6 +89,13 @@ class ReferenceIndex {
   std::uint64_t input_points_ = 0;
   double build_seconds_ = 0.0;
   std::shared_ptr<TileStore> tiles_;  ///< tiled: the store (points_ etc. stay empty)
+  struct Assembled {
+    std::vector<std::pair<int, int>> keys;
+    std::weak_ptr<const ReferenceIndex> shared;
+    std::shared_ptr<const ReferenceIndex> kept;  ///< while it fits the budget
+  };
+  mutable std::mutex assembled_mu_;
+  mutable Assembled assembled_;
 };
 
 }  // namespace sscreg::reference

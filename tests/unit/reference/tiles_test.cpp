@@ -81,6 +81,18 @@ TEST_F(Tiles, AroundADriveTheTiledIndexHasTheWholeIndexsPointsAndNormals) {
   EXPECT_GT(checked, 1000u);
   EXPECT_GT(static_cast<double>(twins) / static_cast<double>(checked), 0.999) << twins << " of " << checked;
   EXPECT_GT(static_cast<double>(same_normal) / static_cast<double>(twins), 0.995) << same_normal << " of " << twins;
+  // The next drive on the same tiles gets the same index (no second assembly); one on other
+  // tiles gets its own.
+  auto same = (*tiled)->for_drive(box);
+  ASSERT_TRUE(same.ok());
+  EXPECT_EQ(same->get(), job->get());
+  cloud::Box corner;
+  corner.add((*tiled)->bounds().min);
+  corner.add((*tiled)->bounds().min + Eigen::Vector3d(5, 5, 5));
+  auto other = (*tiled)->for_drive(corner);
+  ASSERT_TRUE(other.ok()) << other.status().to_string();
+  EXPECT_NE(other->get(), job->get());
+  EXPECT_LT((*other)->points().size(), J.points().size());
   // Reopening reads the cache instead of building it.
   auto again = ReferenceIndex::open_tiled(tmp_.path("ref.tiles"), files, {}, small_tiles());
   ASSERT_TRUE(again.ok());
