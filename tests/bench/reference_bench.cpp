@@ -76,9 +76,10 @@ int main(int argc, char** argv) {
                 st.tile_size_m, static_cast<unsigned long long>((*idx)->input_points()),
                 static_cast<unsigned long long>((*idx)->working_points()), status_kb("VmRSS:") / 1024.0,
                 status_kb("VmHWM:") / 1024.0);
-    // A drive's index: a 300 m x 300 m box at the centre, then one beside it.
+    // A drive's index: a 300 m x 300 m box at the centre, one beside it, and that one again
+    // (reused when it fits the budget beside the tiles).
     const cloud::Box b = (*idx)->bounds();
-    for (double dx : {0.0, 250.0}) {
+    for (double dx : {0.0, 250.0, 250.0}) {
       cloud::Box drive;
       const Eigen::Vector3d c = b.center() + Eigen::Vector3d(dx, 0, 0);
       drive.add(c - Eigen::Vector3d(150, 150, 10));
