@@ -84,6 +84,12 @@ target_link_libraries(bench_identity_quality PRIVATE sscreg_core)
 
 # The GICP peer benchmark needs PCL (libpcl-dev), which the build does not otherwise use:
 # built only when PCL is installed (tests/bench/gicp_peers.sh installs it).
+# Open3D's GICP beside it, when libopen3d-dev is installed (tests/bench/gicp_peers.sh).
+find_package(Open3D QUIET)
+if(Open3D_FOUND)
+  add_executable(bench_gicp_open3d bench/gicp_open3d.cpp)
+  target_link_libraries(bench_gicp_open3d PRIVATE sscreg_test_support Open3D::Open3D)
+endif()
 find_package(PCL 1.13 QUIET COMPONENTS common registration kdtree search features)
 if(PCL_FOUND)
   add_executable(bench_gicp_peers bench/gicp_peers.cpp)
