@@ -48,6 +48,7 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 # switched on by its pkg-config flags, which every includer must share.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
 
 add_subdirectory(core)
 add_subdirectory(proto)

@@ -10,7 +10,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev libsqlite3-dev libyaml-cpp-dev prometheus-cpp-dev
   grpc-proto python3-grpcio python3-protobuf libcpp-httplib-dev
-  chromium
+  chromium libpqxx-dev postgresql
 )
 
 missing=()

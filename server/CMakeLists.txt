@@ -5,6 +5,7 @@ add_library(sscreg_server STATIC
   daemon.cpp
   dashboard/dashboard.cpp
   jobs/job_scheduler.cpp
+  jobs/pg_job_store.cpp
   jobs/sqlite_job_store.cpp
   log/logging.cpp
   metrics/metrics.cpp
@@ -18,7 +19,7 @@ target_include_directories(sscreg_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sscreg_server
   PUBLIC sscreg_core sscreg_proto gRPC::grpc++ OpenSSL::Crypto
   PRIVATE gRPC::grpc++_reflection prometheus-cpp::pull SQLite::SQLite3 yaml-cpp TBB::tbb spdlog::spdlog Threads::Threads
-          PkgConfig::HTTPLIB)
+          PkgConfig::HTTPLIB PkgConfig::PQXX)
 
 add_executable(sscregd main.cpp)
 target_link_libraries(sscregd PRIVATE sscreg_server CLI11::CLI11 spdlog::spdlog)

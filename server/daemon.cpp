@@ -1,5 +1,10 @@
 #include "server/daemon.hpp"
 
+#include <unistd.h>
+
+#include <map>
+#include <tuple>
+
 #include "server/dashboard/dashboard.hpp"
 
 #include <filesystem>
@@ -63,7 +68,18 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
   std::error_code ec;
   std::filesystem::create_directories(opts.data_dir, ec);
   if (ec) return make_status(Code::kPermissionDenied, "{}: cannot create the data directory: {}", opts.data_dir, ec.message());
-  SSCREG_ASSIGN_OR_RETURN(d->store, open_sqlite_job_store(opts.data_dir + "/jobs.db"));
+  if (opts.store.empty()) {
+    SSCREG_ASSIGN_OR_RETURN(d->store, open_sqlite_job_store(opts.data_dir + "/jobs.db"));
+  } else {
+    std::string owner = opts.instance_id;
+    if (owner.empty()) {
+      char host[256] = {};
+      gethostname(host, sizeof host - 1);
+      owner = std::string(host) + ":" + opts.listen;
+    }
+    SSCREG_ASSIGN_OR_RETURN(d->store, open_pg_job_store(opts.store, owner, opts.store_lease_s));
+    spdlog::info("job queue on PostgreSQL as '{}' (lease {:.0f} s)", owner, opts.store_lease_s);
+  }
   SSCREG_ASSIGN_OR_RETURN(d->blobs, DirBlobStore::open(opts.data_dir + "/blobs"));
   if (!opts.tokens_file.empty()) {
     SSCREG_ASSIGN_OR_RETURN(d->auth, TokenAuth::load(opts.tokens_file));
@@ -124,11 +140,26 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
   }
   {
     Impl* r = d.get();
-    d->refresher = std::jthread([r](std::stop_token st) {
+    const bool shared_store = !opts.store.empty();
+    d->refresher = std::jthread([r, shared_store](std::stop_token st) {
       std::mutex m;
       std::condition_variable_any cv;
+      std::map<std::string, std::tuple<int, std::string, double>> last;  // what watchers last got from the store
       while (!st.stop_requested()) {
         if (auto counts = r->store->count_by_state(); counts.ok()) r->metrics.set_jobs(*counts);
+        // A shared queue: jobs watched here may run on another daemon, whose progress only
+        // the store shows. Watched jobs are re-read each second and changes passed on.
+        if (shared_store) {
+          std::map<std::string, std::tuple<int, std::string, double>> now;
+          for (const auto& id : r->hub.watched()) {
+            auto j = r->store->get(id);
+            if (!j.ok()) continue;
+            const auto key = std::make_tuple(static_cast<int>(j->state), j->stage, j->percent);
+            now[id] = key;
+            if (auto it = last.find(id); it == last.end() || it->second != key) r->hub.publish(*j);
+          }
+          last = std::move(now);
+        }
         std::unique_lock lock(m);
         cv.wait_for(lock, st, std::chrono::seconds(1), [] { return false; });
       }

@@ -27,6 +27,10 @@ int main(int argc, char** argv) {
   app.add_option("--config", config, "YAML config file (keys: deploy/README.md); flags override it");
   auto* f_listen = app.add_option("--listen", flags.listen, "host:port (default 127.0.0.1:50051; port 0 picks one)");
   auto* f_data = app.add_option("--data-dir", flags.data_dir, "Jobs database and blobs (default ./sscreg-data)");
+  auto* f_store = app.add_option("--store", flags.store,
+                                 "Job queue: empty for SQLite in DATA_DIR, or postgresql://user@host:port/db (several daemons)");
+  auto* f_instance = app.add_option("--instance-id", flags.instance_id, "PostgreSQL queue: this daemon's name (default host:port)");
+  auto* f_lease = app.add_option("--store-lease", flags.store_lease_s, "PostgreSQL queue: lease of a claimed job, s (default 30)");
   auto* f_ref = app.add_option("--reference", flags.references, "Reference cloud file(s), loaded at start");
   auto* f_cache = app.add_option("--reference-cache", flags.reference_cache,
                                  "Reference index cache file (default DATA_DIR/reference.cache; 'off' for none)");
@@ -64,6 +68,9 @@ int main(int argc, char** argv) {
   }
   if (*f_listen) o.listen = flags.listen;
   if (*f_data) o.data_dir = flags.data_dir;
+  if (*f_store) o.store = flags.store;
+  if (*f_instance) o.instance_id = flags.instance_id;
+  if (*f_lease) o.store_lease_s = flags.store_lease_s;
   if (*f_ref) o.references = flags.references;
   if (*f_workers) o.workers = flags.workers;
   if (*f_cache) o.reference_cache = flags.reference_cache;

@@ -36,6 +36,9 @@ Result<ServerOptions> load_config(const std::string& path, ServerOptions o) {
     const YAML::Node& v = kv.second;
     if (key == "listen") SSCREG_TRY(read(v, key, path, o.listen));
     else if (key == "data_dir") SSCREG_TRY(read(v, key, path, o.data_dir));
+    else if (key == "store") SSCREG_TRY(read(v, key, path, o.store));
+    else if (key == "store_lease_s") SSCREG_TRY(read(v, key, path, o.store_lease_s));
+    else if (key == "instance_id") SSCREG_TRY(read(v, key, path, o.instance_id));
     else if (key == "references") SSCREG_TRY(read(v, key, path, o.references));
     else if (key == "reference_cache") SSCREG_TRY(read(v, key, path, o.reference_cache));
     else if (key == "reference_memory_budget") SSCREG_TRY(read(v, key, path, o.reference_memory_budget));
@@ -84,6 +87,9 @@ Status validate(const ServerOptions& o) {
     return invalid_argument("dashboard address {} is not loopback and no tokens file is set: anyone could read the jobs. "
                             "Set --tokens FILE, or --insecure to accept that.", o.dashboard_listen);
   if (o.workers < 1) return invalid_argument("workers must be at least 1, got {}", o.workers);
+  if (!o.store.empty() && o.store.rfind("postgres://", 0) != 0 && o.store.rfind("postgresql://", 0) != 0)
+    return invalid_argument("store '{}': expected empty (SQLite) or a postgresql:// URL", o.store);
+  if (!(o.store_lease_s >= 1.0)) return invalid_argument("store_lease_s must be at least 1 s, got {}", o.store_lease_s);
   if (o.threads < 0) return invalid_argument("threads must be 0 (all cores) or more, got {}", o.threads);
   if (o.reference_memory_budget > 0 && (o.reference_tile_size_m < 2 || std::fmod(o.reference_tile_size_m, 2.0) != 0.0))
     return invalid_argument("reference_tile_size_m must be an even number of metres (at least 2), got {}",

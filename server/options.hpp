@@ -20,6 +20,12 @@ struct LimitOptions {
 struct ServerOptions {
   std::string listen = "127.0.0.1:50051";  ///< host:port; port 0 picks a free one
   std::string data_dir = "sscreg-data";     ///< jobs.db, uploads/, jobs/
+  /// The job queue: "" (SQLite at data_dir/jobs.db) or a PostgreSQL URL
+  /// ("postgresql://user@host:port/db") shared by several daemons, which then share data_dir
+  /// (its blobs) too.
+  std::string store;
+  double store_lease_s = 30.0;              ///< PostgreSQL: a claimed job's lease, renewed every third of it
+  std::string instance_id;                  ///< PostgreSQL: this daemon's name in the queue ("" = host name + port)
   std::vector<std::string> references;      ///< reference cloud files, loaded at start
   std::string reference_cache;              ///< index cache file ("" = data_dir/reference.cache, "off" = none)
   /// Tiled reference (references larger than memory): tiles of this many metres held in

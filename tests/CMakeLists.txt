@@ -4,7 +4,7 @@ include(GoogleTest)
 # Real scans live beside the repository (../shared/data/real); override with -DSSCREG_REAL_DATA_DIR.
 set(SSCREG_REAL_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data/real" CACHE PATH "Real test scans")
 
-add_library(sscreg_test_support STATIC support/test_support.cpp support/sim_fragment.cpp)
+add_library(sscreg_test_support STATIC support/test_support.cpp support/sim_fragment.cpp support/postgres.cpp)
 target_include_directories(sscreg_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sscreg_test_support PUBLIC sscreg_core GTest::gtest GTest::gmock)
 target_compile_definitions(sscreg_test_support PUBLIC
@@ -48,6 +48,10 @@ add_dependencies(test_e2e sscreg sscregd)
 
 # The daemon in-process on loopback, through the real client code.
 sscreg_add_test(integration integration/server_test.cpp)
+sscreg_add_test(postgres integration/pg_test.cpp)
+target_link_libraries(test_postgres PRIVATE sscreg_server sscreg_client)
+target_compile_definitions(test_postgres PRIVATE SSCREGD="$<TARGET_FILE:sscregd>")
+add_dependencies(test_postgres sscregd)
 sscreg_add_test(deploy deploy/deploy_test.cpp)
 target_link_libraries(test_deploy PRIVATE sscreg_server yaml-cpp)
 target_compile_definitions(test_deploy PRIVATE SSCREG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SSCREGD="$<TARGET_FILE:sscregd>")

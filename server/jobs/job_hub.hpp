@@ -3,11 +3,13 @@
 /// record after each persisted change; subscribers get it on the publishing thread and must
 /// not block.
 
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <map>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "server/jobs/job_store.hpp"
 
@@ -31,6 +33,16 @@ class JobHub {
     std::lock_guard lock(mu_);
     for (auto& [t, s] : subs_)
       if (s.first == j.id) s.second(j);
+  }
+  /// The ids watched now (each once).
+  std::vector<std::string> watched() {
+    std::lock_guard lock(mu_);
+    std::vector<std::string> ids;
+    for (const auto& [t, s] : subs_)
+      if (ids.empty() || ids.back() != s.first) ids.push_back(s.first);
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    return ids;
   }
 
  private:

@@ -86,6 +86,11 @@ class JobStore {
 /// SQLite in WAL mode at `path` (created with its schema when missing).
 Result<std::unique_ptr<JobStore>> open_sqlite_job_store(const std::string& path);
 
+/// PostgreSQL at `url` (libpq URL), shared by several daemons: `owner` names this daemon
+/// (stable across its restarts), `lease_s` how long a claimed job stays its own without a
+/// heartbeat. Schema migrations are applied at open.
+Result<std::unique_ptr<JobStore>> open_pg_job_store(const std::string& url, const std::string& owner, double lease_s);
+
 /// Unix time now, seconds.
 double unix_now();
 
