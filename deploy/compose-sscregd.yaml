@@ -2,6 +2,7 @@
 # private network only; put tokens_file (and TLS) here before exposing the port.
 listen: "0.0.0.0:50051"
 data_dir: "/var/lib/sscreg"
+store: "postgresql://sscreg:sscreg@postgres:5432/sscreg"
 references:
   - "/var/lib/sscreg/reference/reference.las"
 workers: 1

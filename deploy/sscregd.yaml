@@ -6,6 +6,13 @@
 listen: "0.0.0.0:50051"
 # Jobs database (jobs.db, SQLite in WAL mode) and blobs (uploads, results).
 data_dir: "/var/lib/sscreg"
+# The job queue: "" for SQLite in data_dir, or PostgreSQL shared by several daemons (which
+# then share data_dir too: NFS or a ReadWriteMany volume). A claimed job is leased for
+# store_lease_s, renewed every third of it; a dead daemon's jobs are taken over after it.
+# instance_id names this daemon in the queue ("" = host name and listen address).
+store: ""
+store_lease_s: 30
+instance_id: ""
 # The reference cloud(s) every job registers to, loaded at start.
 references:
   - "/var/lib/sscreg/reference/city.laz"

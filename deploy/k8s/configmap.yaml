@@ -7,6 +7,9 @@ data:
   sscregd.yaml: |
     listen: "0.0.0.0:50051"
     data_dir: "/var/lib/sscreg"
+    # The shared queue (the password comes from PGPASSWORD, set from the Secret).
+    store: "postgresql://sscreg@postgres:5432/sscreg"
+    store_lease_s: 30
     references:
       - "/var/lib/sscreg/reference/city.laz"
     reference_cache: ""

@@ -1,5 +1,6 @@
-# One sscregd (SQLite queue on its volume: Recreate, never two pods on one database).
-# Resources from docs/BENCHMARKS.md: a street job peaks at 1.1 GB on 2 cores; the reference
+# sscregd replicas sharing one PostgreSQL queue (config `store`) and one ReadWriteMany
+# volume; a pod that dies leaves its job to the others after its lease. Resources from
+# docs/BENCHMARKS.md: a street job peaks at 1.1 GB on 2 cores; the reference
 # index takes ~68 B per kept point (a tiled reference is held within its budget, 4 GiB here).
 apiVersion: apps/v1
 kind: Deployment
@@ -7,9 +8,10 @@ metadata:
   name: sscregd
   labels: {app: sscregd}
 spec:
-  replicas: 1
+  replicas: 2
   strategy:
-    type: Recreate
+    type: RollingUpdate
+    rollingUpdate: {maxUnavailable: 0, maxSurge: 1}
   selector:
     matchLabels: {app: sscregd}
   template:
@@ -29,6 +31,9 @@ spec:
         - name: sscregd
           image: sscreg:latest
           args: ["--config", "/etc/sscreg/config/sscregd.yaml"]
+          env:
+            - name: PGPASSWORD
+              valueFrom: {secretKeyRef: {name: sscregd-secret, key: pg-password}}
           ports:
             - {name: grpc, containerPort: 50051}
             - {name: metrics, containerPort: 9464}

@@ -1,12 +1,11 @@
-# With one replica on a ReadWriteOnce volume a voluntary disruption must stop it: allow it,
-# and let SIGTERM drain (terminationGracePeriodSeconds). With the PostgreSQL store and
-# several replicas this becomes minAvailable: 1.
+# Keep one replica serving through voluntary disruptions; the one stopped drains on SIGTERM
+# (terminationGracePeriodSeconds) and re-queues what it could not finish.
 apiVersion: policy/v1
 kind: PodDisruptionBudget
 metadata:
   name: sscregd
   labels: {app: sscregd}
 spec:
-  maxUnavailable: 1
+  minAvailable: 1
   selector:
     matchLabels: {app: sscregd}

@@ -1,12 +1,12 @@
-# Jobs database, uploads, results and the reference caches. ReadWriteOnce: one daemon owns
-# its SQLite queue (several daemons need the PostgreSQL job store and a ReadWriteMany volume).
+# Uploads, results and the reference caches, shared by every replica: ReadWriteMany (NFS,
+# CephFS, a cloud file store). The job queue itself is in PostgreSQL.
 apiVersion: v1
 kind: PersistentVolumeClaim
 metadata:
   name: sscregd-data
   labels: {app: sscregd}
 spec:
-  accessModes: [ReadWriteOnce]
+  accessModes: [ReadWriteMany]
   resources:
     requests:
       storage: 200Gi

@@ -47,7 +47,7 @@ TEST(Deploy, TheExampleConfigListsValidKeysAndPassesValidation) {
   EXPECT_TRUE(server::validate(o).ok()) << server::validate(o).to_string();
   // Every key of ServerOptions appears in the example (a new option must be documented).
   const YAML::Node root = YAML::LoadFile(kDeploy + "/sscregd.yaml");
-  for (const char* key : {"listen", "data_dir", "references", "reference_cache", "reference_memory_budget",
+  for (const char* key : {"listen", "data_dir", "store", "store_lease_s", "instance_id", "references", "reference_cache", "reference_memory_budget",
                           "reference_tile_size_m", "reference_tile_margin_m", "workers", "threads", "tokens_file",
                           "tls_cert", "tls_key", "metrics_listen", "dashboard_listen", "insecure", "max_message_bytes", "drain_timeout_s",
                           "limits"})
@@ -56,7 +56,8 @@ TEST(Deploy, TheExampleConfigListsValidKeysAndPassesValidation) {
 
 TEST(Deploy, KubernetesObjectsParseAndAgreeWithTheirConfig) {
   auto objs = k8s_objects();
-  for (const char* kind : {"Deployment", "Service", "ConfigMap", "Secret", "PersistentVolumeClaim", "PodDisruptionBudget"})
+  for (const char* kind : {"Deployment", "Service", "ConfigMap", "Secret", "PersistentVolumeClaim", "PodDisruptionBudget",
+                           "HorizontalPodAutoscaler"})
     ASSERT_TRUE(objs.count(kind)) << kind << " missing in deploy/k8s";
   // The ConfigMap's config is a valid sscregd config.
   test::TempDir tmp;
@@ -91,15 +92,34 @@ TEST(Deploy, KubernetesObjectsParseAndAgreeWithTheirConfig) {
   // The secret holds what the config names.
   for (const char* key : {"tokens", "tls.crt", "tls.key"}) EXPECT_TRUE(objs["Secret"]["stringData"][key]) << key;
   EXPECT_EQ(objs["Service"]["spec"]["ports"][0]["port"].as<std::string>(), port_of(o.listen));
-  EXPECT_EQ(objs["Deployment"]["spec"]["strategy"]["type"].as<std::string>(), "Recreate")
-      << "one SQLite queue: never two pods on it";
+  // Several replicas on the shared queue and a shared volume.
+  EXPECT_EQ(o.store.rfind("postgresql://", 0), 0u) << "replicas need the PostgreSQL queue";
+  EXPECT_GE(objs["Deployment"]["spec"]["replicas"].as<int>(), 2);
+  EXPECT_EQ(objs["PersistentVolumeClaim"]["spec"]["accessModes"][0].as<std::string>(), "ReadWriteMany");
+  bool pg_password = false;
+  for (const auto& e : c["env"])
+    if (e["name"].as<std::string>() == "PGPASSWORD" &&
+        objs["Secret"]["stringData"][e["valueFrom"]["secretKeyRef"]["key"].as<std::string>()])
+      pg_password = true;
+  EXPECT_TRUE(pg_password) << "PGPASSWORD from a key the Secret has";
+  EXPECT_EQ(objs["HorizontalPodAutoscaler"]["spec"]["scaleTargetRef"]["name"].as<std::string>(),
+            objs["Deployment"]["metadata"]["name"].as<std::string>());
+  EXPECT_EQ(objs["PodDisruptionBudget"]["spec"]["minAvailable"].as<int>(), 1);
   EXPECT_TRUE(spec["securityContext"]["runAsNonRoot"].as<bool>());
 }
 
-TEST(Deploy, ComposeMountsRealFilesAndItsConfigIsValid) {
+TEST(Deploy, ComposeRunsTwoDaemonsOnPostgresAndTheirConfigIsValid) {
   const YAML::Node compose = YAML::LoadFile(kDeploy + "/compose.yaml");
-  const YAML::Node s = compose["services"]["sscregd"];
-  ASSERT_TRUE(s);
+  ASSERT_TRUE(compose["services"]["postgres"]);
+  std::set<std::string> instances;
+  for (const char* name : {"sscregd-1", "sscregd-2"}) {
+    const YAML::Node s = compose["services"][name];
+    ASSERT_TRUE(s) << name;
+    instances.insert(s["command"][1].as<std::string>());
+    EXPECT_TRUE(s["depends_on"]["postgres"]) << name;
+  }
+  EXPECT_EQ(instances.size(), 2u) << "each daemon needs its own instance id";
+  const YAML::Node s = compose["services"]["sscregd-1"];
   EXPECT_TRUE(fs::exists(kDeploy + "/" + s["build"]["context"].as<std::string>() + "/" + s["build"]["dockerfile"].as<std::string>()));
   bool config = false;
   for (const auto& v : s["volumes"]) {
@@ -110,6 +130,8 @@ TEST(Deploy, ComposeMountsRealFilesAndItsConfigIsValid) {
       config = true;
       const auto o = load(kDeploy + "/" + host);
       EXPECT_TRUE(server::validate(o).ok()) << server::validate(o).to_string();
+      EXPECT_EQ(o.store.rfind("postgresql://", 0), 0u) << "the two daemons need the shared queue";
+      EXPECT_NE(o.store.find("@postgres:"), std::string::npos) << "the compose service's host name";
     }
   }
   EXPECT_TRUE(config) << "compose must mount a config";
