@@ -3,11 +3,11 @@
 # queue sharing one data directory (dashboards on), then tests/bench/load.py: 20 submitters x
 # 3 tiny drives and 50 dashboard pollers until every job ended. Prints the load figures and
 # each daemon's RSS after the reference, after the first round of jobs and at the end.
-# Two rounds: memory is flat if the second ends where the first did.
-#   tests/bench/load.sh [SUBMITTERS] [JOBS] [POLLERS]
+# Several rounds: memory is flat if the later ones end where the earlier did.
+#   tests/bench/load.sh [SUBMITTERS] [JOBS] [POLLERS] [ROUNDS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-SUB=${1:-20}; JOBS=${2:-3}; POLL=${3:-50}
+SUB=${1:-20}; JOBS=${2:-3}; POLL=${3:-50}; ROUNDS=${4:-2}
 ./scripts/setup.sh
 B=build
 W=$(mktemp -d); chmod 755 "$W"
@@ -40,7 +40,7 @@ G1=127.0.0.1:$(cat "$W/d1.port"); G2=127.0.0.1:$(cat "$W/d2.port")
 /usr/bin/python3 tests/bench/load.py --servers "$G1,$G2" --dashboards "127.0.0.1:$D1,127.0.0.1:$D2" --drive "$S/source.las" \
   --trajectory "$S/trajectory.csv" --submitters 2 --jobs 1 --pollers 5 > /dev/null
 echo "RSS after a warm-up round: d1 $(rss $P1) kB, d2 $(rss $P2) kB"
-for round in 1 2; do
+for round in $(seq "$ROUNDS"); do
   /usr/bin/python3 tests/bench/load.py --servers "$G1,$G2" --dashboards "127.0.0.1:$D1,127.0.0.1:$D2" --drive "$S/source.las" \
     --trajectory "$S/trajectory.csv" --submitters "$SUB" --jobs "$JOBS" --pollers "$POLL"
   echo "RSS after load round $round: d1 $(rss $P1) kB, d2 $(rss $P2) kB"
