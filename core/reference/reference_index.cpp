@@ -63,21 +63,7 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
 }
 
 Result<Eigen::Vector3d> ReferenceIndex::origin_for_files(const std::vector<std::string>& files) {
-  cloud::Box box;
-  for (const auto& f : files) {
-    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
-    if (reader->info().header_bounds && !reader->info().header_bounds->empty()) {
-      box.add(*reader->info().header_bounds);
-      continue;
-    }
-    cloud::Cloud batch;
-    while (true) {
-      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
-      if (n == 0) break;
-      box.add(batch.bounds());
-    }
-  }
-  if (box.empty()) return invalid_argument("the reference files hold no points");
+  SSCREG_ASSIGN_OR_RETURN(const cloud::Box box, bounds_of_files(files));
   return cloud::origin_for(box);
 }
 
@@ -85,23 +71,10 @@ namespace {
 
 constexpr char kMagic[8] = {'S', 'S', 'C', 'R', 'E', 'F', 'C', '1'};
 
-// What identifies the inputs: path, size, modification time.
-Result<nlohmann::json> stamps(const std::vector<std::string>& files) {
-  nlohmann::json out = nlohmann::json::array();
-  for (const auto& f : files) {
-    std::error_code ec;
-    const auto size = std::filesystem::file_size(f, ec);
-    if (ec) return not_found("{}: {}", f, ec.message());
-    const auto mtime = std::filesystem::last_write_time(f, ec).time_since_epoch().count();
-    out.push_back({{"path", std::filesystem::absolute(f).string()}, {"size", size}, {"mtime", static_cast<std::int64_t>(mtime)}});
-  }
-  return out;
-}
-
 }  // namespace
 
 Status ReferenceIndex::save_cache(const std::string& cache) const {
-  SSCREG_ASSIGN_OR_RETURN(nlohmann::json files, stamps(files_));
+  SSCREG_ASSIGN_OR_RETURN(nlohmann::json files, file_stamps(files_));
   const nlohmann::json header = {{"files", files},
                                  {"voxel_size_m", opts_.voxel_size_m},
                                  {"normal_neighbors", opts_.normal_neighbors},
@@ -136,7 +109,7 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::load_cache(const s
   SSCREG_TRY(src->read_exact(16, std::as_writable_bytes(std::span<char>(h.data(), h.size())), "cache header"));
   const auto header = nlohmann::json::parse(h, nullptr, false);
   if (header.is_discarded()) return make_status(Code::kDataLoss, "{}: header at offset 16 is not JSON", cache);
-  SSCREG_ASSIGN_OR_RETURN(nlohmann::json now, stamps(files));
+  SSCREG_ASSIGN_OR_RETURN(nlohmann::json now, file_stamps(files));
   if (header.value("files", nlohmann::json()) != now || header.value("voxel_size_m", 0.0) != opts.voxel_size_m ||
       header.value("normal_neighbors", 0) != opts.normal_neighbors)
     return make_status(Code::kFailedPrecondition, "{}: stale (the reference files or options changed)", cache);

@@ -25,18 +25,6 @@ namespace {
 namespace fs = std::filesystem;
 constexpr char kMagic[8] = {'S', 'S', 'C', 'R', 'E', 'F', 'T', '1'};
 
-Result<nlohmann::json> file_stamps(const std::vector<std::string>& files) {
-  nlohmann::json out = nlohmann::json::array();
-  for (const auto& f : files) {
-    std::error_code ec;
-    const auto size = fs::file_size(f, ec);
-    if (ec) return not_found("{}: {}", f, ec.message());
-    const auto mtime = fs::last_write_time(f, ec).time_since_epoch().count();
-    out.push_back({{"path", fs::absolute(f).string()}, {"size", size}, {"mtime", static_cast<std::int64_t>(mtime)}});
-  }
-  return out;
-}
-
 std::string tile_name(int ix, int iy) { return std::to_string(ix) + "_" + std::to_string(iy); }
 
 Status append_points(const std::string& path, const std::vector<Eigen::Vector3f>& pts) {
@@ -65,12 +53,7 @@ std::span<const std::byte> bytes_of(const std::vector<T>& v) {
 
 }  // namespace
 
-Status TileStore::build(const std::vector<std::string>& files, const std::string& cache, const ReferenceOptions& ref,
-                        const TileOptions& t) {
-  const double size = t.tile_size_m;
-  if (!(size >= 2.0) || std::fmod(size, 2.0) != 0.0)
-    return invalid_argument("reference tile size {} m: expected an even number of metres, at least 2", size);
-  // 1. The extent (headers, else the points).
+Result<cloud::Box> bounds_of_files(const std::vector<std::string>& files) {
   cloud::Box box;
   for (const auto& f : files) {
     SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
@@ -86,6 +69,28 @@ Status TileStore::build(const std::vector<std::string>& files, const std::string
     }
   }
   if (box.empty()) return invalid_argument("the reference files hold no points");
+  return box;
+}
+
+Result<nlohmann::json> file_stamps(const std::vector<std::string>& files) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& f : files) {
+    std::error_code ec;
+    const auto size = fs::file_size(f, ec);
+    if (ec) return not_found("{}: {}", f, ec.message());
+    const auto mtime = fs::last_write_time(f, ec).time_since_epoch().count();
+    out.push_back({{"path", fs::absolute(f).string()}, {"size", size}, {"mtime", static_cast<std::int64_t>(mtime)}});
+  }
+  return out;
+}
+
+Status TileStore::build(const std::vector<std::string>& files, const std::string& cache, const ReferenceOptions& ref,
+                        const TileOptions& t) {
+  const double size = t.tile_size_m;
+  if (!(size >= 2.0) || std::fmod(size, 2.0) != 0.0)
+    return invalid_argument("reference tile size {} m: expected an even number of metres, at least 2", size);
+  // 1. The extent (headers, else the points).
+  SSCREG_ASSIGN_OR_RETURN(const cloud::Box box, bounds_of_files(files));
   const double x0 = std::floor(box.min.x() / size) * size, y0 = std::floor(box.min.y() / size) * size;
   const int nx = std::max(1, static_cast<int>(std::ceil((box.max.x() - x0) / size)));
   const int ny = std::max(1, static_cast<int>(std::ceil((box.max.y() - y0) / size)));

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include "core/base/status.hpp"
 #include "core/cloud/cloud.hpp"
@@ -26,6 +27,11 @@
 namespace sscreg::reference {
 
 struct ReferenceOptions;
+
+/// The extent of `files`: their headers' bounds, or their points where a header has none.
+Result<cloud::Box> bounds_of_files(const std::vector<std::string>& files);
+/// What identifies the inputs of a cache: path, size and modification time of each file.
+Result<nlohmann::json> file_stamps(const std::vector<std::string>& files);
 
 struct TileOptions {
   double tile_size_m = 200.0;  ///< square tiles in x/y (an even number of metres)

@@ -2,46 +2,16 @@
 
 #include <cstring>
 
-#include "core/io/byte_source.hpp"
+#include "core/io/laz/bits.hpp"
 
 namespace sscreg::io::laz {
 
 namespace {
 
-std::int32_t wrap_add(std::int32_t a, std::int32_t b) {
-  return static_cast<std::int32_t>(static_cast<std::uint32_t>(a) + static_cast<std::uint32_t>(b));
-}
-std::int32_t wrap_sub(std::int32_t a, std::int32_t b) {
-  return static_cast<std::int32_t>(static_cast<std::uint32_t>(a) - static_cast<std::uint32_t>(b));
-}
-std::int32_t wrap_mul(std::int32_t a, std::int32_t b) {
-  return static_cast<std::int32_t>(static_cast<std::uint32_t>(a) * static_cast<std::uint32_t>(b));
-}
-template <typename T>
-T get(const std::uint8_t* p) {
-  T v;
-  std::memcpy(&v, p, sizeof(T));
-  return v;
-}
-template <typename T>
-void put(std::uint8_t* p, T v) {
-  std::memcpy(p, &v, sizeof(T));
-}
-/// Context from the k of the previous coordinate: even values below a cap.
-std::uint32_t k_context(std::uint32_t k, std::uint32_t cap) { return k < cap ? (k & ~1u) : cap; }
-
 constexpr int kMulti = 500;
 constexpr int kMultiMinus = -10;
 constexpr int kMultiUnchanged = kMulti - kMultiMinus + 1;  // 511
 constexpr int kMultiCodeFull = kMulti - kMultiMinus + 2;   // 512
-
-// Rounds the multiplier of two time differences; ratios beyond the int range (a tiny
-// previous difference) saturate, which the coder then treats as an extreme multiplier.
-std::int32_t quantize(float f) {
-  if (!(f > -2147483520.0f)) return INT32_MIN;
-  if (!(f < 2147483520.0f)) return INT32_MAX;
-  return f >= 0 ? static_cast<std::int32_t>(f + 0.5f) : static_cast<std::int32_t>(f - 0.5f);
-}
 
 }  // namespace
 

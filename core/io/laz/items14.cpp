@@ -2,27 +2,11 @@
 
 #include <cstring>
 
+#include "core/io/laz/bits.hpp"
+
 namespace sscreg::io::laz {
 
 namespace {
-
-std::int32_t wrap_add(std::int32_t a, std::int32_t b) {
-  return static_cast<std::int32_t>(static_cast<std::uint32_t>(a) + static_cast<std::uint32_t>(b));
-}
-std::int32_t wrap_sub(std::int32_t a, std::int32_t b) {
-  return static_cast<std::int32_t>(static_cast<std::uint32_t>(a) - static_cast<std::uint32_t>(b));
-}
-std::int32_t wrap_mul(std::int32_t a, std::int32_t b) {
-  return static_cast<std::int32_t>(static_cast<std::uint32_t>(a) * static_cast<std::uint32_t>(b));
-}
-std::uint32_t k_context(std::uint32_t k, std::uint32_t cap) { return k < cap ? (k & ~1u) : cap; }
-// Rounds the multiplier of two time differences; ratios beyond the int range (a tiny
-// previous difference) saturate, which the coder then treats as an extreme multiplier.
-std::int32_t quantize(float f) {
-  if (!(f > -2147483520.0f)) return INT32_MIN;
-  if (!(f < 2147483520.0f)) return INT32_MAX;
-  return f >= 0 ? static_cast<std::int32_t>(f + 0.5f) : static_cast<std::int32_t>(f - 0.5f);
-}
 
 constexpr int kMulti = 500;
 constexpr int kMultiMinus = -10;

@@ -3,6 +3,7 @@
 #include <cstring>
 
 #include "core/io/laz/arith.hpp"
+#include "core/io/laz/bits.hpp"
 #include "core/io/laz/items10.hpp"
 #include "core/io/laz/items14.hpp"
 
@@ -11,12 +12,6 @@ namespace sscreg::io::laz {
 namespace {
 
 template <typename T>
-T get(const std::byte* p) {
-  T v;
-  std::memcpy(&v, p, sizeof(T));
-  return v;
-}
-template <typename T>
 void put(std::vector<std::byte>& out, T v) {
   const auto* p = reinterpret_cast<const std::byte*>(&v);
   out.insert(out.end(), p, p + sizeof(T));
@@ -24,11 +19,7 @@ void put(std::vector<std::byte>& out, T v) {
 void put32(std::vector<std::uint8_t>& out, std::uint32_t v) {
   for (int i = 0; i < 4; ++i) out.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
 }
-std::uint32_t get32(const std::uint8_t* p) {
-  std::uint32_t v;
-  std::memcpy(&v, p, 4);
-  return v;
-}
+std::uint32_t get32(const std::uint8_t* p) { return get<std::uint32_t>(p); }
 
 const char* item_name(std::uint16_t type) {
   switch (type) {
