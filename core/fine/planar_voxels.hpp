@@ -20,7 +20,7 @@ struct PlanarVoxelOptions {
 struct PlanarVoxelResult {
   std::vector<std::uint32_t> source_indices;  ///< points kept for GICP
   std::vector<std::uint32_t> target_indices;
-  std::size_t voxels_occupied = 0;   ///< voxels with any point
+  std::size_t voxels_occupied = 0;   ///< voxels with source points (only those can be selected)
   std::size_t voxels_considered = 0; ///< enough points, both clouds present
   std::size_t voxels_planar = 0;
   double planar_share() const {

@@ -64,7 +64,7 @@ TEST(PlanarVoxels, NeedsBothCloudsAndEnoughPoints) {
   add_wall(s.src, rng, 40, {10, 0, 0});   // both, but 80 points < 100
   add_wall(s.tgt, rng, 40, {10, 0, 0});
   const auto r = run(s);
-  EXPECT_EQ(r.voxels_occupied, 3u);
+  EXPECT_EQ(r.voxels_occupied, 2u);  // the voxels with source points: the target-only wall has none
   EXPECT_EQ(r.voxels_considered, 0u);
   EXPECT_TRUE(r.source_indices.empty());
   PlanarVoxelOptions loose;
