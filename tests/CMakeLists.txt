@@ -85,6 +85,8 @@ add_executable(bench_laz bench/laz_bench.cpp)
 target_link_libraries(bench_laz PRIVATE sscreg_core TBB::tbb)
 add_executable(bench_identity_quality bench/identity_quality.cpp)
 target_link_libraries(bench_identity_quality PRIVATE sscreg_core)
+add_executable(bench_excess_diagnosis bench/excess_diagnosis.cpp)
+target_link_libraries(bench_excess_diagnosis PRIVATE sscreg_core)
 
 # The GICP peer benchmark needs PCL (libpcl-dev), which the build does not otherwise use:
 # built only when PCL is installed (tests/bench/gicp_peers.sh installs it).
