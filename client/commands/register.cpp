@@ -21,6 +21,8 @@ struct RegisterArgs {
   std::string apply = "smooth";
   double compare_fixed = 0;
   std::string output_format;  ///< "las", "laz" or "" (as the source)
+  std::string motion = "linear";
+  double rate_prior = fine::PvGicpOptions{}.rate_prior;
 };
 
 int run_register(const RegisterArgs& a) {
@@ -32,6 +34,8 @@ int run_register(const RegisterArgs& a) {
   opts.geometric_filter = a.static_filter;
   opts.apply = a.apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
   opts.compare_fixed_s = a.compare_fixed;
+  opts.fine.motion = a.motion == "rigid" ? fine::PvGicpOptions::Motion::kRigid : fine::PvGicpOptions::Motion::kLinear;
+  opts.fine.rate_prior = a.rate_prior;
   // A drive delivered as LAZ comes back as LAZ unless asked otherwise.
   opts.compress_cloud = a.output_format == "laz" ||
                         (a.output_format.empty() && io::format_from_extension(a.in.source) == io::Format::kLaz);
@@ -74,6 +78,15 @@ Command add_register(CLI::App& app) {
   sub->add_option("--compare-fixed", a->compare_fixed,
                   "Also register with fixed fragments of SECONDS and report their drift beside SSC's (the paper's comparison)")
       ->check(CLI::PositiveNumber);
+  sub->add_option("--motion", a->motion,
+                  "linear: each fragment's pose drifts linearly in time while it is fitted, and its transform is the "
+                  "best rigid one for the points so corrected (default); rigid: one pose per fragment (the paper)")
+      ->check(CLI::IsMember({"linear", "rigid"}))
+      ->capture_default_str();
+  sub->add_option("--drift-rate-prior", a->rate_prior,
+                  "With --motion linear: ridge on the drift rate, relative to the mean diagonal of the pose's information")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   sub->add_option("--output-format", a->output_format,
                   "The corrected drive as registered.las or registered.laz (default: LAZ when the source is .laz)")
       ->check(CLI::IsMember({"las", "laz"}));

@@ -175,4 +175,196 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   return res;
 }
 
+namespace {
+
+Eigen::Matrix4d exp_se3(const Eigen::Matrix<double, 6, 1>& x) {
+  Eigen::Matrix4d U = Eigen::Matrix4d::Identity();
+  const Eigen::Vector3d w = x.head<3>();
+  if (w.norm() > 0) U.topLeftCorner<3, 3>() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+  U.topRightCorner<3, 1>() = x.tail<3>();
+  return U;
+}
+
+struct Linearisation12 {
+  Eigen::Matrix<double, 12, 12> H = Eigen::Matrix<double, 12, 12>::Zero();
+  Eigen::Matrix<double, 12, 1> g = Eigen::Matrix<double, 12, 1>::Zero();
+  double error = 0.0;
+  std::size_t count = 0;
+  void join(const Linearisation12& o) {
+    H += o.H;
+    g += o.g;
+    error += o.error;
+    count += o.count;
+  }
+};
+
+// The factor of eq. 2 with the point's pose Exp(tau rate) mid; the Jacobian of a left
+// perturbation (d_mid, d_rate) is [J, tau J] to first order.
+void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
+                              const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
+                              Linearisation12& acc) {
+  const Eigen::Matrix4d T = pose.at(tau[i]);
+  const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
+  const Eigen::Vector3d p = R * src[i].cast<double>() + T.topRightCorner<3, 1>();
+  std::uint32_t j = 0;
+  float d2 = 0.0f;
+  if (!tgt.tree->nearest(p.cast<float>(), max_sq, j, d2)) return;
+  const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
+  const Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
+  Eigen::Matrix<double, 3, 12> J;
+  J.block<3, 3>(0, 0) = skew(p - pose.centre);
+  J.block<3, 3>(0, 3) = -Eigen::Matrix3d::Identity();
+  J.block<3, 6>(0, 6) = static_cast<double>(tau[i]) * J.block<3, 6>(0, 0);
+  const Eigen::Matrix<double, 12, 3> JtW = J.transpose() * W;
+  acc.H.noalias() += JtW * J;
+  acc.g.noalias() += JtW * r;
+  acc.error += r.dot(W * r);
+  ++acc.count;
+}
+
+Linearisation12 linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
+                                   const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
+                                   bool parallel) {
+  if (!parallel) {
+    Linearisation12 acc;
+    for (std::size_t i = 0; i < src.size(); ++i) linearise_drifting_point(i, src, src_cov, tau, tgt, pose, max_sq, acc);
+    return acc;
+  }
+  return tbb::parallel_deterministic_reduce(
+      tbb::blocked_range<std::size_t>(0, src.size(), 2048), Linearisation12(),
+      [&](const tbb::blocked_range<std::size_t>& r, Linearisation12 acc) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) linearise_drifting_point(i, src, src_cov, tau, tgt, pose, max_sq, acc);
+        return acc;
+      },
+      [](Linearisation12 a, const Linearisation12& b) {
+        a.join(b);
+        return a;
+      });
+}
+
+}  // namespace
+
+double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H0, const Eigen::Vector3d& centre,
+                                     Eigen::Vector3d* weakest_direction) {
+  // [w; v_origin] = A [w; v_centre] with v_origin = v_centre + centre x w.
+  Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Identity();
+  A.bottomLeftCorner<3, 3>() = skew(centre);
+  const Eigen::Matrix<double, 6, 6> H = A.transpose() * H0 * A;
+  const Eigen::Matrix3d Hrr = H.topLeftCorner<3, 3>(), Htt = H.bottomRightCorner<3, 3>(), Hrt = H.topRightCorner<3, 3>();
+  const Eigen::Matrix3d It = Htt - Hrt.transpose() * Hrr.ldlt().solve(Hrt);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> est(It);
+  const Eigen::Vector3d tev = est.eigenvalues();
+  if (weakest_direction) *weakest_direction = est.eigenvectors().col(0);
+  return tev(2) > 0 ? tev(0) / tev(2) : 0.0;
+}
+
+GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
+                         const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts) {
+  GicpResult res;
+  res.T_target_source = T;
+  res.converged = true;
+  if (source.empty() || target.points == nullptr || target.points->empty()) {
+    res.reason = "empty source or target";
+    return res;
+  }
+  const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
+  const Linearisation lin = linearise(source, source_covariances, target, T, max_sq, opts.parallel);
+  res.correspondences = lin.count;
+  res.rmse_m = lin.count ? std::sqrt(lin.sq_dist / static_cast<double>(lin.count)) : 0.0;
+  res.fitness = static_cast<double>(lin.count) / static_cast<double>(source.size());
+  res.error = lin.error;
+  res.hessian = lin.H;
+  return res;
+}
+
+Eigen::Matrix4d DriftingPose::at(double tau) const {
+  Eigen::Matrix4d C = Eigen::Matrix4d::Identity(), Ci = Eigen::Matrix4d::Identity();
+  C.topRightCorner<3, 1>() = centre;
+  Ci.topRightCorner<3, 1>() = -centre;
+  return C * exp_se3(tau * rate) * Ci * mid;
+}
+
+DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
+                                 const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
+                                 const GicpOptions& opts, double rate_prior) {
+  DriftingGicpResult res;
+  res.pose.mid = initial;
+  if (source.empty() || target.points == nullptr || target.points->empty() || tau.size() != source.size()) {
+    res.reason = tau.size() != source.size() ? "one time per source point expected" : "empty source or target";
+    return res;
+  }
+  for (const auto& p : source) res.pose.centre += (initial * p.cast<double>().homogeneous()).head<3>();
+  res.pose.centre /= static_cast<double>(source.size());
+  Eigen::Matrix4d C = Eigen::Matrix4d::Identity(), Ci = Eigen::Matrix4d::Identity();
+  C.topRightCorner<3, 1>() = res.pose.centre;
+  Ci.topRightCorner<3, 1>() = -res.pose.centre;
+  const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
+  // It refines a rigid fit, so it stops on the cost: when an iteration lowers the mean cost by
+  // less than kRelative of it (the 12-parameter updates rarely fall below the rigid fit's
+  // tolerances: correspondences keep changing at that scale), or when it has not improved for
+  // kStall iterations (best pose kept).
+  constexpr int kStall = 3;
+  constexpr double kRelative = 1e-4;
+  double best_mean = std::numeric_limits<double>::infinity();
+  DriftingPose best = res.pose;
+  int stall = 0;
+  Linearisation12 lin;
+  for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
+    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel);
+    if (lin.count < 12) {
+      res.reason = "fewer than 12 correspondences";
+      break;
+    }
+    const double lambda = rate_prior * lin.H.topLeftCorner<6, 6>().trace() / 6.0;
+    const double mean = (lin.error + lambda * res.pose.rate.squaredNorm()) / static_cast<double>(lin.count);
+    if (mean < best_mean * (1.0 - 1e-9)) {
+      const bool settled = best_mean - mean < kRelative * best_mean;
+      best_mean = mean;
+      best = res.pose;
+      stall = 0;
+      if (settled) {
+        res.converged = true;
+        res.reason = "cost decrease below 1e-4 of the cost";
+        break;
+      }
+    } else if (++stall >= kStall) {
+      res.pose = best;
+      res.converged = true;
+      res.reason = "cost stalled: no decrease in 3 iterations (best pose kept)";
+      break;
+    }
+    Eigen::Matrix<double, 12, 12> H = lin.H;
+    Eigen::Matrix<double, 12, 1> g = lin.g;
+    H.bottomRightCorner<6, 6>().diagonal().array() += lambda;
+    g.tail<6>() += lambda * res.pose.rate;
+    const Eigen::Matrix<double, 12, 1> delta = H.ldlt().solve(-g);
+    if (!delta.allFinite()) {
+      res.reason = "singular system";
+      break;
+    }
+    res.pose.mid = C * exp_se3(delta.head<6>()) * Ci * res.pose.mid;
+    res.pose.rate += delta.tail<6>();
+    const bool small = delta.segment<3>(0).norm() < opts.rotation_eps_rad && delta.segment<3>(3).norm() < opts.translation_eps_m &&
+                       delta.segment<3>(6).norm() < opts.rotation_eps_rad && delta.segment<3>(9).norm() < opts.translation_eps_m;
+    if (small) {
+      res.converged = true;
+      res.reason = "update below tolerance";
+      ++res.iterations;
+      break;
+    }
+  }
+  if (res.reason.empty()) res.reason = "iteration limit";
+  res.correspondences = lin.count;
+  if (lin.count >= 12) {
+    // Order (mid rotation, mid translation, rate rotation, rate translation): marginalise the
+    // first nine onto the last three.
+    const Eigen::Matrix<double, 9, 9> A = lin.H.topLeftCorner<9, 9>();
+    const Eigen::Matrix<double, 9, 3> B = lin.H.topRightCorner<9, 3>();
+    const Eigen::Matrix3d I = lin.H.bottomRightCorner<3, 3>() - B.transpose() * A.ldlt().solve(B);
+    const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(I).eigenvalues();
+    res.rate_information_ratio = ev(2) > 0 ? std::max(0.0, ev(0)) / ev(2) : 0.0;
+  }
+  return res;
+}
+
 }  // namespace sscreg::fine

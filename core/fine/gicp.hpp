@@ -65,4 +65,48 @@ struct GicpResult {
 GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                 const GicpTarget& target, const Eigen::Matrix4d& initial, const GicpOptions& opts = {});
 
+/// How well the worst direction of the shift at `centre` is constrained, the rotation
+/// marginalised: min / max eigenvalue of the translation information (Schur complement of the
+/// [rotation, translation] Hessian of gicp(), whose perturbation is about the frame's origin,
+/// re-expressed about `centre`), scale-free; 0 when degenerate. About the fragment's centroid
+/// it does not depend on where the job frame's origin lies.
+double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H, const Eigen::Vector3d& centre,
+                                     Eigen::Vector3d* weakest_direction = nullptr);
+
+/// The result fields of gicp() (correspondences, RMSE, fitness, cost, Hessian) at the fixed
+/// pose T, from one linearisation; iterations 0.
+GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
+                         const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts = {});
+
+/// A pose that drifts linearly in time across a fragment: at normalised time tau in [-1, 1]
+/// (the fragment's middle at 0, its ends at -1 and 1) the pose is C Exp(tau * rate) C^-1 mid,
+/// with rate = (rotation, translation) in the target frame about `centre` (C the translation
+/// to it), so the rate does not depend on the frame's origin.
+struct DriftingPose {
+  Eigen::Matrix4d mid = Eigen::Matrix4d::Identity();
+  Eigen::Matrix<double, 6, 1> rate = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  Eigen::Matrix4d at(double tau) const;
+};
+
+struct DriftingGicpResult {
+  DriftingPose pose;
+  /// How well the rate's worst shift direction is constrained: min / max eigenvalue of the
+  /// information on the rate's translation, the pose and the rate's rotation marginalised.
+  double rate_information_ratio = 0.0;
+  int iterations = 0;
+  bool converged = false;
+  std::size_t correspondences = 0;
+  std::string reason;
+};
+
+/// GICP with the drifting pose (12 parameters, Gauss-Newton, perturbations about the centroid
+/// of the source placed by `initial`, which becomes the pose's centre): each source point is
+/// moved by the pose at its own normalised time `tau`. The rate has a ridge prior of
+/// rate_prior * (mean diagonal of the pose block of the Hessian), so that what the data do
+/// not constrain stays rigid. Same correspondences, covariances and stopping rules as gicp().
+DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
+                                 const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
+                                 const GicpOptions& opts = {}, double rate_prior = 1e-4);
+
 }  // namespace sscreg::fine

@@ -1,6 +1,10 @@
 #include "core/fine/pv_gicp.hpp"
 
+#include <algorithm>
 #include <chrono>
+
+#include <Eigen/SVD>
+#include <fmt/format.h>
 
 #include "core/cloud/cloud.hpp"
 #include "core/preprocess/voxel_grid.hpp"
@@ -15,11 +19,29 @@ double since(std::chrono::steady_clock::time_point t0) {
 
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
-                     const PvGicpOptions& opts, const std::vector<Eigen::Matrix3f>* target_covariances) {
+                     const PvGicpOptions& opts, const std::vector<Eigen::Matrix3f>* target_covariances,
+                     const std::vector<double>* source_times) {
   PvGicpResult res;
   const auto t0 = std::chrono::steady_clock::now();
-  // The fragment at its working resolution, placed by the initial pose.
-  std::vector<Eigen::Vector3f> src = preprocess::voxel_centroids(source, opts.source_voxel_m);
+  // The fragment at its working resolution (mean time and recorded points per centroid),
+  // placed by the initial pose.
+  const bool drifting = opts.motion == PvGicpOptions::Motion::kLinear && source_times && source_times->size() == source.size() &&
+                        !source.empty();
+  std::vector<Eigen::Vector3f> src;
+  std::vector<double> times;
+  std::vector<std::uint32_t> counts;
+  if (drifting) {
+    cloud::Cloud c;
+    c.resize(0, cloud::kGpsTime);
+    c.xyz = source;
+    c.gps_time = *source_times;
+    preprocess::VoxelGridResult v = preprocess::voxel_downsample(c, {opts.source_voxel_m, 1});
+    src = std::move(v.cloud.xyz);
+    times = std::move(v.cloud.gps_time);
+    counts = std::move(v.count);
+  } else {
+    src = preprocess::voxel_centroids(source, opts.source_voxel_m);
+  }
   const Eigen::Matrix3f R0 = initial.topLeftCorner<3, 3>().cast<float>();
   const Eigen::Vector3f t0v = initial.topRightCorner<3, 1>().cast<float>();
   std::vector<Eigen::Vector3f> placed(src.size());
@@ -41,6 +63,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     tgt_n[k] = target_normals[crop[k]];
   }
   std::vector<Eigen::Vector3f> src_sel = src, tgt_sel = tgt;
+  std::vector<std::uint32_t> src_sel_index;         // into `src` (planar only)
   std::vector<std::uint32_t> tgt_sel_index = crop;  // into `target`
   // Source normals and covariances from one PCA pass over the whole fragment (neighbourhoods
   // do not depend on the pose); the planar subset reuses them.
@@ -64,6 +87,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
       src_sel.push_back(src[i]);
       cs.push_back(src_covs[i]);
     }
+    src_sel_index = res.voxels.source_indices;
     tgt_sel_index.clear();
     for (auto i : res.voxels.target_indices) {
       tgt_sel.push_back(tgt[i]);
@@ -88,7 +112,85 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   } else {
     ct = estimate_covariances(tgt_sel, tt, opts.covariance);
   }
-  res.gicp = gicp(src_sel, cs, GicpTarget{&tgt_sel, &tt, &ct}, initial, opts.gicp);
+  const GicpTarget gt{&tgt_sel, &tt, &ct};
+  if (!drifting) {
+    res.gicp = gicp(src_sel, cs, gt, initial, opts.gicp);
+    res.seconds_gicp = since(t1);
+    return res;
+  }
+  // The drifting pose over the fragment's time span, then the one rigid transform that moves
+  // the fragment's points (each centroid weighted by its recorded points) closest to where
+  // the drifting pose puts them: the transform for the recorded points as a whole.
+  const auto [tmin, tmax] = std::minmax_element(times.begin(), times.end());
+  res.t_mid = 0.5 * (*tmin + *tmax);
+  res.half_duration_s = std::max(1e-3, 0.5 * (*tmax - *tmin));
+  auto tau_of = [&](std::size_t i) { return static_cast<float>((times[i] - res.t_mid) / res.half_duration_s); };
+  std::vector<float> tau(src_sel.size());
+  for (std::size_t k = 0; k < src_sel.size(); ++k) tau[k] = tau_of(opts.planar_only ? src_sel_index[k] : k);
+  // From the rigid fit: the drifting one then only refines (started from `initial` its first
+  // steps, far from the surfaces, can put the error into the rate).
+  const GicpResult rigid = gicp(src_sel, cs, gt, initial, opts.gicp);
+  Eigen::Vector3d placed_centre = Eigen::Vector3d::Zero();
+  for (const auto& p : src_sel) placed_centre += (rigid.T_target_source * p.cast<double>().homogeneous()).head<3>();
+  placed_centre /= static_cast<double>(src_sel.size());
+  res.translation_information_ratio = translation_information_ratio(rigid.hessian, placed_centre);
+  if (res.translation_information_ratio < opts.min_information_for_drift) {
+    res.gicp = rigid;
+    res.motion_note = fmt::format("translation information ratio {:.4f} below {:.4f}: the shift is barely constrained",
+                                  res.translation_information_ratio, opts.min_information_for_drift);
+    res.seconds_gicp = since(t1);
+    return res;
+  }
+  if (2.0 * res.half_duration_s > opts.max_drift_span_s) {
+    res.gicp = rigid;
+    res.motion_note = fmt::format("the fragment spans {:.0f} s, more than the {:.0f} s a single drift rate models",
+                                  2.0 * res.half_duration_s, opts.max_drift_span_s);
+    res.seconds_gicp = since(t1);
+    return res;
+  }
+  const DriftingGicpResult d = gicp_drifting(src_sel, cs, tau, gt, rigid.T_target_source, opts.gicp, opts.rate_prior);
+  if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12) {
+    res.gicp = rigid;
+    res.motion_note = "the drifting fit failed (" + d.reason + "): the rigid fit kept";
+    res.seconds_gicp = since(t1);
+    return res;
+  }
+  Eigen::Matrix4d T;
+  {
+    double W = 0;
+    Eigen::Vector3d mp = Eigen::Vector3d::Zero(), mq = Eigen::Vector3d::Zero();
+    std::vector<Eigen::Vector3d> q(src.size());
+    for (std::size_t i = 0; i < src.size(); ++i) {
+      const Eigen::Vector3d p = src[i].cast<double>();
+      q[i] = (d.pose.at(tau_of(i)) * p.homogeneous()).head<3>();
+      const double wi = counts[i];
+      W += wi;
+      mp += wi * p;
+      mq += wi * q[i];
+    }
+    mp /= W;
+    mq /= W;
+    res.drift_centre = mp;
+    Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+    for (std::size_t i = 0; i < src.size(); ++i)
+      S.noalias() += static_cast<double>(counts[i]) * (q[i] - mq) * (src[i].cast<double>() - mp).transpose();
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
+    const Eigen::Matrix3d R = svd.matrixU() * D * svd.matrixV().transpose();
+    T.setIdentity();
+    T.topLeftCorner<3, 3>() = R;
+    T.topRightCorner<3, 1>() = mq - R * mp;
+  }
+  // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
+  res.gicp = gicp_evaluate(src_sel, cs, gt, T, opts.gicp);
+  res.gicp.iterations = rigid.iterations + d.iterations;
+  res.gicp.converged = d.converged;
+  res.gicp.reason = d.reason;
+  res.drifting = true;
+  res.drift = d.pose;
+  res.drift_iterations = d.iterations;
+  res.rate_information_ratio = d.rate_information_ratio;
   res.seconds_gicp = since(t1);
   return res;
 }

@@ -3,6 +3,7 @@
 /// reference crop, then our GICP on the planar points only. Also runs on all points (plain
 /// GICP) for comparison.
 
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -17,6 +18,20 @@ struct PvGicpOptions {
   double target_margin_m = 2.0;   ///< reference crop: fragment AABB grown by this
   int normal_neighbors = 20;
   bool planar_only = true;        ///< false: plain GICP on all points
+  /// The fragment's motion model. kLinear (with source times): a pose drifting linearly in
+  /// time across the fragment (gicp_drifting), reported as the best rigid transform of the
+  /// fragment's working points it corrects, each weighted by the recorded points behind it;
+  /// kRigid, or no times: one rigid pose (the paper).
+  enum class Motion { kRigid, kLinear };
+  Motion motion = Motion::kLinear;
+  double rate_prior = 1e-8;       ///< ridge on the drift rate (gicp_drifting): a numerical safeguard only
+  /// A single rate is a fair model of an INS drift over up to about 30 s (drift varies over
+  /// periods of tens of seconds); a longer fragment stays rigid.
+  double max_drift_span_s = 35.0;
+  /// Nor does a fragment whose shift is barely constrained in some direction (translation
+  /// information ratio at its centroid below this; the report's `weak_translation`): a rate
+  /// there follows the reference's sampling rather than the drift.
+  double min_information_for_drift = 0.003;
   PlanarVoxelOptions voxels;
   CovarianceOptions covariance;
   GicpOptions gicp;
@@ -29,13 +44,23 @@ struct PvGicpResult {
   std::size_t target_points = 0;
   double seconds_selection = 0.0;
   double seconds_gicp = 0.0;
+  /// With Motion::kLinear: the drifting pose (tau = -1 .. 1 over [t_mid - half, t_mid + half]).
+  bool drifting = false;
+  DriftingPose drift;
+  double t_mid = 0.0, half_duration_s = 0.0;
+  Eigen::Vector3d drift_centre = Eigen::Vector3d::Zero();  ///< the working points' centroid (local)
+  int drift_iterations = 0;
+  double rate_information_ratio = 0.0;
+  double translation_information_ratio = 0.0;  ///< of the rigid fit, at the selection's centroid
+  std::string motion_note;  ///< why a fragment with times stayed rigid
 };
 
 /// Registers `source` to `target` (same local frame; target normals precomputed, e.g. by
 /// the reference index, and its covariances too when `target_covariances` is given) from
-/// `initial`.
+/// `initial`. `source_times` (GPS time per source point) enable the linear motion model.
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
-                     const PvGicpOptions& opts = {}, const std::vector<Eigen::Matrix3f>* target_covariances = nullptr);
+                     const PvGicpOptions& opts = {}, const std::vector<Eigen::Matrix3f>* target_covariances = nullptr,
+                     const std::vector<double>* source_times = nullptr);
 
 }  // namespace sscreg::fine

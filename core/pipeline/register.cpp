@@ -29,6 +29,24 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 
 bool static_class(std::uint8_t c) { return c == 0 || c == 1 || c == 2 || c == 6 || c == 11; }
 
+// The fragment's motion model and, when it drifts, how much across the fragment: the pose
+// rate per second and the shift and turn between its start and end at its centroid.
+nlohmann::json motion_json(const fine::PvGicpResult& r) {
+  if (!r.drifting) return r.motion_note.empty() ? nlohmann::json{{"model", "rigid"}} : nlohmann::json{{"model", "rigid"}, {"why", r.motion_note}};
+  const Eigen::Vector3d w = r.drift.rate.head<3>(), v = r.drift.rate.tail<3>();
+  const Eigen::Vector3d at_centre = w.cross(r.drift_centre - r.drift.centre) + v;  // displacement per unit tau
+  const double h = r.half_duration_s;
+  return {{"model", "linear"},
+          {"iterations", r.drift_iterations},
+          {"rate_information_ratio", r.rate_information_ratio},
+          {"t_mid", r.t_mid},
+          {"half_duration_s", h},
+          {"rotation_rate_deg_per_s", {w.x() / h * 180.0 / M_PI, w.y() / h * 180.0 / M_PI, w.z() / h * 180.0 / M_PI}},
+          {"shift_rate_m_per_s", {at_centre.x() / h, at_centre.y() / h, at_centre.z() / h}},
+          {"start_to_end_turn_deg", 2.0 * w.norm() * 180.0 / M_PI},
+          {"start_to_end_shift_m", 2.0 * at_centre.norm()}};
+}
+
 nlohmann::json ssc_json(const fragment::Fragment& f) {
   nlohmann::json seeds = nlohmann::json::array();
   static const char* names[5] = {"+X", "-X", "+Y", "-Y", "+Z"};
@@ -218,8 +236,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
     if (stop.stop_requested()) return;
     std::vector<Eigen::Vector3f> pts;
+    std::vector<double> times;
     pts.reserve(frags[k].indices.size());
-    for (auto i : frags[k].indices) pts.push_back(work.xyz[i]);
+    times.reserve(frags[k].indices.size());
+    for (auto i : frags[k].indices) {
+      pts.push_back(work.xyz[i]);
+      times.push_back(work.gps_time[i]);
+    }
     Eigen::Matrix4d initial = prior;
     nlohmann::json& cj = coarse_json[k];
     if (cs.mode == CoarseStageOptions::Mode::kOff) {
@@ -270,7 +293,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       }
     }
     cj["initial_transform"] = cloud::to_row_major(cloud::local_to_absolute(initial, drive.origin));
-    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, opts.fine, &ref->covariances());
+    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, opts.fine, &ref->covariances(), &times);
     report("fine", ++done, frags.size());
   });
   const double fine_s = since(t);
@@ -428,15 +451,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     const auto& r = fine[k];
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(r.gicp.hessian);
     const auto ev = es.eigenvalues();
-    // Translation information with the rotation marginalised (Schur complement): how well
-    // each direction of the shift is constrained, scale-free as min/max eigenvalue.
-    const Eigen::Matrix<double, 6, 6>& H = r.gicp.hessian;
-    const Eigen::Matrix3d Hrr = H.topLeftCorner<3, 3>(), Htt = H.bottomRightCorner<3, 3>(), Hrt = H.topRightCorner<3, 3>();
-    const Eigen::Matrix3d It = Htt - Hrt.transpose() * Hrr.ldlt().solve(Hrt);
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> est(It);
-    const Eigen::Vector3d tev = est.eigenvalues();
-    const Eigen::Vector3d weakest = est.eigenvectors().col(0);
-    const double t_ratio = tev(2) > 0 ? tev(0) / tev(2) : 0.0;
+    // Translation information with the rotation marginalised: how well each direction of
+    // the shift is constrained.
+    Eigen::Vector3d weakest;
+    const double t_ratio = fine::translation_information_ratio(r.gicp.hessian, centroids[k], &weakest);
     nlohmann::json degenerate = nlohmann::json::array();
     for (int e = 0; e < 6; ++e)
       if (ev(5) > 0 && ev(e) / ev(5) < 1e-3) degenerate.push_back(e);
@@ -478,6 +496,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"path", paths[k]},
          {"fine",
           {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
+           {"motion", motion_json(r)},
            {"iterations", r.gicp.iterations},
            {"converged", r.gicp.converged},
            {"stop_reason", r.gicp.reason},

@@ -60,7 +60,7 @@ struct RegisterOptions {
   double min_fitness = 0.3;  ///< below: the fragment failed
   /// A fragment whose translation information (rotation marginalised) has min/max eigenvalue
   /// below this is flagged `weak_translation` (e.g. a park: nothing constrains across the street).
-  double weak_translation_ratio = 0.005;
+  double weak_translation_ratio = 0.003;  ///< the same as fine.min_information_for_drift
   /// How registered.las is corrected: smooth (interpolated in time between fragment
   /// centres, no steps at boundaries) or piecewise (each point by its fragment).
   drift::ApplyMode apply = drift::ApplyMode::kSmooth;

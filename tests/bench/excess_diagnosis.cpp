@@ -2,9 +2,9 @@
 // target). For each fragment of a registration report on a simulated drive:
 //   floor      RMS of the best rigid transform for its static points (sscreg evaluate's);
 //   report     the excess of the report's transform;
-//   perfect    PV-GICP from identity against a perfect reference: the true positions of the
+//   perfect    PV-GICP (rigid) from identity against a perfect reference: the true positions of the
 //              fragment's own points (same sampling, no noise, no occlusion difference);
-//   static     PV-GICP from identity against the real reference with the fragment reduced
+//   static     PV-GICP (rigid) from identity against the real reference with the fragment reduced
 //              to its truly static points (cars, pedestrians, vegetation removed by the truth).
 // Each with the pose difference to the floor's transform at the points' centroid, split
 // along the fragment's main horizontal axis (along), across it and vertically, and the

@@ -46,7 +46,7 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
     const double ratio = fr["fine"]["translation_information_ratio"].get<double>();
     EXPECT_GE(ratio, 0.0);
     EXPECT_LE(ratio, 1.0 + 1e-9);
-    EXPECT_EQ(fr["fine"]["weak_translation"].get<bool>(), ratio < 0.005);
+    EXPECT_EQ(fr["fine"]["weak_translation"].get<bool>(), ratio < 0.003);
     EXPECT_NEAR(Eigen::Map<const Eigen::Vector3d>(fr["fine"]["weakest_translation_direction"].get<std::vector<double>>().data()).norm(), 1.0, 1e-6);
     points += fr["points"].get<std::size_t>();
   }

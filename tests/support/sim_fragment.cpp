@@ -24,6 +24,7 @@ SimFragment sim_fragment(const std::string& preset, unsigned seed, double t_from
     if (sim::is_dynamic(p.label) || sim::is_vegetation(p.label)) continue;
     f.truth.push_back((p.true_abs - f.origin).cast<float>());
     f.recorded.push_back((p.recorded_abs - f.origin).cast<float>());
+    f.times.push_back(p.t);
     lo = lo.cwiseMin(p.true_abs);
     hi = hi.cwiseMax(p.true_abs);
   }

@@ -13,6 +13,7 @@ struct SimFragment {
   Eigen::Vector3d origin;                 ///< absolute position of the local frame's zero
   std::vector<Eigen::Vector3f> truth;     ///< fragment points at their true positions
   std::vector<Eigen::Vector3f> recorded;  ///< the same points as the drifting system recorded them
+  std::vector<double> times;              ///< their GPS times
   std::vector<Eigen::Vector3f> target;    ///< reference (airborne + MLS) near the fragment
 };
 

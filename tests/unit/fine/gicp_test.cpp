@@ -108,5 +108,42 @@ TEST(Gicp, RegistersASimulatedFragmentToItsReferenceAtUtmMagnitudes) {
   EXPECT_LT(m, 0.005) << "translation error";
 }
 
+TEST(GicpDrifting, RecoversAPoseDriftingLinearlyInTime) {
+  const auto target = corner(1, 60000);
+  const auto truth = corner(2, 30000);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::vector<float> tau(truth.size());
+  for (auto& x : tau) x = u(rng);
+  DriftingPose drift;  // source -> target at each tau
+  drift.mid = make_T(0.1, -0.05, 0.3, {0.10, -0.05, 0.02});
+  drift.rate << 0.0005, -0.0003, 0.001, 0.02, -0.01, 0.005;
+  std::vector<Eigen::Vector3f> source(truth.size());
+  for (std::size_t i = 0; i < truth.size(); ++i)
+    source[i] = (drift.at(tau[i]).inverse() * truth[i].cast<double>().homogeneous()).head<3>().cast<float>();
+  KdTree tt(target), ts(source);
+  const auto ct = estimate_covariances(target, tt), cs = estimate_covariances(source, ts);
+  const GicpTarget tgt{&target, &tt, &ct};
+  const DriftingGicpResult d = gicp_drifting(source, cs, tau, tgt, Eigen::Matrix4d::Identity());
+  EXPECT_TRUE(d.converged) << d.reason;
+  const auto [deg, m] = difference(d.pose.mid, drift.mid);
+  EXPECT_LT(deg, 0.003);
+  EXPECT_LT(m, 0.001);
+  // The rotation rate does not depend on the centre the rate is taken about (the shift rate
+  // does: the per-point check below covers it).
+  EXPECT_LT((d.pose.rate - drift.rate).head<3>().norm(), 5e-5) << d.pose.rate.transpose();
+  // Each point's pose: within a millimetre of the drift everywhere; a rigid fit cannot
+  // follow it (centimetres off at the ends).
+  const GicpResult rigid = gicp(source, cs, tgt, Eigen::Matrix4d::Identity());
+  double worst = 0, worst_rigid = 0;
+  for (std::size_t i = 0; i < source.size(); i += 97) {
+    const Eigen::Vector4d p = source[i].cast<double>().homogeneous();
+    worst = std::max(worst, ((d.pose.at(tau[i]) - drift.at(tau[i])) * p).head<3>().norm());
+    worst_rigid = std::max(worst_rigid, ((rigid.T_target_source - drift.at(tau[i])) * p).head<3>().norm());
+  }
+  EXPECT_LT(worst, 0.001);
+  EXPECT_GT(worst_rigid, 0.01);
+}
+
 }  // namespace
 }  // namespace sscreg::fine
