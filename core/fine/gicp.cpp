@@ -21,6 +21,36 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
   return m;
 }
 
+// The SE(3) update of a perturbation (rotation vector, translation).
+Eigen::Matrix4d exp_se3(const Eigen::Matrix<double, 6, 1>& x) {
+  Eigen::Matrix4d U = Eigen::Matrix4d::Identity();
+  const Eigen::Vector3d w = x.head<3>();
+  if (w.norm() > 0) U.topLeftCorner<3, 3>() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+  U.topRightCorner<3, 1>() = x.tail<3>();
+  return U;
+}
+
+// Sums over the source points of f(i, acc), serially or in parallel with the same result:
+// fixed chunks, fixed join order, whatever the thread count.
+template <typename Acc, typename F>
+Acc sum_over_points(std::size_t n, bool parallel, F&& f) {
+  if (!parallel) {
+    Acc acc;
+    for (std::size_t i = 0; i < n; ++i) f(i, acc);
+    return acc;
+  }
+  return tbb::parallel_deterministic_reduce(
+      tbb::blocked_range<std::size_t>(0, n, 2048), Acc(),
+      [&](const tbb::blocked_range<std::size_t>& r, Acc acc) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) f(i, acc);
+        return acc;
+      },
+      [](Acc a, const Acc& b) {
+        a.join(b);
+        return a;
+      });
+}
+
 // Sums of one linearisation pass.
 struct Linearisation {
   Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
@@ -63,22 +93,8 @@ Linearisation linearise(const std::vector<Eigen::Vector3f>& src, const std::vect
                         const Eigen::Matrix4d& T, float max_sq, bool parallel) {
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
   const Eigen::Vector3d t = T.topRightCorner<3, 1>();
-  if (!parallel) {
-    Linearisation acc;
-    for (std::size_t i = 0; i < src.size(); ++i) linearise_point(i, src, src_cov, tgt, R, t, max_sq, acc);
-    return acc;
-  }
-  // Deterministic: fixed chunks, fixed join order, whatever the thread count.
-  return tbb::parallel_deterministic_reduce(
-      tbb::blocked_range<std::size_t>(0, src.size(), 2048), Linearisation(),
-      [&](const tbb::blocked_range<std::size_t>& r, Linearisation acc) {
-        for (std::size_t i = r.begin(); i < r.end(); ++i) linearise_point(i, src, src_cov, tgt, R, t, max_sq, acc);
-        return acc;
-      },
-      [](Linearisation a, const Linearisation& b) {
-        a.join(b);
-        return a;
-      });
+  return sum_over_points<Linearisation>(
+      src.size(), parallel, [&](std::size_t i, Linearisation& acc) { linearise_point(i, src, src_cov, tgt, R, t, max_sq, acc); });
 }
 
 }  // namespace
@@ -154,10 +170,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       break;
     }
     const Eigen::Vector3d w = delta.head<3>(), v = delta.tail<3>();
-    Eigen::Matrix4d U = Eigen::Matrix4d::Identity();
-    if (w.norm() > 0) U.topLeftCorner<3, 3>() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
-    U.topRightCorner<3, 1>() = v;
-    res.T_target_source = U * res.T_target_source;
+    res.T_target_source = exp_se3(delta) * res.T_target_source;
     if (w.norm() < opts.rotation_eps_rad && v.norm() < opts.translation_eps_m) {
       res.converged = true;
       res.reason = "update below tolerance";
@@ -176,14 +189,6 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
 }
 
 namespace {
-
-Eigen::Matrix4d exp_se3(const Eigen::Matrix<double, 6, 1>& x) {
-  Eigen::Matrix4d U = Eigen::Matrix4d::Identity();
-  const Eigen::Vector3d w = x.head<3>();
-  if (w.norm() > 0) U.topLeftCorner<3, 3>() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
-  U.topRightCorner<3, 1>() = x.tail<3>();
-  return U;
-}
 
 struct Linearisation12 {
   Eigen::Matrix<double, 12, 12> H = Eigen::Matrix<double, 12, 12>::Zero();
@@ -225,21 +230,9 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
 Linearisation12 linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                                    const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
                                    bool parallel) {
-  if (!parallel) {
-    Linearisation12 acc;
-    for (std::size_t i = 0; i < src.size(); ++i) linearise_drifting_point(i, src, src_cov, tau, tgt, pose, max_sq, acc);
-    return acc;
-  }
-  return tbb::parallel_deterministic_reduce(
-      tbb::blocked_range<std::size_t>(0, src.size(), 2048), Linearisation12(),
-      [&](const tbb::blocked_range<std::size_t>& r, Linearisation12 acc) {
-        for (std::size_t i = r.begin(); i < r.end(); ++i) linearise_drifting_point(i, src, src_cov, tau, tgt, pose, max_sq, acc);
-        return acc;
-      },
-      [](Linearisation12 a, const Linearisation12& b) {
-        a.join(b);
-        return a;
-      });
+  return sum_over_points<Linearisation12>(src.size(), parallel, [&](std::size_t i, Linearisation12& acc) {
+    linearise_drifting_point(i, src, src_cov, tau, tgt, pose, max_sq, acc);
+  });
 }
 
 }  // namespace

@@ -118,43 +118,37 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     res.seconds_gicp = since(t1);
     return res;
   }
-  // The drifting pose over the fragment's time span, then the one rigid transform that moves
-  // the fragment's points (each centroid weighted by its recorded points) closest to where
-  // the drifting pose puts them: the transform for the recorded points as a whole.
-  const auto [tmin, tmax] = std::minmax_element(times.begin(), times.end());
-  res.t_mid = 0.5 * (*tmin + *tmax);
-  res.half_duration_s = std::max(1e-3, 0.5 * (*tmax - *tmin));
-  auto tau_of = [&](std::size_t i) { return static_cast<float>((times[i] - res.t_mid) / res.half_duration_s); };
-  std::vector<float> tau(src_sel.size());
-  for (std::size_t k = 0; k < src_sel.size(); ++k) tau[k] = tau_of(opts.planar_only ? src_sel_index[k] : k);
   // From the rigid fit: the drifting one then only refines (started from `initial` its first
   // steps, far from the surfaces, can put the error into the rate).
   const GicpResult rigid = gicp(src_sel, cs, gt, initial, opts.gicp);
+  auto stay_rigid = [&](std::string why) {
+    res.gicp = rigid;
+    res.motion_note = std::move(why);
+    res.seconds_gicp = since(t1);
+    return res;
+  };
+  const auto [tmin, tmax] = std::minmax_element(times.begin(), times.end());
+  res.t_mid = 0.5 * (*tmin + *tmax);
+  res.half_duration_s = std::max(1e-3, 0.5 * (*tmax - *tmin));
   Eigen::Vector3d placed_centre = Eigen::Vector3d::Zero();
   for (const auto& p : src_sel) placed_centre += (rigid.T_target_source * p.cast<double>().homogeneous()).head<3>();
   placed_centre /= static_cast<double>(src_sel.size());
   res.translation_information_ratio = translation_information_ratio(rigid.hessian, placed_centre);
-  if (res.translation_information_ratio < opts.min_information_for_drift) {
-    res.gicp = rigid;
-    res.motion_note = fmt::format("translation information ratio {:.4f} below {:.4f}: the shift is barely constrained",
-                                  res.translation_information_ratio, opts.min_information_for_drift);
-    res.seconds_gicp = since(t1);
-    return res;
-  }
-  if (2.0 * res.half_duration_s > opts.max_drift_span_s) {
-    res.gicp = rigid;
-    res.motion_note = fmt::format("the fragment spans {:.0f} s, more than the {:.0f} s a single drift rate models",
-                                  2.0 * res.half_duration_s, opts.max_drift_span_s);
-    res.seconds_gicp = since(t1);
-    return res;
-  }
+  if (res.translation_information_ratio < opts.min_information_for_drift)
+    return stay_rigid(fmt::format("translation information ratio {:.4f} below {:.4f}: the shift is barely constrained",
+                                  res.translation_information_ratio, opts.min_information_for_drift));
+  if (2.0 * res.half_duration_s > opts.max_drift_span_s)
+    return stay_rigid(fmt::format("the fragment spans {:.0f} s, more than the {:.0f} s a single drift rate models",
+                                  2.0 * res.half_duration_s, opts.max_drift_span_s));
+  // The drifting pose over the fragment's time span, then the one rigid transform that moves
+  // the fragment's points (each centroid weighted by its recorded points) closest to where
+  // the drifting pose puts them: the transform for the recorded points as a whole.
+  auto tau_of = [&](std::size_t i) { return static_cast<float>((times[i] - res.t_mid) / res.half_duration_s); };
+  std::vector<float> tau(src_sel.size());
+  for (std::size_t k = 0; k < src_sel.size(); ++k) tau[k] = tau_of(opts.planar_only ? src_sel_index[k] : k);
   const DriftingGicpResult d = gicp_drifting(src_sel, cs, tau, gt, rigid.T_target_source, opts.gicp, opts.rate_prior);
-  if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12) {
-    res.gicp = rigid;
-    res.motion_note = "the drifting fit failed (" + d.reason + "): the rigid fit kept";
-    res.seconds_gicp = since(t1);
-    return res;
-  }
+  if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12)
+    return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
   Eigen::Matrix4d T;
   {
     double W = 0;
