@@ -15,6 +15,56 @@ namespace {
 double since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
+// A fragment at its working resolution: voxel centroids with their mean GPS time and the
+// number of recorded points each stands for.
+struct WorkingPoints {
+  std::vector<Eigen::Vector3f> xyz;
+  std::vector<double> times;
+  std::vector<std::uint32_t> counts;
+};
+
+WorkingPoints working_points(const std::vector<Eigen::Vector3f>& source, const std::vector<double>& times, double voxel_m) {
+  cloud::Cloud c;
+  c.resize(0, cloud::kGpsTime);
+  c.xyz = source;
+  c.gps_time = times;
+  preprocess::VoxelGridResult v = preprocess::voxel_downsample(c, {voxel_m, 1});
+  return {std::move(v.cloud.xyz), std::move(v.cloud.gps_time), std::move(v.count)};
+}
+
+// The one rigid transform that moves the working points, each weighted by its recorded points,
+// closest to where the drifting pose (tau = (t - t_mid) / half) puts them: the transform of a
+// drifting fragment's recorded points as a whole; `centroid`: their weighted centroid.
+Eigen::Matrix4d rigid_summary(const WorkingPoints& w, const DriftingPose& pose, double t_mid, double half,
+                              Eigen::Vector3d* centroid = nullptr) {
+  const auto& src = w.xyz;
+  double W = 0;
+  Eigen::Vector3d mp = Eigen::Vector3d::Zero(), mq = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> q(src.size());
+  for (std::size_t i = 0; i < src.size(); ++i) {
+    const Eigen::Vector3d p = src[i].cast<double>();
+    q[i] = (pose.at(static_cast<float>((w.times[i] - t_mid) / half)) * p.homogeneous()).head<3>();
+    const double wi = w.counts[i];
+    W += wi;
+    mp += wi * p;
+    mq += wi * q[i];
+  }
+  mp /= W;
+  mq /= W;
+  if (centroid) *centroid = mp;
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0; i < src.size(); ++i)
+    S.noalias() += static_cast<double>(w.counts[i]) * (q[i] - mq) * (src[i].cast<double>() - mp).transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
+  const Eigen::Matrix3d R = svd.matrixU() * D * svd.matrixV().transpose();
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = R;
+  T.topRightCorner<3, 1>() = mq - R * mp;
+  return T;
+}
+
 }  // namespace
 
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
@@ -27,21 +77,11 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   // placed by the initial pose.
   const bool drifting = opts.motion == PvGicpOptions::Motion::kLinear && source_times && source_times->size() == source.size() &&
                         !source.empty();
-  std::vector<Eigen::Vector3f> src;
-  std::vector<double> times;
-  std::vector<std::uint32_t> counts;
-  if (drifting) {
-    cloud::Cloud c;
-    c.resize(0, cloud::kGpsTime);
-    c.xyz = source;
-    c.gps_time = *source_times;
-    preprocess::VoxelGridResult v = preprocess::voxel_downsample(c, {opts.source_voxel_m, 1});
-    src = std::move(v.cloud.xyz);
-    times = std::move(v.cloud.gps_time);
-    counts = std::move(v.count);
-  } else {
-    src = preprocess::voxel_centroids(source, opts.source_voxel_m);
-  }
+  WorkingPoints work;
+  if (drifting) work = working_points(source, *source_times, opts.source_voxel_m);
+  else work.xyz = preprocess::voxel_centroids(source, opts.source_voxel_m);
+  const std::vector<Eigen::Vector3f>& src = work.xyz;
+  const std::vector<double>& times = work.times;
   const Eigen::Matrix3f R0 = initial.topLeftCorner<3, 3>().cast<float>();
   const Eigen::Vector3f t0v = initial.topRightCorner<3, 1>().cast<float>();
   std::vector<Eigen::Vector3f> placed(src.size());
@@ -149,33 +189,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   const DriftingGicpResult d = gicp_drifting(src_sel, cs, tau, gt, rigid.T_target_source, opts.gicp, opts.rate_prior);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
-  Eigen::Matrix4d T;
-  {
-    double W = 0;
-    Eigen::Vector3d mp = Eigen::Vector3d::Zero(), mq = Eigen::Vector3d::Zero();
-    std::vector<Eigen::Vector3d> q(src.size());
-    for (std::size_t i = 0; i < src.size(); ++i) {
-      const Eigen::Vector3d p = src[i].cast<double>();
-      q[i] = (d.pose.at(tau_of(i)) * p.homogeneous()).head<3>();
-      const double wi = counts[i];
-      W += wi;
-      mp += wi * p;
-      mq += wi * q[i];
-    }
-    mp /= W;
-    mq /= W;
-    res.drift_centre = mp;
-    Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
-    for (std::size_t i = 0; i < src.size(); ++i)
-      S.noalias() += static_cast<double>(counts[i]) * (q[i] - mq) * (src[i].cast<double>() - mp).transpose();
-    Eigen::JacobiSVD<Eigen::Matrix3d> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
-    if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
-    const Eigen::Matrix3d R = svd.matrixU() * D * svd.matrixV().transpose();
-    T.setIdentity();
-    T.topLeftCorner<3, 3>() = R;
-    T.topRightCorner<3, 1>() = mq - R * mp;
-  }
+  const Eigen::Matrix4d T = rigid_summary(work, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
   // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
   res.gicp = gicp_evaluate(src_sel, cs, gt, T, opts.gicp);
   res.gicp.iterations = rigid.iterations + d.iterations;
