@@ -22,6 +22,7 @@ struct RegisterArgs {
   double compare_fixed = 0;
   std::string output_format;  ///< "las", "laz" or "" (as the source)
   std::string motion = "linear";
+  std::string stops = "join";
   double rate_prior = fine::PvGicpOptions{}.rate_prior;
 };
 
@@ -36,6 +37,7 @@ int run_register(const RegisterArgs& a) {
   opts.compare_fixed_s = a.compare_fixed;
   opts.fine.motion = a.motion == "rigid" ? fine::PvGicpOptions::Motion::kRigid : fine::PvGicpOptions::Motion::kLinear;
   opts.fine.rate_prior = a.rate_prior;
+  if (a.stops == "off") opts.fragmenter.stationary_frame_m = 0.0;
   // A drive delivered as LAZ comes back as LAZ unless asked otherwise.
   opts.compress_cloud = a.output_format == "laz" ||
                         (a.output_format.empty() && io::format_from_extension(a.in.source) == io::Format::kLaz);
@@ -82,6 +84,12 @@ Command add_register(CLI::App& app) {
                   "linear: each fragment's pose drifts linearly in time while it is fitted, and its transform is the "
                   "best rigid one for the points so corrected (default); rigid: one pose per fragment (the paper)")
       ->check(CLI::IsMember({"linear", "rigid"}))
+      ->capture_default_str();
+  sub->add_option("--stops", a->stops,
+                  "join: a stop that would open a fragment joins the fragment before it, with the frame the platform "
+                  "moves off in (a stop too long for that is split between the two), so no fragment extrapolates its "
+                  "drift across a stop (default); off: frames as the paper fragments them")
+      ->check(CLI::IsMember({"join", "off"}))
       ->capture_default_str();
   sub->add_option("--drift-rate-prior", a->rate_prior,
                   "With --motion linear: ridge on the drift rate, relative to the mean diagonal of the pose's information")

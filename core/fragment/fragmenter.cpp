@@ -96,7 +96,38 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
 
   std::vector<Fragment> out;
   std::size_t f = 0;
+  auto stationary = [&](std::size_t g) { return by_time && length(g, g + 1) < opts.stationary_frame_m; };
   while (f < frames) {
+    if (!fixed && !out.empty() && opts.stationary_frame_m > 0 && stationary(f)) {
+      // A stop would open this fragment: its drift over the stop would be extrapolated from the
+      // moving part after it. The fragment before takes the stop and the frame the platform
+      // moves off in (its drift then has moving data on both sides of the stop) while it stays
+      // within max_stop_join_s; a longer stop is split in half between the two.
+      std::size_t run = 0;
+      while (f + run < frames && stationary(f + run)) ++run;
+      Fragment& prev = out.back();
+      std::size_t give = (run + 1) / 2;
+      std::string how = "the first half of the stop joined here, the rest opens the next fragment";
+      if (f + run < frames && k_of(f + run + 1) - prev.t_begin <= opts.max_stop_join_s + 1e-9) {
+        give = run + 1;
+        how = "the stop and the frame the platform moves off in joined here";
+      } else if (f + run >= frames) {
+        give = run;
+        how = "the stop ends the drive: joined here";
+      }
+      while (give > 0 && k_of(f + give) - prev.t_begin > opts.max_duration_s + 1e-9) --give;
+      if (give > 0) {
+        prev.log.push_back(fmt::format("stop: frames {}-{} moved less than {:.1f} m each; {} (frames {}-{})", f, f + run - 1,
+                                       opts.stationary_frame_m, how, f, f + give - 1));
+        prev.t_end = k_of(f + give);
+        prev.frames += static_cast<int>(give);
+        prev.trajectory_length_m += length(f, f + give);
+        prev.indices.insert(prev.indices.end(), order.begin() + static_cast<std::ptrdiff_t>(frame_start[f]),
+                            order.begin() + static_cast<std::ptrdiff_t>(frame_start[f + give]));
+        f += give;
+        if (f >= frames) break;
+      }
+    }
     Fragment frag;
     std::size_t end = f + 1;
     if (!fixed) {

@@ -22,6 +22,14 @@ struct FragmenterOptions {
   double fixed_s = 30.0;          ///< kFixed: fragment length, s (paper's comparison: 30 s)
   double min_length_m = 10.0;     ///< distance validation: trajectory per fragment at least this
   double max_duration_s = 60.0;   ///< SSC stops growing a fragment here
+  /// Stops. A frame along which the platform moved less than `stationary_frame_m` is
+  /// stationary (0: off, the paper's rule). Standing, a profiler scans one line over and over,
+  /// so a fragment that began with a stop would extrapolate its drift across the stop from the
+  /// moving part after it. Instead the fragment before takes the stop and the frame the
+  /// platform moves off in, while it stays within `max_stop_join_s`; a longer stop is split
+  /// in half between the fragments around it.
+  double stationary_frame_m = 1.0;
+  double max_stop_join_s = 30.0;
   SscOptions ssc;
 };
 

@@ -101,6 +101,67 @@ TEST(Fragmenter, DistanceValidationMergesTheFramesOfAStop) {
   EXPECT_TRUE(merged_at_stop);
 }
 
+// Distance travelled along the given trajectory in [t0, t1).
+double travelled(const io::Trajectory& traj, double t0, double t1) {
+  double len = 0;
+  for (std::size_t i = 1; i < traj.poses.size(); ++i)
+    if (traj.poses[i - 1].time_s >= t0 && traj.poses[i].time_s < t1)
+      len += (traj.poses[i].position - traj.poses[i - 1].position).head<2>().norm();
+  return len;
+}
+
+TEST(Fragmenter, AStopJoinsTheFragmentBeforeItWithTheFrameThePlatformMovesOffIn) {
+  const Drive& dr = drive();
+  const auto [s0, s1] = dr.d.stop_interval();
+  FragmenterOptions o;
+  o.ssc.min_seed_points = 0;  // accept every SSC: only the distance and stop rules shape fragments
+  o.ssc.min_seed_share = 0.0;
+  o.ssc.min_seed_area_m2 = 0.0;
+  o.ssc.max_mean_displacement = 10.0;
+  o.min_length_m = 1.0;  // nor does the distance validation absorb the stop
+  FragmenterOptions paper = o;
+  paper.stationary_frame_m = 0.0;
+  auto off = fragment_drive(dr.cloud, &dr.traj, paper);
+  auto on = fragment_drive(dr.cloud, &dr.traj, o);
+  ASSERT_TRUE(off.ok() && on.ok());
+  expect_partition(*on, dr.cloud.size());
+  // The paper's rule: a fragment opens with a stationary frame inside the stop (the distance
+  // validation then appends frames until the platform has moved 10 m).
+  auto opens_standing = [&](const Fragment& x) { return travelled(dr.traj, x.t_begin, x.t_begin + o.frame_s) < o.stationary_frame_m; };
+  bool paper_opens_in_stop = false;
+  for (std::size_t i = 1; i < off->size(); ++i) paper_opens_in_stop = paper_opens_in_stop || opens_standing((*off)[i]);
+  ASSERT_TRUE(paper_opens_in_stop) << "the tiny drive's stop must open a fragment under the paper's rule for this test";
+  // Joined: no fragment but the first opens standing; the one holding the stop has moving
+  // time on both sides of it, says so, and stays within max_stop_join_s.
+  bool joined = false;
+  for (std::size_t i = 0; i < on->size(); ++i) {
+    const Fragment& x = (*on)[i];
+    if (i > 0) {
+      EXPECT_FALSE(opens_standing(x)) << "fragment " << i << " opens with a stationary frame";
+    }
+    if (x.t_begin < s0 && x.t_end > s1) {
+      joined = true;
+      EXPECT_LE(x.t_end - x.t_begin, o.max_stop_join_s + 1e-6);
+      EXPECT_GT(travelled(dr.traj, x.t_begin, s0), 1.0) << "moving before the stop";
+      EXPECT_GT(travelled(dr.traj, s1, x.t_end), 1.0) << "moving after the stop";
+      ASSERT_FALSE(x.log.empty());
+      EXPECT_NE(x.log.back().find("stop:"), std::string::npos) << x.log.back();
+    }
+    EXPECT_GE(x.trajectory_length_m, o.min_length_m - 1e-9) << "distance validation still holds";
+  }
+  EXPECT_TRUE(joined);
+  // A stop too long to join is split in half between the fragments around it.
+  FragmenterOptions split = o;
+  split.max_stop_join_s = 0.0;
+  auto halves = fragment_drive(dr.cloud, &dr.traj, split);
+  ASSERT_TRUE(halves.ok());
+  expect_partition(*halves, dr.cloud.size());
+  bool split_logged = false;
+  for (const auto& x : *halves)
+    for (const auto& line : x.log) split_logged = split_logged || line.find("first half of the stop") != std::string::npos;
+  EXPECT_TRUE(split_logged);
+}
+
 TEST(Fragmenter, EstimatedTrajectoryAgreesWithTheGivenOne) {
   const Drive& dr = drive();
   auto with = fragment_drive(dr.cloud, &dr.traj);
