@@ -195,34 +195,84 @@ struct Linearisation12 {
   Eigen::Matrix<double, 12, 1> g = Eigen::Matrix<double, 12, 1>::Zero();
   double error = 0.0;
   std::size_t count = 0;
-  void join(const Linearisation12& o) {
-    H += o.H;
-    g += o.g;
+};
+
+// The sums of one drifting pass. A point's Jacobian is [J, tau J] (J that of a rigid left
+// perturbation about the centre), so H = [[A0, A1], [A1, A2]] and g = [b0; b1] with A_k the sum
+// of tau^k J^T W J and b_k of tau^k J^T W r: three 6x6 sums instead of one 12x12.
+struct DriftingSums {
+  Eigen::Matrix<double, 6, 6> A0 = Eigen::Matrix<double, 6, 6>::Zero(), A1 = A0, A2 = A0;
+  Eigen::Matrix<double, 6, 1> b0 = Eigen::Matrix<double, 6, 1>::Zero(), b1 = b0;
+  double error = 0.0;
+  std::size_t count = 0;
+  void join(const DriftingSums& o) {
+    A0 += o.A0;
+    A1 += o.A1;
+    A2 += o.A2;
+    b0 += o.b0;
+    b1 += o.b1;
     error += o.error;
     count += o.count;
   }
+  Linearisation12 assemble() const {
+    Linearisation12 l;
+    l.H << A0, A1, A1, A2;
+    l.g << b0, b1;
+    l.error = error;
+    l.count = count;
+    return l;
+  }
 };
 
-// The factor of eq. 2 with the point's pose Exp(tau rate) mid; the Jacobian of a left
-// perturbation (d_mid, d_rate) is [J, tau J] to first order.
+// The pose at tau, p -> c + Exp(tau w) (R_mid p + t_mid - c) + tau v (DriftingPose::at), with
+// the rotation by Rodrigues' formula: evaluated once per point and pass.
+struct PoseAtTau {
+  Eigen::Matrix3d R_mid;
+  Eigen::Vector3d t_mid_c, c, w, v;
+  explicit PoseAtTau(const DriftingPose& pose)
+      : R_mid(pose.mid.topLeftCorner<3, 3>()),
+        t_mid_c(pose.mid.topRightCorner<3, 1>() - pose.centre),
+        c(pose.centre),
+        w(pose.rate.head<3>()),
+        v(pose.rate.tail<3>()) {}
+  void at(double tau, const Eigen::Vector3d& p, Eigen::Matrix3d& R, Eigen::Vector3d& q) const {
+    const Eigen::Vector3d a = tau * w;
+    const double theta = a.norm();
+    Eigen::Matrix3d E = Eigen::Matrix3d::Identity();
+    if (theta > 0) {
+      const Eigen::Matrix3d K = skew(a / theta);
+      E += std::sin(theta) * K + (1.0 - std::cos(theta)) * K * K;
+    }
+    R = E * R_mid;
+    q = c + E * (R_mid * p + t_mid_c) + tau * v;
+  }
+};
+
+// The factor of eq. 2 with the point's pose at its tau; the Jacobian of a left perturbation
+// (d_mid, d_rate) is [J, tau J] to first order.
 void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
-                              const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
-                              Linearisation12& acc) {
-  const Eigen::Matrix4d T = pose.at(tau[i]);
-  const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
-  const Eigen::Vector3d p = R * src[i].cast<double>() + T.topRightCorner<3, 1>();
+                              const std::vector<float>& tau, const GicpTarget& tgt, const PoseAtTau& pose, float max_sq,
+                              DriftingSums& acc) {
+  const double ti = static_cast<double>(tau[i]);
+  Eigen::Matrix3d R;
+  Eigen::Vector3d p;
+  pose.at(ti, src[i].cast<double>(), R, p);
   std::uint32_t j = 0;
   float d2 = 0.0f;
   if (!tgt.tree->nearest(p.cast<float>(), max_sq, j, d2)) return;
   const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
   const Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
-  Eigen::Matrix<double, 3, 12> J;
-  J.block<3, 3>(0, 0) = skew(p - pose.centre);
-  J.block<3, 3>(0, 3) = -Eigen::Matrix3d::Identity();
-  J.block<3, 6>(0, 6) = static_cast<double>(tau[i]) * J.block<3, 6>(0, 0);
-  const Eigen::Matrix<double, 12, 3> JtW = J.transpose() * W;
-  acc.H.noalias() += JtW * J;
-  acc.g.noalias() += JtW * r;
+  Eigen::Matrix<double, 3, 6> J;
+  J.leftCols<3>() = skew(p - pose.c);
+  J.rightCols<3>() = -Eigen::Matrix3d::Identity();
+  const Eigen::Matrix<double, 6, 3> JtW = J.transpose() * W;
+  const Eigen::Matrix<double, 6, 6> A = JtW * J;
+  const Eigen::Matrix<double, 6, 1> b = JtW * r;
+  acc.A0 += A;
+  acc.A1 += ti * A;
+  acc.A2 += (ti * ti) * A;
+  acc.b0 += b;
+  acc.b1 += ti * b;
   acc.error += r.dot(W * r);
   ++acc.count;
 }
@@ -230,9 +280,11 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
 Linearisation12 linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                                    const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
                                    bool parallel) {
-  return sum_over_points<Linearisation12>(src.size(), parallel, [&](std::size_t i, Linearisation12& acc) {
-    linearise_drifting_point(i, src, src_cov, tau, tgt, pose, max_sq, acc);
-  });
+  const PoseAtTau at(pose);
+  return sum_over_points<DriftingSums>(src.size(), parallel, [&](std::size_t i, DriftingSums& acc) {
+                                          linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, acc);
+                                        })
+      .assemble();
 }
 
 }  // namespace
