@@ -47,6 +47,37 @@ nlohmann::json motion_json(const fine::PvGicpResult& r) {
           {"start_to_end_shift_m", 2.0 * at_centre.norm()}};
 }
 
+// The fragment's pose uncertainty: Cov = s^2 H^-1 with the a-posteriori variance factor
+// s^2 = cost / (N - 6) (our covariances are shape-only), moved from the job origin to the
+// fragment centroid (the translation then means "at the fragment"). Neighbouring residuals are
+// correlated, so this is a lower bound on the true uncertainty.
+struct Uncertainty {
+  Eigen::Matrix<double, 6, 6> cov = Eigen::Matrix<double, 6, 6>::Zero();
+  double weakest_std = 0.0;  ///< m, the largest translation standard deviation
+  Eigen::Vector3d weakest_dir = Eigen::Vector3d::Zero();
+};
+
+Uncertainty uncertainty_at(const fine::GicpResult& g, const Eigen::Vector3d& centroid) {
+  Uncertainty u;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(g.hessian);
+  const auto ev = es.eigenvalues();
+  if (g.correspondences > 6 && ev(5) > 0) {
+    Eigen::Matrix<double, 6, 6> Hinv = Eigen::Matrix<double, 6, 6>::Zero();
+    for (int e = 0; e < 6; ++e)
+      if (ev(e) > 1e-12 * ev(5)) Hinv += es.eigenvectors().col(e) * es.eigenvectors().col(e).transpose() / ev(e);
+    const double s2 = g.error / static_cast<double>(g.correspondences - 6);
+    Eigen::Matrix<double, 6, 6> J = Eigen::Matrix<double, 6, 6>::Identity();
+    Eigen::Matrix3d cx;
+    cx << 0, -centroid.z(), centroid.y(), centroid.z(), 0, -centroid.x(), -centroid.y(), centroid.x(), 0;
+    J.bottomLeftCorner<3, 3>() = -cx;
+    u.cov = J * (s2 * Hinv) * J.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ct(u.cov.bottomRightCorner<3, 3>());
+  u.weakest_std = std::sqrt(std::max(0.0, ct.eigenvalues()(2)));
+  u.weakest_dir = ct.eigenvectors().col(2);
+  return u;
+}
+
 nlohmann::json ssc_json(const fragment::Fragment& f) {
   nlohmann::json seeds = nlohmann::json::array();
   static const char* names[5] = {"+X", "-X", "+Y", "-Y", "+Z"};
@@ -300,14 +331,28 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   if (stop.stop_requested()) return cancelled;
 
   // 5. Status, transforms (failed fragments take their neighbours' blend), report.
+  std::vector<Eigen::Vector3d> centroids(frags.size(), Eigen::Vector3d::Zero());
+  std::vector<Uncertainty> uncertainty(frags.size());
   std::vector<bool> ok(frags.size());
   std::vector<std::string> reason(frags.size());
   for (std::size_t k = 0; k < frags.size(); ++k) {
+    for (auto i : frags[k].indices) centroids[k] += work.xyz[i].cast<double>();
+    if (!frags[k].indices.empty()) centroids[k] /= static_cast<double>(frags[k].indices.size());
     const auto& g = fine[k].gicp;
+    const auto& v = fine[k].voxels;
+    uncertainty[k] = uncertainty_at(g, centroids[k]);
+    const Eigen::Vector3d& d = uncertainty[k].weakest_dir;
     if (!coarse_failure[k].empty()) reason[k] = coarse_failure[k];
     else if (fine[k].source_points < 100) reason[k] = fmt::format("too few planar points ({})", fine[k].source_points);
+    else if (opts.fine.planar_only && v.voxels_planar < opts.min_planar_voxels)
+      reason[k] = fmt::format("too few planar voxels ({} of {} considered, need {})", v.voxels_planar, v.voxels_considered,
+                              opts.min_planar_voxels);
     else if (g.fitness < opts.min_fitness) reason[k] = fmt::format("fitness {:.2f} below {:.2f}", g.fitness, opts.min_fitness);
     else if (!g.T_target_source.allFinite()) reason[k] = "GICP diverged";
+    else if (uncertainty[k].weakest_std > opts.max_translation_std_m)
+      reason[k] = fmt::format("the shift is not determined: standard deviation {:.1f} mm along ({:.2f}, {:.2f}, {:.2f}) "
+                              "(a lower bound), above {:.1f} mm",
+                              1e3 * uncertainty[k].weakest_std, d.x(), d.y(), d.z(), 1e3 * opts.max_translation_std_m);
     ok[k] = reason[k].empty();
   }
   std::vector<Eigen::Matrix4d> T_abs(frags.size(), Eigen::Matrix4d::Identity());
@@ -336,20 +381,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
 
   // 5a. Drift: each correction at its fragment's centroid, along time and distance; and the
   // platform's path per fragment (0.5 s slice centroids) for the plan views.
-  std::vector<Eigen::Vector3d> centroids(frags.size(), Eigen::Vector3d::Zero());
   std::vector<nlohmann::json> paths(frags.size());
   std::vector<std::vector<Eigen::Vector3f>> path_local(frags.size());  // uncorrected, job frame
   std::vector<drift::FragmentPose> poses(frags.size());
   for (std::size_t k = 0; k < frags.size(); ++k) {
     std::map<long, std::pair<Eigen::Vector3d, std::size_t>> slices;
     for (auto i : frags[k].indices) {
-      centroids[k] += work.xyz[i].cast<double>();
       auto& sl = slices[static_cast<long>(std::floor(work.gps_time[i] / 0.5))];
       if (sl.second == 0) sl.first.setZero();
       sl.first += work.xyz[i].cast<double>();
       ++sl.second;
     }
-    if (!frags[k].indices.empty()) centroids[k] /= static_cast<double>(frags[k].indices.size());
     paths[k] = nlohmann::json::array();
     for (const auto& [key, sl] : slices) {
       const Eigen::Vector3d c = sl.first / static_cast<double>(sl.second);
@@ -458,26 +500,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     nlohmann::json degenerate = nlohmann::json::array();
     for (int e = 0; e < 6; ++e)
       if (ev(5) > 0 && ev(e) / ev(5) < 1e-3) degenerate.push_back(e);
-    // Uncertainty: Cov = s^2 H^-1 with the a-posteriori variance factor s^2 = cost / (N - 6)
-    // (our covariances are shape-only), moved from the job origin to the fragment centroid
-    // (the translation then means "at the fragment"). Neighbouring residuals are correlated,
-    // so this is a lower bound on the true uncertainty.
-    const Eigen::Vector3d& centroid = centroids[k];
-    Eigen::Matrix<double, 6, 6> cov = Eigen::Matrix<double, 6, 6>::Zero();
-    if (r.gicp.correspondences > 6 && ev(5) > 0) {
-      Eigen::Matrix<double, 6, 6> Hinv = Eigen::Matrix<double, 6, 6>::Zero();
-      for (int e = 0; e < 6; ++e)
-        if (ev(e) > 1e-12 * ev(5)) Hinv += es.eigenvectors().col(e) * es.eigenvectors().col(e).transpose() / ev(e);
-      const double s2 = r.gicp.error / static_cast<double>(r.gicp.correspondences - 6);
-      Eigen::Matrix<double, 6, 6> J = Eigen::Matrix<double, 6, 6>::Identity();
-      Eigen::Matrix3d cx;
-      cx << 0, -centroid.z(), centroid.y(), centroid.z(), 0, -centroid.x(), -centroid.y(), centroid.x(), 0;
-      J.bottomLeftCorner<3, 3>() = -cx;
-      cov = J * (s2 * Hinv) * J.transpose();
-    }
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ct(cov.bottomRightCorner<3, 3>());
-    const double weakest_std = std::sqrt(std::max(0.0, ct.eigenvalues()(2)));
-    const Eigen::Vector3d weakest_std_dir = ct.eigenvectors().col(2);
+    const Uncertainty& un = uncertainty[k];
+    const Eigen::Matrix<double, 6, 6>& cov = un.cov;
+    const double weakest_std = un.weakest_std;
+    const Eigen::Vector3d& weakest_std_dir = un.weakest_dir;
     std::vector<double> cov_rm(36);
     for (int a = 0; a < 6; ++a)
       for (int b = 0; b < 6; ++b) cov_rm[static_cast<std::size_t>(6 * a + b)] = cov(a, b);

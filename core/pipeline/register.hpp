@@ -58,6 +58,13 @@ struct RegisterOptions {
   bool geometric_filter = false;
   preprocess::StaticFilterOptions static_filter;
   double min_fitness = 0.3;  ///< below: the fragment failed
+  /// Fewer planar voxels than this (1 m voxels: about as many m2 of planar surface seen by both
+  /// clouds): the fragment failed, too little to register on (PV-GICP only).
+  std::size_t min_planar_voxels = 100;
+  /// The fragment's weakest translation standard deviation (the report's uncertainty, a lower
+  /// bound) above this: failed, its shift is not determined (a park without facades; SSC
+  /// fragments stay below 2 mm on the simulator, fixed 10 s ones in the park reach 10 mm).
+  double max_translation_std_m = 0.005;
   /// A fragment whose translation information (rotation marginalised) has min/max eigenvalue
   /// below this is flagged `weak_translation` (e.g. a park: nothing constrains across the street).
   double weak_translation_ratio = 0.003;  ///< the same as fine.min_information_for_drift

@@ -204,6 +204,67 @@ TEST(Register, QualityAgreesWithTheTruthAndFlagsAnUnregisteredFragment) {
   EXPECT_GT(q["mean_abs_m"].get<double>(), 3 * f0["quality"]["mean_abs_m"].get<double>());
 }
 
+TEST(Register, FragmentsWithTooLittleToRegisterOnAreFailedWithTheirReason) {
+  // The tiny drive with a long park (no facades) cut into fixed 10 s fragments: some hold
+  // mostly park (the paper's case against fixed intervals).
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("tiny", 7);
+  cfg.park_from = 0.2;
+  cfg.park_to = 0.8;
+  ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
+  auto run = [&](const std::string& out, std::size_t min_planar_voxels, double max_std_m) {
+    pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path(out), {}};
+    pipeline::RegisterOptions opts;
+    EXPECT_TRUE(pipeline::apply_job_flags("fixed:10", "auto", false, opts).ok());
+    opts.min_planar_voxels = min_planar_voxels;
+    opts.max_translation_std_m = max_std_m;
+    opts.quality = false;
+    opts.write_cloud = false;
+    return pipeline::register_drive(in, opts);
+  };
+  const pipeline::RegisterOptions defaults;
+  auto unchecked = run("unchecked", 0, 1e9);
+  auto checked = run("checked", defaults.min_planar_voxels, defaults.max_translation_std_m);
+  ASSERT_TRUE(checked.ok() && unchecked.ok()) << checked.status().to_string();
+  auto ev = sim::evaluate_report(sim_dir, *unchecked);
+  ASSERT_TRUE(ev.ok());
+  const auto& fu = (*unchecked)["fragments"];
+  const auto& fc = (*checked)["fragments"];
+  ASSERT_EQ(fu.size(), fc.size());
+  std::size_t flagged = 0;
+  for (std::size_t k = 0; k < fc.size(); ++k) {
+    EXPECT_EQ(fu[k]["status"], "ok") << "nothing else fails here";
+    const bool few = fu[k]["fine"]["planar_voxels"].get<std::size_t>() < defaults.min_planar_voxels;
+    EXPECT_EQ(fc[k]["status"] == "failed", few) << "fragment " << k;
+    if (!few) continue;
+    ++flagged;
+    const std::string why = fc[k]["reason"];
+    EXPECT_NE(why.find("too few planar voxels"), std::string::npos) << why;
+    EXPECT_NE(why.find("interpolated from the neighbouring fragments"), std::string::npos) << why;
+    EXPECT_GT((*ev)["fragments"][k]["excess_m"].get<double>(), 0.01) << "left to itself fragment " << k << " is far off";
+  }
+  EXPECT_GE(flagged, 1u) << "a park fragment is flagged";
+  EXPECT_LT(flagged, fc.size()) << "fragments with facades are not";
+
+  // The shift criterion: a fragment whose weakest translation standard deviation (the report's
+  // uncertainty) exceeds the limit is failed and says so, the others are not.
+  const double limit = 0.002;
+  auto strict = run("strict", 0, limit);
+  ASSERT_TRUE(strict.ok());
+  std::size_t undetermined = 0;
+  for (std::size_t k = 0; k < fc.size(); ++k) {
+    const auto& f = (*strict)["fragments"][k];
+    const bool over = f["fine"]["uncertainty"]["weakest_translation_std_m"].get<double>() > limit;
+    EXPECT_EQ(f["status"] == "failed", over) << "fragment " << k;
+    if (!over) continue;
+    ++undetermined;
+    EXPECT_NE(f["reason"].get<std::string>().find("the shift is not determined"), std::string::npos) << f["reason"];
+  }
+  EXPECT_GE(undetermined, 1u);
+  EXPECT_LT(undetermined, fc.size());
+}
+
 TEST(Register, SmoothCorrectionHasNoStepsAtFragmentBoundaries) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
