@@ -175,6 +175,18 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
     }
     f = end;
   }
+  // Fixed intervals: a last interval shorter than half the others (the drive's end) joins the
+  // one before rather than stand as a fragment of a second or two.
+  if (fixed && out.size() >= 2 && out.back().t_end - out.back().t_begin < 0.5 * frame) {
+    Fragment tail = std::move(out.back());
+    out.pop_back();
+    Fragment& prev = out.back();
+    prev.log.push_back(fmt::format("tail [{:.1f}, {:.1f}) shorter than half an interval: merged here", tail.t_begin, tail.t_end));
+    prev.t_end = tail.t_end;
+    prev.frames += tail.frames;
+    prev.trajectory_length_m += tail.trajectory_length_m;
+    prev.indices.insert(prev.indices.end(), tail.indices.begin(), tail.indices.end());
+  }
   return out;
 }
 

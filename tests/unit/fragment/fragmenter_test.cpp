@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <numeric>
 
 #include "core/fragment/fragmenter.hpp"
@@ -183,6 +184,23 @@ TEST(Fragmenter, FixedIntervalsAndDistanceFrames) {
   ASSERT_TRUE(f.ok());
   expect_partition(*f, dr.cloud.size());
   for (std::size_t i = 0; i + 1 < f->size(); ++i) EXPECT_NEAR((*f)[i].t_end - (*f)[i].t_begin, 30.0, 1e-6);
+  // The drive's end: a last interval of at least half the length, else merged into the one before.
+  const double last = f->back().t_end - f->back().t_begin;
+  EXPECT_GE(last, 15.0);
+  EXPECT_LT(last, 45.0 + 1e-6);
+  FragmenterOptions odd = fixed;  // an interval that leaves a short tail on this drive
+  const auto [tmin, tmax] = std::minmax_element(dr.cloud.gps_time.begin(), dr.cloud.gps_time.end());
+  const double span = *tmax - *tmin;
+  odd.fixed_s = span / 3.9;  // three intervals and a tail of 0.9 of one (kept), then ...
+  auto g3 = fragment_drive(dr.cloud, &dr.traj, odd);
+  ASSERT_TRUE(g3.ok());
+  EXPECT_EQ(g3->size(), 4u) << "a tail of 0.9 intervals stands";
+  odd.fixed_s = span / 3.2;  // ... a tail of 0.2 of one (merged)
+  auto g2 = fragment_drive(dr.cloud, &dr.traj, odd);
+  ASSERT_TRUE(g2.ok());
+  expect_partition(*g2, dr.cloud.size());
+  ASSERT_EQ(g2->size(), 3u) << "a tail of 0.2 intervals joins the one before";
+  EXPECT_NE(g2->back().log.back().find("shorter than half an interval"), std::string::npos);
   EXPECT_FALSE((*f)[0].ssc_accepted) << "fixed intervals are not checked";
   // Without GPS time: 10 m frames along the main axis.
   cloud::Cloud no_time = dr.cloud;
