@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include <Eigen/SVD>
 #include <fmt/format.h>
+#include <tbb/parallel_sort.h>
 
 #include "core/cloud/cloud.hpp"
 #include "core/preprocess/voxel_grid.hpp"
@@ -23,12 +25,43 @@ struct WorkingPoints {
   std::vector<std::uint32_t> counts;
 };
 
-WorkingPoints working_points(const std::vector<Eigen::Vector3f>& source, const std::vector<double>& times, double voxel_m) {
+// The working points, and (slice_s > 0) the same points cut per voxel and time slice (each with
+// its voxel in `slice_voxel`): a stop's voxels then keep their times instead of one mean.
+WorkingPoints working_points(const std::vector<Eigen::Vector3f>& source, const std::vector<double>& times, double voxel_m,
+                             double slice_s = 0.0, WorkingPoints* sliced = nullptr,
+                             std::vector<std::uint32_t>* slice_voxel = nullptr) {
   cloud::Cloud c;
   c.resize(0, cloud::kGpsTime);
   c.xyz = source;
   c.gps_time = times;
-  preprocess::VoxelGridResult v = preprocess::voxel_downsample(c, {voxel_m, 1});
+  const bool slicing = slice_s > 0 && sliced && slice_voxel;
+  preprocess::VoxelGridResult v = preprocess::voxel_downsample(c, {voxel_m, 1, slicing});
+  if (slicing) {
+    // (voxel, slice) per point, sorted: each run of equal keys is one sliced point.
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> key(source.size());
+    for (std::size_t i = 0; i < source.size(); ++i)
+      key[i] = {(static_cast<std::uint64_t>(v.voxel_of[i]) << 24) |
+                    (static_cast<std::uint64_t>(std::floor(times[i] / slice_s)) & ((1u << 24) - 1)),
+                static_cast<std::uint32_t>(i)};
+    tbb::parallel_sort(key.begin(), key.end());
+    *sliced = {};
+    slice_voxel->clear();
+    for (std::size_t a = 0; a < key.size();) {
+      std::size_t b = a;
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      double ts = 0.0;
+      for (; b < key.size() && key[b].first == key[a].first; ++b) {
+        sum += source[key[b].second].cast<double>();
+        ts += times[key[b].second];
+      }
+      const double n = static_cast<double>(b - a);
+      sliced->xyz.push_back((sum / n).cast<float>());
+      sliced->times.push_back(ts / n);
+      sliced->counts.push_back(static_cast<std::uint32_t>(b - a));
+      slice_voxel->push_back(static_cast<std::uint32_t>(key[a].first >> 24));
+      a = b;
+    }
+  }
   return {std::move(v.cloud.xyz), std::move(v.cloud.gps_time), std::move(v.count)};
 }
 
@@ -78,7 +111,10 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   const bool drifting = opts.motion == PvGicpOptions::Motion::kLinear && source_times && source_times->size() == source.size() &&
                         !source.empty();
   WorkingPoints work;
-  if (drifting) work = working_points(source, *source_times, opts.source_voxel_m);
+  const double slice_s = opts.drift_time_slice_s;
+  WorkingPoints sliced;
+  std::vector<std::uint32_t> slice_voxel;
+  if (drifting) work = working_points(source, *source_times, opts.source_voxel_m, slice_s, &sliced, &slice_voxel);
   else work.xyz = preprocess::voxel_centroids(source, opts.source_voxel_m);
   const std::vector<Eigen::Vector3f>& src = work.xyz;
   const std::vector<double>& times = work.times;
@@ -180,16 +216,29 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   if (2.0 * res.half_duration_s > opts.max_drift_span_s)
     return stay_rigid(fmt::format("the fragment spans {:.0f} s, more than the {:.0f} s a single drift rate models",
                                   2.0 * res.half_duration_s, opts.max_drift_span_s));
-  // The drifting pose over the fragment's time span, then the one rigid transform that moves
-  // the fragment's points (each centroid weighted by its recorded points) closest to where
-  // the drifting pose puts them: the transform for the recorded points as a whole.
-  auto tau_of = [&](std::size_t i) { return static_cast<float>((times[i] - res.t_mid) / res.half_duration_s); };
-  std::vector<float> tau(src_sel.size());
-  for (std::size_t k = 0; k < src_sel.size(); ++k) tau[k] = tau_of(opts.planar_only ? src_sel_index[k] : k);
-  const DriftingGicpResult d = gicp_drifting(src_sel, cs, tau, gt, rigid.T_target_source, opts.gicp, opts.rate_prior);
+  // The drifting pose over the fragment's time span (fitted on the time-sliced points of the
+  // selected voxels, each with its voxel's covariance; on the voxels themselves when not
+  // slicing), then the one rigid transform that moves the fragment's points (each weighted by
+  // its recorded points) closest to where the drifting pose puts them: the transform for the
+  // recorded points as a whole.
+  std::vector<int> sel_pos(src.size(), -1);
+  for (std::size_t k = 0; k < src_sel.size(); ++k) sel_pos[opts.planar_only ? src_sel_index[k] : k] = static_cast<int>(k);
+  const bool slicing = slice_s > 0;
+  const WorkingPoints& fit_points = slicing ? sliced : work;
+  std::vector<Eigen::Vector3f> dp;
+  std::vector<Eigen::Matrix3f> dc;
+  std::vector<float> tau;
+  for (std::size_t m = 0; m < fit_points.xyz.size(); ++m) {
+    const int k = sel_pos[slicing ? slice_voxel[m] : m];
+    if (k < 0) continue;
+    dp.push_back(fit_points.xyz[m]);
+    dc.push_back(cs[static_cast<std::size_t>(k)]);
+    tau.push_back(static_cast<float>((fit_points.times[m] - res.t_mid) / res.half_duration_s));
+  }
+  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, gt, rigid.T_target_source, opts.gicp, opts.rate_prior);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
-  const Eigen::Matrix4d T = rigid_summary(work, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
+  const Eigen::Matrix4d T = rigid_summary(fit_points, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
   // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
   res.gicp = gicp_evaluate(src_sel, cs, gt, T, opts.gicp);
   res.gicp.iterations = rigid.iterations + d.iterations;

@@ -32,6 +32,11 @@ struct PvGicpOptions {
   /// information ratio at its centroid below this; the report's `weak_translation`): a rate
   /// there follows the reference's sampling rather than the drift.
   double min_information_for_drift = 0.003;
+  /// The drifting fit and the fragment's summary use the working points cut per voxel and
+  /// time slice of this many seconds (0: one point per voxel): where the platform stands, a
+  /// voxel is scanned for many seconds, and merging those points into one at their mean time
+  /// would hide the drift over the stop.
+  double drift_time_slice_s = 2.0;
   PlanarVoxelOptions voxels;
   CovarianceOptions covariance;
   GicpOptions gicp;

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <random>
 
 #include <Eigen/Geometry>
 
@@ -76,6 +77,63 @@ TEST(PvGicp, TheLinearMotionModelComesCloserToTheFloorThanARigidFit) {
   EXPECT_LT(e_linear, 0.002);
   // Without times the model falls back to rigid.
   EXPECT_FALSE(pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity()).drifting);
+}
+
+// A scanner standing for 19 s in a street corner while its pose drifts: the same spots are
+// recorded once a second, each time displaced by the drift of that second. One point per voxel
+// merges a spot's recordings at their mean time and hides the drift; cut per 2 s slice, the
+// drifting fit follows it.
+TEST(PvGicp, TimeSlicesLetTheDriftingFitFollowTheDriftAcrossAStop) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 10.0f), h(0.0f, 6.0f);
+  std::normal_distribution<float> noise(0.0f, 0.002f);
+  auto spot = [&](int i) -> Eigen::Vector3f {  // ground, a facade, a cross facade
+    switch (i % 3) {
+      case 0: return {u(rng), u(rng), noise(rng)};
+      case 1: return {u(rng), 8.0f + noise(rng), h(rng)};
+      default: return {9.0f + noise(rng), 0.8f * u(rng), h(rng)};
+    }
+  };
+  std::vector<Eigen::Vector3f> target, spots;
+  for (int i = 0; i < 90000; ++i) target.push_back(spot(i));
+  for (int i = 0; i < 6000; ++i) spots.push_back(spot(i));
+  KdTree tree(target);
+  const auto tn = estimate_normals(target, tree);
+  DriftingPose truth;  // recorded -> true at tau = (t - 9.5) / 9.5
+  truth.centre = Eigen::Vector3d(5, 5, 2);
+  truth.rate << 0.0002, -0.0001, 0.0004, 0.004, -0.006, 0.002;
+  std::vector<Eigen::Vector3f> recorded;
+  std::vector<double> times;
+  for (int k = 0; k < 20; ++k) {
+    const double t = 1000.0 + k, tau = (t - 1009.5) / 9.5;
+    const Eigen::Matrix4d inv = truth.at(tau).inverse();
+    for (const auto& p : spots) {
+      recorded.push_back((inv * p.cast<double>().homogeneous()).head<3>().cast<float>());
+      times.push_back(t);
+    }
+  }
+  auto end_error = [&](const PvGicpResult& r) {  // worst over the spots at the two ends, m
+    double worst = 0;
+    for (double t : {1000.0, 1019.0}) {
+      const double tau_fit = (t - r.t_mid) / r.half_duration_s, tau_true = (t - 1009.5) / 9.5;
+      for (std::size_t i = 0; i < spots.size(); i += 50) {
+        const Eigen::Vector4d p = (truth.at(tau_true).inverse() * spots[i].cast<double>().homogeneous());
+        worst = std::max(worst, ((r.drift.at(tau_fit) * p).head<3>() - spots[i].cast<double>()).norm());
+      }
+    }
+    return worst;
+  };
+  PvGicpOptions merged;
+  merged.drift_time_slice_s = 0.0;
+  const PvGicpResult one = pv_gicp(recorded, target, tn, Eigen::Matrix4d::Identity(), merged, nullptr, &times);
+  const PvGicpResult sliced = pv_gicp(recorded, target, tn, Eigen::Matrix4d::Identity(), {}, nullptr, &times);
+  ASSERT_TRUE(one.drifting && sliced.drifting) << one.motion_note << sliced.motion_note;
+  std::printf("worst error at the ends: one point per voxel %.2f mm, 2 s slices %.2f mm\n", 1e3 * end_error(one),
+              1e3 * end_error(sliced));
+  // The drift moves the ends by about 8 mm; sliced, the fit follows it to within 2 mm, and at
+  // least half again better than one point per voxel.
+  EXPECT_LT(end_error(sliced), 0.002);
+  EXPECT_LT(end_error(sliced), 0.6 * end_error(one));
 }
 
 }  // namespace
