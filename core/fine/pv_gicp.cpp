@@ -37,11 +37,13 @@ WorkingPoints working_points(const std::vector<Eigen::Vector3f>& source, const s
   const bool slicing = slice_s > 0 && sliced && slice_voxel;
   preprocess::VoxelGridResult v = preprocess::voxel_downsample(c, {voxel_m, 1, slicing});
   if (slicing) {
-    // (voxel, slice) per point, sorted: each run of equal keys is one sliced point.
+    // (voxel, slice) per point, sorted: each run of equal keys is one sliced point. The slice
+    // index (two's complement for negative times: adjusted GPS time before 2011) wraps every
+    // 2^24 slices, far beyond a fragment.
     std::vector<std::pair<std::uint64_t, std::uint32_t>> key(source.size());
     for (std::size_t i = 0; i < source.size(); ++i)
       key[i] = {(static_cast<std::uint64_t>(v.voxel_of[i]) << 24) |
-                    (static_cast<std::uint64_t>(std::floor(times[i] / slice_s)) & ((1u << 24) - 1)),
+                    (static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(times[i] / slice_s))) & ((1u << 24) - 1)),
                 static_cast<std::uint32_t>(i)};
     tbb::parallel_sort(key.begin(), key.end());
     *sliced = {};

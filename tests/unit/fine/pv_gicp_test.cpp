@@ -134,6 +134,13 @@ TEST(PvGicp, TimeSlicesLetTheDriftingFitFollowTheDriftAcrossAStop) {
   // least half again better than one point per voxel.
   EXPECT_LT(end_error(sliced), 0.002);
   EXPECT_LT(end_error(sliced), 0.6 * end_error(one));
+  // Negative times (adjusted GPS time before 2011) slice the same way.
+  std::vector<double> before_2011(times);
+  for (auto& t : before_2011) t -= 1e6;
+  const PvGicpResult neg = pv_gicp(recorded, target, tn, Eigen::Matrix4d::Identity(), {}, nullptr, &before_2011);
+  ASSERT_TRUE(neg.drifting);
+  EXPECT_NEAR(neg.t_mid, sliced.t_mid - 1e6, 1e-6);
+  EXPECT_LT((neg.gicp.T_target_source - sliced.gicp.T_target_source).norm(), 1e-9);
 }
 
 }  // namespace
