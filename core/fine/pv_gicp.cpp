@@ -230,12 +230,12 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   std::vector<Eigen::Vector3f> dp;
   std::vector<Eigen::Matrix3f> dc;
   std::vector<float> tau;
-  for (std::size_t m = 0; m < fit_points.xyz.size(); ++m) {
-    const int k = sel_pos[slicing ? slice_voxel[m] : m];
+  for (std::size_t q = 0; q < fit_points.xyz.size(); ++q) {
+    const int k = sel_pos[slicing ? slice_voxel[q] : q];
     if (k < 0) continue;
-    dp.push_back(fit_points.xyz[m]);
+    dp.push_back(fit_points.xyz[q]);
     dc.push_back(cs[static_cast<std::size_t>(k)]);
-    tau.push_back(static_cast<float>((fit_points.times[m] - res.t_mid) / res.half_duration_s));
+    tau.push_back(static_cast<float>((fit_points.times[q] - res.t_mid) / res.half_duration_s));
   }
   const DriftingGicpResult d = gicp_drifting(dp, dc, tau, gt, rigid.T_target_source, opts.gicp, opts.rate_prior);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12)

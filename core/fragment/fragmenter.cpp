@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include <Eigen/Eigenvalues>
 #include <fmt/format.h>
@@ -29,6 +30,15 @@ class Path {
  private:
   std::vector<std::pair<double, Eigen::Vector3d>> samples_;
 };
+
+// `next` (the frames right after `prev`) becomes part of `prev`; `why` goes to its log.
+void merge_into(Fragment& prev, const Fragment& next, std::string why) {
+  prev.log.push_back(std::move(why));
+  prev.t_end = next.t_end;
+  prev.frames += next.frames;
+  prev.trajectory_length_m += next.trajectory_length_m;
+  prev.indices.insert(prev.indices.end(), next.indices.begin(), next.indices.end());
+}
 
 }  // namespace
 
@@ -117,13 +127,15 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
       }
       while (give > 0 && k_of(f + give) - prev.t_begin > opts.max_duration_s + 1e-9) --give;
       if (give > 0) {
-        prev.log.push_back(fmt::format("stop: frames {}-{} moved less than {:.1f} m each; {} (frames {}-{})", f, f + run - 1,
-                                       opts.stationary_frame_m, how, f, f + give - 1));
-        prev.t_end = k_of(f + give);
-        prev.frames += static_cast<int>(give);
-        prev.trajectory_length_m += length(f, f + give);
-        prev.indices.insert(prev.indices.end(), order.begin() + static_cast<std::ptrdiff_t>(frame_start[f]),
+        Fragment stop;
+        stop.t_end = k_of(f + give);
+        stop.frames = static_cast<int>(give);
+        stop.trajectory_length_m = length(f, f + give);
+        stop.indices.assign(order.begin() + static_cast<std::ptrdiff_t>(frame_start[f]),
                             order.begin() + static_cast<std::ptrdiff_t>(frame_start[f + give]));
+        merge_into(prev, stop,
+                   fmt::format("stop: frames {}-{} moved less than {:.1f} m each; {} (frames {}-{})", f, f + run - 1,
+                               opts.stationary_frame_m, how, f, f + give - 1));
         f += give;
         if (f >= frames) break;
       }
@@ -163,13 +175,9 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
     // The drive's tail that cannot pass on its own (no frames left) joins the previous fragment.
     const bool tail = !fixed && !frag.ssc_accepted && end >= frames && !out.empty() && out.back().ssc_accepted;
     if (tail) {
-      Fragment& prev = out.back();
-      prev.log.push_back(fmt::format("tail [{:.1f}, {:.1f}) failed SSC with no frames left ({}): merged here",
-                                     frag.t_begin, frag.t_end, frag.ssc.reason));
-      prev.t_end = frag.t_end;
-      prev.frames += frag.frames;
-      prev.trajectory_length_m += frag.trajectory_length_m;
-      prev.indices.insert(prev.indices.end(), frag.indices.begin(), frag.indices.end());
+      merge_into(out.back(), frag,
+                 fmt::format("tail [{:.1f}, {:.1f}) failed SSC with no frames left ({}): merged here", frag.t_begin,
+                             frag.t_end, frag.ssc.reason));
     } else {
       out.push_back(std::move(frag));
     }
@@ -178,14 +186,10 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
   // Fixed intervals: a last interval shorter than half the others (the drive's end) joins the
   // one before rather than stand as a fragment of a second or two.
   if (fixed && out.size() >= 2 && out.back().t_end - out.back().t_begin < 0.5 * frame) {
-    Fragment tail = std::move(out.back());
+    const Fragment tail = std::move(out.back());
     out.pop_back();
-    Fragment& prev = out.back();
-    prev.log.push_back(fmt::format("tail [{:.1f}, {:.1f}) shorter than half an interval: merged here", tail.t_begin, tail.t_end));
-    prev.t_end = tail.t_end;
-    prev.frames += tail.frames;
-    prev.trajectory_length_m += tail.trajectory_length_m;
-    prev.indices.insert(prev.indices.end(), tail.indices.begin(), tail.indices.end());
+    merge_into(out.back(), tail,
+               fmt::format("tail [{:.1f}, {:.1f}) shorter than half an interval: merged here", tail.t_begin, tail.t_end));
   }
   return out;
 }
