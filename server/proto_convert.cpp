@@ -14,6 +14,8 @@ void to_proto(const JobRecord& j, v1::Job& out) {
     out.mutable_options()->set_coarse(o.value("coarse", ""));
     out.mutable_options()->set_plain_gicp(o.value("plain_gicp", false));
     out.mutable_options()->set_compress_output(o.value("compress_output", false));
+    out.mutable_options()->set_motion(o.value("motion", ""));
+    out.mutable_options()->set_stops(o.value("stops", ""));
   }
   out.mutable_options()->set_priority(j.priority);
   out.set_stage(j.stage);
@@ -36,7 +38,9 @@ std::string options_json(const v1::JobOptions& o) {
   return nlohmann::json{{"fragmentation", o.fragmentation()},
                         {"coarse", o.coarse()},
                         {"plain_gicp", o.plain_gicp()},
-                        {"compress_output", o.compress_output()}}
+                        {"compress_output", o.compress_output()},
+                        {"motion", o.motion()},
+                        {"stops", o.stops()}}
       .dump();
 }
 

@@ -100,7 +100,9 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   Status take_spec(const v1::JobSpec& s) {
     spec_ = s;
     pipeline::RegisterOptions probe;
-    if (Status st = pipeline::apply_job_flags(s.options().fragmentation(), s.options().coarse(), s.options().plain_gicp(), probe); !st.ok())
+    if (Status st = pipeline::apply_job_flags({s.options().fragmentation(), s.options().coarse(), s.options().plain_gicp(),
+                                                   s.options().motion(), s.options().stops()},
+                                                  probe); !st.ok())
       return invalid_argument("JobSpec.options: {}", st.message());
     if (!v1::FileFormat_IsValid(s.format())) return invalid_argument("JobSpec.format: unknown value {}", static_cast<int>(s.format()));
     if (s.sha256().size() != 64 || s.sha256().find_first_not_of("0123456789abcdef") != std::string::npos)

@@ -28,16 +28,14 @@ struct RegisterArgs {
 
 int run_register(const RegisterArgs& a) {
   pipeline::RegisterOptions opts;
-  if (const Status st = pipeline::apply_job_flags(a.fragmentation, a.coarse, a.plain_gicp, opts); !st.ok()) {
+  if (const Status st = pipeline::apply_job_flags({a.fragmentation, a.coarse, a.plain_gicp, a.motion, a.stops}, opts); !st.ok()) {
     print_error("--" + st.message());
     return kUsage;
   }
   opts.geometric_filter = a.static_filter;
   opts.apply = a.apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
   opts.compare_fixed_s = a.compare_fixed;
-  opts.fine.motion = a.motion == "rigid" ? fine::PvGicpOptions::Motion::kRigid : fine::PvGicpOptions::Motion::kLinear;
   opts.fine.rate_prior = a.rate_prior;
-  if (a.stops == "off") opts.fragmenter.stationary_frame_m = 0.0;
   // A drive delivered as LAZ comes back as LAZ unless asked otherwise.
   opts.compress_cloud = a.output_format == "laz" ||
                         (a.output_format.empty() && io::format_from_extension(a.in.source) == io::Format::kLaz);

@@ -93,7 +93,7 @@ Command add_submit(CLI::App& app) {
   struct Args {
     Remote r;
     client::SubmitArgs s;
-    std::string fragmentation = "ssc", coarse = "auto";
+    std::string fragmentation = "ssc", coarse = "auto", motion = "linear", stops = "join";
     bool plain_gicp = false, wait = false;
     int priority = 0;
     std::string output_format;
@@ -106,6 +106,12 @@ Command add_submit(CLI::App& app) {
   sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS")->capture_default_str();
   sub->add_option("--coarse", a->coarse, "auto | always | off")->capture_default_str();
   sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels");
+  sub->add_option("--motion", a->motion, "linear: each fragment's pose may drift linearly in time while it is fitted; rigid: one pose (the paper)")
+      ->check(CLI::IsMember({"linear", "rigid"}))
+      ->capture_default_str();
+  sub->add_option("--stops", a->stops, "join: a stop that would open a fragment joins the one before it; off: the paper's frames")
+      ->check(CLI::IsMember({"join", "off"}))
+      ->capture_default_str();
   sub->add_option("--priority", a->priority, "Higher runs first");
   sub->add_flag("--wait", a->wait, "Follow the job until it ends; exit 0 only if it succeeded");
   sub->add_option("--output-format", a->output_format,
@@ -120,6 +126,8 @@ Command add_submit(CLI::App& app) {
             a->s.options.set_fragmentation(a->fragmentation);
             a->s.options.set_coarse(a->coarse);
             a->s.options.set_plain_gicp(a->plain_gicp);
+            a->s.options.set_motion(a->motion);
+            a->s.options.set_stops(a->stops);
             a->s.options.set_priority(a->priority);
             const bool tty = stderr_is_tty();
             const auto t0 = std::chrono::steady_clock::now();

@@ -99,7 +99,9 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
 
 std::string cloud_name(const RegisterOptions& opts) { return opts.compress_cloud ? "registered.laz" : "registered.las"; }
 
-Status apply_job_flags(const std::string& fragmentation, const std::string& coarse, bool plain_gicp, RegisterOptions& opts) {
+Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts) {
+  const std::string& fragmentation = flags.fragmentation;
+  const std::string& coarse = flags.coarse;
   if (fragmentation.rfind("fixed:", 0) == 0) {
     double s = 0;
     try {
@@ -122,7 +124,13 @@ Status apply_job_flags(const std::string& fragmentation, const std::string& coar
   else if (coarse == "always") opts.coarse.mode = Mode::kAlways;
   else if (coarse == "off") opts.coarse.mode = Mode::kOff;
   else return invalid_argument("coarse must be 'auto', 'always' or 'off', got '{}'", coarse);
-  opts.fine.planar_only = !plain_gicp;
+  opts.fine.planar_only = !flags.plain_gicp;
+  if (flags.motion == "linear" || flags.motion.empty()) opts.fine.motion = fine::PvGicpOptions::Motion::kLinear;
+  else if (flags.motion == "rigid") opts.fine.motion = fine::PvGicpOptions::Motion::kRigid;
+  else return invalid_argument("motion must be 'linear' or 'rigid', got '{}'", flags.motion);
+  if (flags.stops == "join" || flags.stops.empty()) opts.fragmenter.stationary_frame_m = fragment::FragmenterOptions{}.stationary_frame_m;
+  else if (flags.stops == "off") opts.fragmenter.stationary_frame_m = 0.0;
+  else return invalid_argument("stops must be 'join' or 'off', got '{}'", flags.stops);
   return {};
 }
 

@@ -97,9 +97,17 @@ struct RegisterInput {
 /// The corrected drive's file name in the output directory: registered.las or registered.laz.
 std::string cloud_name(const RegisterOptions& opts);
 
-/// Applies the job flags users give (CLI and API alike): fragmentation "ssc" | "fixed:SECONDS",
-/// coarse "auto" | "always" | "off" ("" keeps the defaults), plain GICP. Errors name the flag.
-Status apply_job_flags(const std::string& fragmentation, const std::string& coarse, bool plain_gicp, RegisterOptions& opts);
+/// The job flags users give, CLI and API alike ("" keeps a default).
+struct JobFlags {
+  std::string fragmentation;  ///< "ssc" | "fixed:SECONDS"
+  std::string coarse;         ///< "auto" | "always" | "off"
+  bool plain_gicp = false;
+  std::string motion;         ///< "linear" | "rigid"
+  std::string stops;          ///< "join" | "off"
+};
+
+/// Applies them to `opts`. Errors name the flag and what it accepts.
+Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts);
 
 /// Progress: (stage, done, total).
 using Progress = std::function<void(const std::string&, std::size_t, std::size_t)>;

@@ -117,7 +117,9 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   Status options_ok;
   {
     const auto o = nlohmann::json::parse(job.options_json, nullptr, false);
-    options_ok = pipeline::apply_job_flags(o.value("fragmentation", ""), o.value("coarse", ""), o.value("plain_gicp", false), opts);
+    options_ok = pipeline::apply_job_flags({o.value("fragmentation", ""), o.value("coarse", ""), o.value("plain_gicp", false),
+                                            o.value("motion", ""), o.value("stops", "")},
+                                           opts);
     opts.compress_cloud = o.value("compress_output", false);
   }
   if (!options_ok.ok()) result = options_ok;

@@ -216,7 +216,7 @@ TEST(Register, FragmentsWithTooLittleToRegisterOnAreFailedWithTheirReason) {
   auto run = [&](const std::string& out, std::size_t min_planar_voxels, double max_std_m) {
     pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path(out), {}};
     pipeline::RegisterOptions opts;
-    EXPECT_TRUE(pipeline::apply_job_flags("fixed:10", "auto", false, opts).ok());
+    EXPECT_TRUE(pipeline::apply_job_flags({"fixed:10", "auto", false, "", ""}, opts).ok());
     opts.min_planar_voxels = min_planar_voxels;
     opts.max_translation_std_m = max_std_m;
     opts.quality = false;

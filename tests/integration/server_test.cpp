@@ -6,12 +6,15 @@
 #include <filesystem>
 #include <fstream>
 #include <thread>
+#include <tuple>
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
+
+#include <nlohmann/json.hpp>
 
 #include "client/grpc_client.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -197,6 +200,40 @@ TEST_F(Server, ATiledReferenceServesJobsWithinItsMemoryBudget) {
   auto reopened = c2->reference();
   ASSERT_TRUE(reopened.ok());
   EXPECT_TRUE(reopened->from_cache());
+}
+
+TEST_F(Server, TheMotionModelAndTheStopRuleAreJobOptions) {
+  auto d = start();
+  auto c = connect(*d);
+  client::SubmitArgs a = drive("rigid");
+  a.options.set_motion("rigid");
+  a.options.set_stops("off");
+  auto job = c->submit(a);
+  ASSERT_TRUE(job.ok()) << job.status().to_string();
+  EXPECT_EQ(job->options().motion(), "rigid");
+  EXPECT_EQ(job->options().stops(), "off");
+  ASSERT_EQ(wait_end(*c, job->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  auto rep = c->report(job->id());
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  const auto j = nlohmann::json::parse(rep->json());
+  ASSERT_FALSE(j["fragments"].empty());
+  for (const auto& f : j["fragments"]) {
+    EXPECT_EQ(f["fine"]["motion"]["model"], "rigid");
+    for (const auto& line : f["ssc"]["log"]) EXPECT_EQ(line.get<std::string>().find("stop:"), std::string::npos) << line;
+  }
+  // Unknown values are refused, naming the field; no job is made.
+  for (auto [motion, stops, field] : {std::tuple{"quadratic", "", "motion"}, std::tuple{"", "split", "stops"}}) {
+    client::SubmitArgs bad = drive("bad");
+    bad.options.set_motion(motion);
+    bad.options.set_stops(stops);
+    auto r = c->submit(bad);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    EXPECT_NE(r.status().message().find(std::string("JobSpec.options: ") + field), std::string::npos) << r.status().message();
+  }
+  auto list = c->list(v1::JOB_STATE_UNSPECIFIED, 50, "");
+  ASSERT_TRUE(list.ok());
+  EXPECT_EQ(list->jobs_size(), 1);
 }
 
 TEST_F(Server, DeadlinesEndUploadsAndWatchesAndNothingHalfDoneIsKept) {
