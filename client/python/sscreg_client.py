@@ -46,6 +46,8 @@ def requests(args):
                       sha256=sha256_of(args.file))
     spec.options.fragmentation = args.fragmentation
     spec.options.coarse = args.coarse
+    spec.options.motion = args.motion
+    spec.options.stops = args.stops
     if args.trajectory:
         with open(args.trajectory, "rb") as t:
             spec.trajectory_csv = t.read()
@@ -77,6 +79,8 @@ def main():
     s.add_argument("--name")
     s.add_argument("--fragmentation", default="ssc")
     s.add_argument("--coarse", default="auto")
+    s.add_argument("--motion", default="linear", choices=["linear", "rigid"])
+    s.add_argument("--stops", default="join", choices=["join", "off"])
     s.add_argument("--wait", action="store_true")
     w = sub.add_parser("watch")
     w.add_argument("id")

@@ -747,7 +747,8 @@ TEST_F(Server, ThePythonClientSubmitsWatchesAndFetches) {
   auto [hs, health] = python_client(server + " health", tmp_.path("h"));
   EXPECT_EQ(hs, 0);
   EXPECT_EQ(health, "SERVING\n");
-  auto [st, out] = python_client(server + " submit " + sim("source.las") + " --trajectory " + sim("trajectory.csv") + " --wait",
+  auto [st, out] = python_client(server + " submit " + sim("source.las") + " --trajectory " + sim("trajectory.csv") +
+                                     " --motion rigid --wait",
                                  tmp_.path("o"));
   ASSERT_EQ(st, 0) << out;
   const std::string id = out.substr(0, out.find('\n'));
@@ -755,6 +756,7 @@ TEST_F(Server, ThePythonClientSubmitsWatchesAndFetches) {
   auto j = c->get(id);
   ASSERT_TRUE(j.ok()) << "the Python client printed '" << id << "'";
   EXPECT_EQ(j->state(), v1::JOB_STATE_SUCCEEDED);
+  EXPECT_EQ(j->options().motion(), "rigid") << "the Python client passes the job options";
   auto [fs, fetched] = python_client(server + " fetch " + id + " --out " + tmp_.path("py"), tmp_.path("f"));
   ASSERT_EQ(fs, 0);
   auto reg = io::read_cloud(tmp_.path("py") + "/registered.las");
