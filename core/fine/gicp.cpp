@@ -13,13 +13,13 @@
 
 namespace sscreg::fine {
 
-namespace {
-
 Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
   Eigen::Matrix3d m;
   m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
   return m;
 }
+
+namespace {
 
 // The SE(3) update of a perturbation (rotation vector, translation).
 Eigen::Matrix4d exp_se3(const Eigen::Matrix<double, 6, 1>& x) {

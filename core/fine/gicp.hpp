@@ -14,6 +14,9 @@
 
 namespace sscreg::fine {
 
+/// The cross-product matrix: skew(a) b = a x b.
+Eigen::Matrix3d skew(const Eigen::Vector3d& v);
+
 struct CovarianceOptions {
   int num_neighbors = 20;        ///< k of the neighbourhood
   double plane_epsilon = 1e-3;   ///< smallest eigenvalue relative to the others (plane model)

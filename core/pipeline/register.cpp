@@ -67,9 +67,7 @@ Uncertainty uncertainty_at(const fine::GicpResult& g, const Eigen::Vector3d& cen
       if (ev(e) > 1e-12 * ev(5)) Hinv += es.eigenvectors().col(e) * es.eigenvectors().col(e).transpose() / ev(e);
     const double s2 = g.error / static_cast<double>(g.correspondences - 6);
     Eigen::Matrix<double, 6, 6> J = Eigen::Matrix<double, 6, 6>::Identity();
-    Eigen::Matrix3d cx;
-    cx << 0, -centroid.z(), centroid.y(), centroid.z(), 0, -centroid.x(), -centroid.y(), centroid.x(), 0;
-    J.bottomLeftCorner<3, 3>() = -cx;
+    J.bottomLeftCorner<3, 3>() = -fine::skew(centroid);
     u.cov = J * (s2 * Hinv) * J.transpose();
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ct(u.cov.bottomRightCorner<3, 3>());
@@ -510,8 +508,6 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       if (ev(5) > 0 && ev(e) / ev(5) < 1e-3) degenerate.push_back(e);
     const Uncertainty& un = uncertainty[k];
     const Eigen::Matrix<double, 6, 6>& cov = un.cov;
-    const double weakest_std = un.weakest_std;
-    const Eigen::Vector3d& weakest_std_dir = un.weakest_dir;
     std::vector<double> cov_rm(36);
     for (int a = 0; a < 6; ++a)
       for (int b = 0; b < 6; ++b) cov_rm[static_cast<std::size_t>(6 * a + b)] = cov(a, b);
@@ -553,8 +549,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
              {"std_rotation_deg",
               {std::sqrt(cov(0, 0)) * 180.0 / M_PI, std::sqrt(cov(1, 1)) * 180.0 / M_PI, std::sqrt(cov(2, 2)) * 180.0 / M_PI}},
              {"std_translation_m", {std::sqrt(cov(3, 3)), std::sqrt(cov(4, 4)), std::sqrt(cov(5, 5))}},
-             {"weakest_translation_std_m", weakest_std},
-             {"weakest_translation_std_direction", {weakest_std_dir.x(), weakest_std_dir.y(), weakest_std_dir.z()}},
+             {"weakest_translation_std_m", un.weakest_std},
+             {"weakest_translation_std_direction", {un.weakest_dir.x(), un.weakest_dir.y(), un.weakest_dir.z()}},
              {"note", "a lower bound: neighbouring residuals are correlated"}}},
            {"seconds", r.seconds_selection + r.seconds_gicp},
            {"seconds_selection", r.seconds_selection},
