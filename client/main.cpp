@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
   bool verbose = false;
   app.add_flag("-v,--verbose", verbose, "Debug logging on stderr");
   std::vector<Command> commands;
-  for (auto add : {add_info, add_convert, add_simulate, add_register, add_evaluate, add_align, add_report, add_submit, add_list, add_status,
+  for (auto add : {add_info, add_convert, add_simulate, add_register, add_config, add_evaluate, add_align, add_report, add_submit, add_list, add_status,
                    add_watch, add_fetch, add_cancel, add_reference, add_health})
     commands.push_back(add(app));
   try {

@@ -29,6 +29,7 @@ add_library(sscreg_core
   io/point_io.cpp
   io/text_io.cpp
   io/trajectory.cpp
+  pipeline/config.cpp
   pipeline/register.cpp
   quality/m3c2.cpp
   quality/stable_patches.cpp
@@ -45,4 +46,4 @@ add_library(sscreg_core
 target_include_directories(sscreg_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sscreg_core
   PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json
-  PRIVATE TBB::tbb spdlog::spdlog Threads::Threads)
+  PRIVATE TBB::tbb spdlog::spdlog yaml-cpp Threads::Threads)

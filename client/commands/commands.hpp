@@ -22,6 +22,7 @@ Command add_convert(CLI::App& app);
 Command add_simulate(CLI::App& app);
 Command add_register(CLI::App& app);
 Command add_evaluate(CLI::App& app);
+Command add_config(CLI::App& app);
 Command add_align(CLI::App& app);
 Command add_report(CLI::App& app);
 // Remote verbs (sscregd).

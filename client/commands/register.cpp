@@ -2,9 +2,11 @@
 // accuracy against a simulated drive's truth.
 #include <cstdio>
 #include <fstream>
+#include <map>
 
 #include "client/commands/commands.hpp"
 #include "core/io/point_io.hpp"
+#include "core/pipeline/config.hpp"
 #include "core/pipeline/register.hpp"
 #include "core/report/html_report.hpp"
 #include "core/sim/evaluate.hpp"
@@ -24,18 +26,36 @@ struct RegisterArgs {
   std::string motion = "linear";
   std::string stops = "join";
   double rate_prior = fine::PvGicpOptions{}.rate_prior;
+  std::string config;
+  // Flags given on the command line override the config file.
+  std::map<std::string, const CLI::Option*> given;
+  bool has(const std::string& flag) const { return given.at(flag)->count() > 0; }
 };
 
 int run_register(const RegisterArgs& a) {
   pipeline::RegisterOptions opts;
-  if (const Status st = pipeline::apply_job_flags({a.fragmentation, a.coarse, a.plain_gicp, a.motion, a.stops}, opts); !st.ok()) {
+  pipeline::RegisterConfig cfg;
+  if (!a.config.empty()) {
+    if (const Status st = pipeline::load_register_config(a.config, opts, cfg); !st.ok()) {
+      print_error(st.message());
+      return kBadInput;
+    }
+  }
+  pipeline::JobFlags flags = cfg.flags;
+  if (a.has("--fragmentation")) flags.fragmentation = a.fragmentation;
+  if (a.has("--coarse")) flags.coarse = a.coarse;
+  if (a.has("--plain-gicp")) flags.plain_gicp = a.plain_gicp;
+  if (a.has("--motion")) flags.motion = a.motion;
+  if (a.has("--stops")) flags.stops = a.stops;
+  if (const Status st = pipeline::apply_job_flags(flags, opts); !st.ok()) {
     print_error("--" + st.message());
     return kUsage;
   }
-  opts.geometric_filter = a.static_filter;
-  opts.apply = a.apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
+  if (a.has("--static-filter")) opts.geometric_filter = a.static_filter;
+  const std::string apply = a.has("--apply") || cfg.apply.empty() ? a.apply : cfg.apply;
+  opts.apply = apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
   opts.compare_fixed_s = a.compare_fixed;
-  opts.fine.rate_prior = a.rate_prior;
+  if (a.has("--drift-rate-prior")) opts.fine.rate_prior = a.rate_prior;
   // A drive delivered as LAZ comes back as LAZ unless asked otherwise.
   opts.compress_cloud = a.output_format == "laz" ||
                         (a.output_format.empty() && io::format_from_extension(a.in.source) == io::Format::kLaz);
@@ -64,39 +84,68 @@ Command add_register(CLI::App& app) {
   sub->add_option("--reference", a->in.references, "Reference cloud file(s)")->required();
   sub->add_option("--trajectory", a->in.trajectory, "Trajectory (CSV or SBET)");
   sub->add_option("--out", a->in.out_dir, "Output directory (report.json, registered.las)")->required();
-  sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS")->capture_default_str();
-  sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels (comparison)");
-  sub->add_flag("--static-filter", a->static_filter,
+  a->given["--fragmentation"] = sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS")->capture_default_str();
+  a->given["--plain-gicp"] = sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels (comparison)");
+  a->given["--static-filter"] = sub->add_flag("--static-filter", a->static_filter,
                 "Without ASPRS classes, drop points far from the reference and foliage scatter (geometric filter)");
-  sub->add_option("--coarse", a->coarse,
+  a->given["--coarse"] = sub->add_option("--coarse", a->coarse,
                   "auto: keep each fragment's georeference when it lies on the reference, else ISS+FPFH+GROR "
                   "(default); always: coarse for every fragment, the better pose by overlap; off")
       ->check(CLI::IsMember({"auto", "always", "off"}));
-  sub->add_option("--apply", a->apply,
+  a->given["--apply"] = sub->add_option("--apply", a->apply,
                   "smooth: the correction interpolated in time between fragment centres (default); piecewise: by fragment")
       ->check(CLI::IsMember({"smooth", "piecewise"}));
   sub->add_option("--compare-fixed", a->compare_fixed,
                   "Also register with fixed fragments of SECONDS and report their drift beside SSC's (the paper's comparison)")
       ->check(CLI::PositiveNumber);
-  sub->add_option("--motion", a->motion,
+  a->given["--motion"] = sub->add_option("--motion", a->motion,
                   "linear: each fragment's pose drifts linearly in time while it is fitted, and its transform is the "
                   "best rigid one for the points so corrected (default); rigid: one pose per fragment (the paper)")
       ->check(CLI::IsMember({"linear", "rigid"}))
       ->capture_default_str();
-  sub->add_option("--stops", a->stops,
+  a->given["--stops"] = sub->add_option("--stops", a->stops,
                   "join: a stop that would open a fragment joins the fragment before it, with the frame the platform "
                   "moves off in (a stop too long for that is split between the two), so no fragment extrapolates its "
                   "drift across a stop (default); off: frames as the paper fragments them")
       ->check(CLI::IsMember({"join", "off"}))
       ->capture_default_str();
-  sub->add_option("--drift-rate-prior", a->rate_prior,
+  a->given["--drift-rate-prior"] = sub->add_option("--drift-rate-prior", a->rate_prior,
                   "With --motion linear: ridge on the drift rate, relative to the mean diagonal of the pose's information")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  sub->add_option("--config", a->config,
+                  "Settings file (YAML or JSON): the flags above and the method's parameters by stage; flags given "
+                  "here override it. `sscreg config` prints every key with its default")
+      ->check(CLI::ExistingFile);
   sub->add_option("--output-format", a->output_format,
                   "The corrected drive as registered.las or registered.laz (default: LAZ when the source is .laz)")
       ->check(CLI::IsMember({"las", "laz"}));
   return {sub, [a] { return run_register(*a); }};
+}
+
+Command add_config(CLI::App& app) {
+  auto* sub = app.add_subcommand("config",
+                                 "Print the registration's settings as JSON, a valid `sscreg register --config` file: the "
+                                 "defaults, or FILE's settings applied to them (checked as register checks them)");
+  auto file = std::make_shared<std::string>();
+  sub->add_option("--config", *file, "A settings file to check and show with the defaults it leaves")->check(CLI::ExistingFile);
+  return {sub, [file] {
+            pipeline::RegisterOptions opts;
+            pipeline::RegisterConfig cfg;
+            if (!file->empty()) {
+              if (const Status st = pipeline::load_register_config(*file, opts, cfg); !st.ok()) {
+                print_error(st.message());
+                return static_cast<int>(kBadInput);
+              }
+            }
+            if (const Status st = pipeline::apply_job_flags(cfg.flags, opts); !st.ok()) {
+              print_error(st.message());
+              return static_cast<int>(kBadInput);
+            }
+            opts.apply = cfg.apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
+            std::printf("%s\n", pipeline::registration_options_json(opts).dump(2).c_str());
+            return static_cast<int>(kOk);
+          }};
 }
 
 Command add_evaluate(CLI::App& app) {

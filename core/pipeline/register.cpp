@@ -17,6 +17,7 @@
 #include "core/io/las_header.hpp"
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
+#include "core/pipeline/config.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -95,6 +96,19 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
 
 }  // namespace
 
+nlohmann::json registration_options_json(const RegisterOptions& opts) {
+  nlohmann::json j = register_parameters_json(opts);
+  using FMode = fragment::FragmenterOptions::Mode;
+  using CMode = CoarseStageOptions::Mode;
+  j["fragmentation"] = opts.fragmenter.mode == FMode::kSsc ? std::string("ssc") : fmt::format("fixed:{}", opts.fragmenter.fixed_s);
+  j["coarse"] = opts.coarse.mode == CMode::kAuto ? "auto" : opts.coarse.mode == CMode::kAlways ? "always" : "off";
+  j["motion"] = opts.fine.motion == fine::PvGicpOptions::Motion::kLinear ? "linear" : "rigid";
+  j["stops"] = opts.fragmenter.stationary_frame_m > 0 ? "join" : "off";
+  j["plain_gicp"] = !opts.fine.planar_only;
+  j["apply"] = opts.apply == drift::ApplyMode::kSmooth ? "smooth" : "piecewise";
+  return j;
+}
+
 std::string cloud_name(const RegisterOptions& opts) { return opts.compress_cloud ? "registered.laz" : "registered.las"; }
 
 Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts) {
@@ -126,8 +140,11 @@ Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts) {
   if (flags.motion == "linear" || flags.motion.empty()) opts.fine.motion = fine::PvGicpOptions::Motion::kLinear;
   else if (flags.motion == "rigid") opts.fine.motion = fine::PvGicpOptions::Motion::kRigid;
   else return invalid_argument("motion must be 'linear' or 'rigid', got '{}'", flags.motion);
-  if (flags.stops == "join" || flags.stops.empty()) opts.fragmenter.stationary_frame_m = fragment::FragmenterOptions{}.stationary_frame_m;
-  else if (flags.stops == "off") opts.fragmenter.stationary_frame_m = 0.0;
+  // "" keeps what a config file set; "join" restores the rule if it was off.
+  if (flags.stops.empty()) {
+  } else if (flags.stops == "join") {
+    if (opts.fragmenter.stationary_frame_m <= 0) opts.fragmenter.stationary_frame_m = fragment::FragmenterOptions{}.stationary_frame_m;
+  } else if (flags.stops == "off") opts.fragmenter.stationary_frame_m = 0.0;
   else return invalid_argument("stops must be 'join' or 'off', got '{}'", flags.stops);
   return {};
 }
@@ -575,6 +592,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                         {"references", in.references},
                         {"fragments", fragments},
                         {"apply", opts.apply == drift::ApplyMode::kSmooth ? "smooth" : "piecewise"},
+                        {"options", registration_options_json(opts)},
                         {"outputs", {{"cloud", opts.write_cloud ? nlohmann::json(cloud_name(opts)) : nlohmann::json()}}},
                         {"drift", drift_json},
                         {"summary",

@@ -109,6 +109,10 @@ struct JobFlags {
 /// Applies them to `opts`. Errors name the flag and what it accepts.
 Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts);
 
+/// The settings a job runs with, in the config file's layout (core/pipeline/config.hpp): the
+/// flags and every parameter; a valid --config file. The report records it as "options".
+nlohmann::json registration_options_json(const RegisterOptions& opts);
+
 /// Progress: (stage, done, total).
 using Progress = std::function<void(const std::string&, std::size_t, std::size_t)>;
 

@@ -8,6 +8,8 @@
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 
 #include <nlohmann/json.hpp>
 
@@ -117,6 +119,54 @@ TEST(Cli, SimulateWritesADriveAndRefusesUnknownPresets) {
   const CliRun bad = run("simulate --preset nowhere --out " + tmp.path("e"));
   EXPECT_EQ(bad.code, 2);
   EXPECT_THAT(bad.err, ::testing::HasSubstr("unknown simulator preset 'nowhere'"));
+}
+
+}  // namespace
+
+namespace {
+
+TEST(Cli, RegisterTakesItsSettingsFromAConfigFileAndFlagsGivenOverrideIt) {
+  sscreg::test::TempDir tmp;
+  ASSERT_EQ(run("simulate --preset tiny --seed 3 --out " + tmp.path("d")).code, 0);
+  const std::string d = tmp.path("d");
+  const std::string drive = "--source " + d + "/source.las --reference " + d + "/reference.las --trajectory " + d + "/trajectory.csv";
+  {
+    std::ofstream cfg(tmp.path("cfg.yaml"));
+    cfg << "# a user's settings\nfragmentation: fixed:20\nmotion: linear\nquality: {enabled: false}\nfragmenter: {max_stop_join_s: 12}\n";
+  }
+  const CliRun r = run("register " + drive + " --config " + tmp.path("cfg.yaml") + " --motion rigid --out " + tmp.path("out"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto rep = nlohmann::json::parse(sscreg::test::read_file(tmp.path("out/report.json")));
+  const auto& o = rep["options"];
+  EXPECT_EQ(o["fragmentation"], "fixed:20");
+  EXPECT_EQ(o["motion"], "rigid") << "the flag given overrides the file";
+  EXPECT_EQ(o["quality"]["enabled"], false);
+  EXPECT_EQ(o["fragmenter"]["max_stop_join_s"], 12.0);
+  EXPECT_EQ(o["gicp"]["max_iterations"], 50) << "what the file leaves keeps its default";
+  const auto& frags = rep["fragments"];
+  ASSERT_GE(frags.size(), 2u);
+  for (std::size_t k = 0; k + 1 < frags.size(); ++k) {
+    EXPECT_NEAR(frags[k]["gps_time"][1].get<double>() - frags[k]["gps_time"][0].get<double>(), 20.0, 1e-6) << k;
+    EXPECT_EQ(frags[k]["fine"]["motion"]["model"], "rigid") << k;
+  }
+  EXPECT_EQ(rep["summary"]["quality"]["computed"], false);
+  // The recorded options are a settings file: `sscreg config` reads them back unchanged.
+  {
+    std::ofstream again(tmp.path("again.json"));
+    again << o.dump();
+  }
+  const CliRun shown = run("config --config " + tmp.path("again.json"));
+  ASSERT_EQ(shown.code, 0) << shown.err;
+  EXPECT_EQ(nlohmann::json::parse(shown.out), o);
+  // A bad file: refused before any work, naming the file, key and line.
+  {
+    std::ofstream bad(tmp.path("bad.yaml"));
+    bad << "gicp:\n  max_iterations: 0\n";
+  }
+  const CliRun refused = run("register " + drive + " --config " + tmp.path("bad.yaml") + " --out " + tmp.path("out2"));
+  EXPECT_EQ(refused.code, 3);
+  EXPECT_THAT(refused.err, ::testing::HasSubstr(tmp.path("bad.yaml") + ": 'gicp.max_iterations' (line 2): expected an integer >= 1"));
+  EXPECT_FALSE(std::filesystem::exists(tmp.path("out2")));
 }
 
 }  // namespace

@@ -1,0 +1,219 @@
+#include "core/pipeline/config.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <variant>
+#include <vector>
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+namespace sscreg::pipeline {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// One parameter: where it sits in the file, what it sets and which values it accepts.
+struct Field {
+  const char* section;
+  const char* key;
+  std::variant<double*, int*, std::size_t*, bool*> target;
+  double min = 0.0, max = kInf;
+  bool min_open = false;  ///< min itself not accepted (> min)
+};
+
+// The parameters of `o`, in the file's layout. One table for reading and printing.
+std::vector<Field> fields(RegisterOptions& o) {
+  auto& fr = o.fragmenter;
+  auto& ssc = fr.ssc;
+  auto& f = o.fine;
+  auto& cs = o.coarse;
+  return {
+      {"fragmenter", "frame_s", &fr.frame_s, 0, kInf, true},
+      {"fragmenter", "frame_m", &fr.frame_m, 0, kInf, true},
+      {"fragmenter", "min_length_m", &fr.min_length_m},
+      {"fragmenter", "max_duration_s", &fr.max_duration_s, 0, kInf, true},
+      {"fragmenter", "stationary_frame_m", &fr.stationary_frame_m},
+      {"fragmenter", "max_stop_join_s", &fr.max_stop_join_s},
+      {"ssc", "voxel_size_m", &ssc.voxel_size_m, 0, kInf, true},
+      {"ssc", "normal_neighbors", &ssc.normal_neighbors, 3, 1000},
+      {"ssc", "max_iterations", &ssc.max_iterations, 1, 10000},
+      {"ssc", "max_mean_displacement", &ssc.max_mean_displacement},
+      {"ssc", "min_seed_area_m2", &ssc.min_seed_area_m2},
+      {"ssc", "min_seed_share", &ssc.min_seed_share, 0, 1},
+      {"ssc", "min_seed_points", &ssc.min_seed_points},
+      {"ssc", "axis_band", &ssc.axis_band},
+      {"ssc", "band_angle_deg", &ssc.band_angle_deg, 0, 90, true},
+      {"reference", "voxel_size_m", &o.reference.voxel_size_m, 0, kInf, true},
+      {"reference", "normal_neighbors", &o.reference.normal_neighbors, 3, 1000},
+      {"fine", "source_voxel_m", &f.source_voxel_m, 0, kInf, true},
+      {"fine", "target_margin_m", &f.target_margin_m},
+      {"fine", "normal_neighbors", &f.normal_neighbors, 3, 1000},
+      {"fine", "rate_prior", &f.rate_prior},
+      {"fine", "max_drift_span_s", &f.max_drift_span_s},
+      {"fine", "min_information_for_drift", &f.min_information_for_drift, 0, 1},
+      {"fine", "drift_time_slice_s", &f.drift_time_slice_s},
+      {"planar_voxels", "voxel_size_m", &f.voxels.voxel_size_m, 0, kInf, true},
+      {"planar_voxels", "min_points", &f.voxels.min_points},
+      {"planar_voxels", "max_angle_deg", &f.voxels.max_angle_deg, 0, 90, true},
+      {"planar_voxels", "min_consistency", &f.voxels.min_consistency, 0, 1},
+      {"gicp", "max_iterations", &f.gicp.max_iterations, 1, 10000},
+      {"gicp", "max_correspondence_distance_m", &f.gicp.max_correspondence_distance_m, 0, kInf, true},
+      {"gicp", "rotation_eps_rad", &f.gicp.rotation_eps_rad, 0, kInf, true},
+      {"gicp", "translation_eps_m", &f.gicp.translation_eps_m, 0, kInf, true},
+      {"gicp", "covariance_neighbors", &f.covariance.num_neighbors, 3, 1000},
+      {"gicp", "plane_epsilon", &f.covariance.plane_epsilon, 0, 1, true},
+      {"coarse_stage", "accept_overlap", &cs.accept_overlap, 0, 1},
+      {"coarse_stage", "search_margin_m", &cs.search_margin_m},
+      {"coarse_stage", "drive_margin_m", &cs.drive_margin_m},
+      {"coarse_stage", "min_overlap", &cs.min_overlap, 0, 1},
+      {"coarse_fragment", "voxel_m", &cs.fragment.voxel_m, 0, kInf, true},
+      {"coarse_fragment", "max_keypoints", &cs.fragment.max_keypoints, 3, kInf},
+      {"coarse_fragment", "top_k", &cs.fragment.top_k, 3, kInf},
+      {"coarse_fragment", "min_overlap", &cs.fragment.min_overlap, 0, 1},
+      {"coarse_drive", "voxel_m", &cs.drive.voxel_m, 0, kInf, true},
+      {"coarse_drive", "max_keypoints", &cs.drive.max_keypoints, 3, kInf},
+      {"coarse_drive", "top_k", &cs.drive.top_k, 3, kInf},
+      {"static_filter", "enabled", &o.geometric_filter},
+      {"static_filter", "max_reference_distance_m", &o.static_filter.max_reference_distance_m, 0, kInf, true},
+      {"static_filter", "max_scattering", &o.static_filter.max_scattering, 0, 1},
+      {"failure", "min_fitness", &o.min_fitness, 0, 1},
+      {"failure", "min_planar_voxels", &o.min_planar_voxels},
+      {"failure", "max_translation_std_m", &o.max_translation_std_m, 0, kInf, true},
+      {"failure", "weak_translation_ratio", &o.weak_translation_ratio, 0, 1},
+      {"quality", "enabled", &o.quality},
+      {"quality", "bad_mean_abs_m", &o.quality_options.bad_mean_abs_m, 0, kInf, true},
+  };
+}
+
+std::string accepted(const Field& f, const char* kind) {
+  if (std::holds_alternative<bool*>(f.target)) return "true or false";
+  std::string s = fmt::format("{} {} {}", kind, f.min_open ? ">" : ">=", f.min);
+  if (f.max < kInf) s += fmt::format(" and <= {}", f.max);
+  return s;
+}
+
+template <typename T>
+Status read_number(const YAML::Node& v, const Field& f, const std::string& where, T* out) {
+  double d = 0.0;
+  try {
+    d = v.as<double>();
+  } catch (const YAML::Exception&) {
+    return invalid_argument("{}: expected {}, got '{}'", where, accepted(f, std::is_integral_v<T> ? "an integer" : "a number"),
+                            v.IsScalar() ? v.Scalar() : std::string("a ") + (v.IsMap() ? "mapping" : "list"));
+  }
+  const bool integral = std::is_integral_v<T>;
+  const bool in_range = std::isfinite(d) && (f.min_open ? d > f.min : d >= f.min) && d <= f.max;
+  if (!in_range || (integral && d != std::floor(d)))
+    return invalid_argument("{}: expected {}, got {}", where, accepted(f, integral ? "an integer" : "a number"), v.Scalar());
+  *out = static_cast<T>(d);
+  return {};
+}
+
+Status read_field(const YAML::Node& v, const Field& f, const std::string& where) {
+  if (auto* b = std::get_if<bool*>(&f.target)) {
+    try {
+      **b = v.as<bool>();
+    } catch (const YAML::Exception&) {
+      return invalid_argument("{}: expected true or false, got '{}'", where, v.IsScalar() ? v.Scalar() : "a mapping or list");
+    }
+    return {};
+  }
+  return std::visit(
+      [&](auto* p) -> Status {
+        if constexpr (std::is_same_v<decltype(p), bool*>) return {};
+        else return read_number(v, f, where, p);
+      },
+      f.target);
+}
+
+Status read_string(const YAML::Node& v, const std::string& where, std::string& out) {
+  if (!v.IsScalar()) return invalid_argument("{}: expected a string", where);
+  out = v.Scalar();
+  return {};
+}
+
+}  // namespace
+
+Status parse_register_config(const std::string& text, const std::string& name, RegisterOptions& opts, RegisterConfig& config) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    return invalid_argument("{}: not valid YAML: {}", name, e.what());
+  }
+  if (root.IsNull()) return {};
+  if (!root.IsMap()) return invalid_argument("{}: expected a mapping of sections and keys (sscreg register --print-config)", name);
+  RegisterOptions o = opts;  // applied only when the whole file is good
+  RegisterConfig c = config;
+  const std::vector<Field> table = fields(o);
+  std::vector<std::string> sections;
+  for (const auto& f : table)
+    if (sections.empty() || sections.back() != f.section) sections.emplace_back(f.section);
+  for (const auto& kv : root) {
+    const std::string key = kv.first.as<std::string>();
+    const YAML::Node& v = kv.second;
+    const std::string where = fmt::format("{}: '{}' (line {})", name, key, kv.first.Mark().line + 1);
+    if (key == "fragmentation") SSCREG_TRY(read_string(v, where, c.flags.fragmentation));
+    else if (key == "coarse") SSCREG_TRY(read_string(v, where, c.flags.coarse));
+    else if (key == "motion") SSCREG_TRY(read_string(v, where, c.flags.motion));
+    else if (key == "stops") SSCREG_TRY(read_string(v, where, c.flags.stops));
+    else if (key == "apply") SSCREG_TRY(read_string(v, where, c.apply));
+    else if (key == "plain_gicp") {
+      try {
+        c.flags.plain_gicp = v.as<bool>();
+      } catch (const YAML::Exception&) {
+        return invalid_argument("{}: expected true or false", where);
+      }
+    } else if (std::find(sections.begin(), sections.end(), key) != sections.end()) {
+      if (!v.IsMap()) return invalid_argument("{}: expected a mapping of the section's keys", where);
+      for (const auto& kv2 : v) {
+        const std::string k2 = kv2.first.as<std::string>();
+        const std::string where2 = fmt::format("{}: '{}.{}' (line {})", name, key, k2, kv2.first.Mark().line + 1);
+        const Field* field = nullptr;
+        std::string known;
+        for (const auto& f : table) {
+          if (key != f.section) continue;
+          if (k2 == f.key) field = &f;
+          known += (known.empty() ? "" : ", ") + std::string(f.key);
+        }
+        if (!field) return invalid_argument("{}: unknown key, '{}' has: {}", where2, key, known);
+        SSCREG_TRY(read_field(kv2.second, *field, where2));
+      }
+    } else {
+      std::string known = "fragmentation, coarse, motion, stops, plain_gicp, apply";
+      for (const auto& s : sections) known += ", " + s;
+      return invalid_argument("{}: unknown key, expected one of: {}", where, known);
+    }
+  }
+  if (!c.apply.empty() && c.apply != "smooth" && c.apply != "piecewise")
+    return invalid_argument("{}: 'apply' must be 'smooth' or 'piecewise', got '{}'", name, c.apply);
+  // The flags' values are checked where they are applied; check them now so that a bad file
+  // fails here, naming the file.
+  RegisterOptions probe = o;
+  if (const Status st = apply_job_flags(c.flags, probe); !st.ok()) return invalid_argument("{}: {}", name, st.message());
+  opts = o;
+  config = c;
+  return {};
+}
+
+Status load_register_config(const std::string& path, RegisterOptions& opts, RegisterConfig& config) {
+  std::ifstream in(path);
+  if (!in) return not_found("{}: cannot read the config file", path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_register_config(ss.str(), path, opts, config);
+}
+
+nlohmann::json register_parameters_json(const RegisterOptions& opts) {
+  RegisterOptions copy = opts;
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& f : fields(copy))
+    std::visit([&](auto* p) { j[f.section][f.key] = *p; }, f.target);
+  return j;
+}
+
+}  // namespace sscreg::pipeline
