@@ -204,7 +204,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   report("reference", 0, 1);
   std::shared_ptr<const reference::ReferenceIndex> ref = served;
   if (!ref) {
-    SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, drive.origin, opts.reference));
+    reference::ReferenceOptions ro = opts.reference;
+    ro.plane_epsilon = opts.fine.covariance.plane_epsilon;  // both clouds' covariances alike
+    SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, drive.origin, ro));
   }
   const double reference_s = since(t) + assemble_s;
   if (stop.stop_requested()) return cancelled;

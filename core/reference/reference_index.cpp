@@ -56,6 +56,7 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
   index->tree_ = std::make_unique<fine::KdTree>(index->points_);
   fine::CovarianceOptions cov;
   cov.num_neighbors = opts.normal_neighbors;
+  cov.plane_epsilon = opts.plane_epsilon;
   fine::estimate_normals_and_covariances(index->points_, *index->tree_, cov, index->normals_, index->covariances_);
   for (const auto& p : index->points_) index->bounds_.add(index->origin_ + p.cast<double>());
   index->build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -78,6 +79,7 @@ Status ReferenceIndex::save_cache(const std::string& cache) const {
   const nlohmann::json header = {{"files", files},
                                  {"voxel_size_m", opts_.voxel_size_m},
                                  {"normal_neighbors", opts_.normal_neighbors},
+                                 {"plane_epsilon", opts_.plane_epsilon},
                                  {"origin", {origin_.x(), origin_.y(), origin_.z()}},
                                  {"input_points", input_points_},
                                  {"points", points_.size()}};
@@ -111,7 +113,8 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::load_cache(const s
   if (header.is_discarded()) return make_status(Code::kDataLoss, "{}: header at offset 16 is not JSON", cache);
   SSCREG_ASSIGN_OR_RETURN(nlohmann::json now, file_stamps(files));
   if (header.value("files", nlohmann::json()) != now || header.value("voxel_size_m", 0.0) != opts.voxel_size_m ||
-      header.value("normal_neighbors", 0) != opts.normal_neighbors)
+      header.value("normal_neighbors", 0) != opts.normal_neighbors ||
+      header.value("plane_epsilon", 1e-3) != opts.plane_epsilon)  // caches before the key: 1e-3
     return make_status(Code::kFailedPrecondition, "{}: stale (the reference files or options changed)", cache);
   const std::size_t n = header.value("points", std::size_t{0});
   const std::uint64_t need = 16 + hl + n * (12 + 12 + 36);

@@ -12,6 +12,7 @@
 
 #include "core/base/status.hpp"
 #include "core/cloud/cloud.hpp"
+#include "core/fine/gicp.hpp"
 #include "core/fine/kdtree.hpp"
 #include "core/reference/tiles.hpp"
 
@@ -20,6 +21,7 @@ namespace sscreg::reference {
 struct ReferenceOptions {
   double voxel_size_m = 0.05;  ///< working resolution (centroids)
   int normal_neighbors = 20;
+  double plane_epsilon = fine::CovarianceOptions{}.plane_epsilon;  ///< of the prebuilt covariances
 };
 
 /// Threading: immutable after build(); shared by const pointer.

@@ -189,6 +189,7 @@ Status TileStore::build(const std::vector<std::string>& files, const std::string
     std::vector<Eigen::Matrix3f> covs;
     fine::CovarianceOptions cov;
     cov.num_neighbors = ref.normal_neighbors;
+    cov.plane_epsilon = ref.plane_epsilon;
     fine::estimate_normals_and_covariances(all, tree, cov, normals, covs);
     all.resize(own);
     normals.resize(own);
@@ -208,6 +209,7 @@ Status TileStore::build(const std::vector<std::string>& files, const std::string
   const nlohmann::json dir = {{"files", stamps},
                               {"voxel_size_m", ref.voxel_size_m},
                               {"normal_neighbors", ref.normal_neighbors},
+                              {"plane_epsilon", ref.plane_epsilon},
                               {"tile_size_m", size},
                               {"halo_m", t.halo_m},
                               {"grid", nlohmann::json::array({x0, y0})},
@@ -244,7 +246,7 @@ Result<std::shared_ptr<TileStore>> TileStore::open(const std::string& cache, con
     return make_status(Code::kDataLoss, "{}: the tile directory at byte {} is not valid JSON", cache, dir_at);
   SSCREG_ASSIGN_OR_RETURN(nlohmann::json now, file_stamps(files));
   if (dir.value("files", nlohmann::json()) != now || dir.value("voxel_size_m", 0.0) != ref.voxel_size_m ||
-      dir.value("normal_neighbors", 0) != ref.normal_neighbors || dir.value("tile_size_m", 0.0) != t.tile_size_m ||
+      dir.value("normal_neighbors", 0) != ref.normal_neighbors || dir.value("plane_epsilon", 1e-3) != ref.plane_epsilon || dir.value("tile_size_m", 0.0) != t.tile_size_m ||
       dir.value("halo_m", 0.0) != t.halo_m)
     return make_status(Code::kFailedPrecondition, "{}: stale (the reference files or tile options changed)", cache);
   auto store = std::shared_ptr<TileStore>(new TileStore());

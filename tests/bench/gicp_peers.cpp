@@ -64,6 +64,7 @@ int main(int argc, char** argv) {
   go.max_correspondence_distance_m = 1.0;
   fine::CovarianceOptions co;
   co.num_neighbors = 20;
+  co.plane_epsilon = 1e-3;  // like for like: the peers regularise with (1e-3, 1, 1)
 
   for (int n : threads) {
     tbb::task_arena arena(n);
@@ -94,6 +95,7 @@ int main(int argc, char** argv) {
       fine::PvGicpOptions po;
       po.source_voxel_m = 0.05;
       po.gicp = go;
+      po.covariance = co;
       t0 = Clock::now();
       const auto pv = fine::pv_gicp(src, tgt, tn, Eigen::Matrix4d::Identity(), po, &tc);
       const double t_c = since(t0);

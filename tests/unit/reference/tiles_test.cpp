@@ -176,6 +176,19 @@ TEST_F(Tiles, StaleCachesAreRebuiltAndDamagedOnesRefused) {
   TileOptions other = small_tiles();
   other.tile_size_m = 60;
   EXPECT_EQ(TileStore::open(tmp_.path("ref.tiles"), files, {}, other).status().code(), Code::kFailedPrecondition);
+  // Covariances regularised differently are not the cached ones (whole index and tiles alike).
+  ReferenceOptions flatter;
+  flatter.plane_epsilon = 1e-4;
+  EXPECT_EQ(TileStore::open(tmp_.path("ref.tiles"), files, flatter, small_tiles()).status().code(), Code::kFailedPrecondition);
+  {
+    auto origin = ReferenceIndex::origin_for_files(files);
+    ASSERT_TRUE(origin.ok());
+    auto whole = ReferenceIndex::build(files, *origin);
+    ASSERT_TRUE(whole.ok());
+    ASSERT_TRUE((*whole)->save_cache(tmp_.path("ref.cache")).ok());
+    EXPECT_TRUE(ReferenceIndex::load_cache(tmp_.path("ref.cache"), files).ok());
+    EXPECT_EQ(ReferenceIndex::load_cache(tmp_.path("ref.cache"), files, flatter).status().code(), Code::kFailedPrecondition);
+  }
   std::filesystem::last_write_time(ref, std::filesystem::last_write_time(ref) + std::chrono::seconds(5));
   EXPECT_EQ(TileStore::open(tmp_.path("ref.tiles"), files, {}, small_tiles()).status().code(), Code::kFailedPrecondition);
   auto rebuilt = ReferenceIndex::open_tiled(tmp_.path("ref.tiles"), files, {}, small_tiles());
