@@ -9,6 +9,20 @@
 
 namespace sscreg::cli {
 
+/// A line of `sscreg register`'s progress: the stage, i/n and, where the stage counts points,
+/// how many it has finished and how fast (`seconds` since the stage began).
+inline std::string stage_line(const std::string& stage, std::size_t done, std::size_t total, std::size_t points, double seconds) {
+  char buf[160];
+  if (points > 0 && seconds > 0)
+    std::snprintf(buf, sizeof buf, "%-8s %zu/%zu fragments, %.2f M points, %.2f M points/s", stage.c_str(), done, total,
+                  static_cast<double>(points) / 1e6, static_cast<double>(points) / seconds / 1e6);
+  else if (total > 1)
+    std::snprintf(buf, sizeof buf, "%-8s %zu/%zu", stage.c_str(), done, total);
+  else
+    std::snprintf(buf, sizeof buf, "%-8s", stage.c_str());
+  return buf;
+}
+
 class ProgressLine {
  public:
   ProgressLine(std::string label, bool enabled) : label_(std::move(label)), enabled_(enabled) {}

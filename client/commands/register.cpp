@@ -2,9 +2,12 @@
 // accuracy against a simulated drive's truth.
 #include <cstdio>
 #include <fstream>
+#include <chrono>
 #include <map>
+#include <mutex>
 
 #include "client/commands/commands.hpp"
+#include "client/commands/progress.hpp"
 #include "core/io/point_io.hpp"
 #include "core/pipeline/config.hpp"
 #include "core/pipeline/register.hpp"
@@ -60,8 +63,19 @@ int run_register(const RegisterArgs& a) {
   opts.compress_cloud = a.output_format == "laz" ||
                         (a.output_format.empty() && io::format_from_extension(a.in.source) == io::Format::kLaz);
   const bool tty = stderr_is_tty();
-  auto progress = [tty](const std::string& stage, std::size_t done, std::size_t total) {
-    if (tty) std::fprintf(stderr, "\r%-10s %zu/%zu   ", stage.c_str(), done, total);
+  std::mutex pm;
+  std::string stage_now;
+  auto stage_start = std::chrono::steady_clock::now();
+  auto progress = [&](const std::string& stage, std::size_t done, std::size_t total, std::size_t points) {
+    if (!tty) return;
+    std::lock_guard lock(pm);  // fragments finish on several threads
+    const auto now = std::chrono::steady_clock::now();
+    if (stage != stage_now) {
+      stage_now = stage;
+      stage_start = now;
+    }
+    const std::string line = stage_line(stage, done, total, points, std::chrono::duration<double>(now - stage_start).count());
+    std::fprintf(stderr, "\r%-72s", line.c_str());
   };
   auto rep = pipeline::register_drive(a.in, opts, progress);
   if (tty) std::fprintf(stderr, "\n");

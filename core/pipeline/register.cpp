@@ -153,8 +153,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                                       std::stop_token stop) {
   const auto t_total = Clock::now();
   const Status cancelled(Code::kCancelled, "the job was cancelled");
-  auto report = [&](const std::string& stage, std::size_t done, std::size_t total) {
-    if (progress) progress(stage, done, total);
+  auto report = [&](const std::string& stage, std::size_t done, std::size_t total, std::size_t points = 0) {
+    if (progress) progress(stage, done, total, points);
   };
   std::error_code ec;
   std::filesystem::create_directories(in.out_dir, ec);
@@ -287,7 +287,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<fine::PvGicpResult> fine(frags.size());
   std::vector<nlohmann::json> coarse_json(frags.size());
   std::vector<std::string> coarse_failure(frags.size());
-  std::atomic<std::size_t> done{0};
+  std::atomic<std::size_t> done{0}, fine_points{0};
   const std::string prior_name = has_prior ? "drive-prior" : "identity";
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
     if (stop.stop_requested()) return;
@@ -350,7 +350,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     }
     cj["initial_transform"] = cloud::to_row_major(cloud::local_to_absolute(initial, drive.origin));
     fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, opts.fine, &ref->covariances(), &times);
-    report("fine", ++done, frags.size());
+    const std::size_t covered = fine_points += frags[k].indices.size();
+    report("fine", ++done, frags.size(), covered);
   });
   const double fine_s = since(t);
   if (stop.stop_requested()) return cancelled;
@@ -434,7 +435,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<nlohmann::json> quality_json(frags.size());
   if (opts.quality) {
     report("quality", 0, frags.size());
-    std::atomic<std::size_t> qdone{0};
+    std::atomic<std::size_t> qdone{0}, qpoints{0};
     const quality::IndexedCloud refc{&ref->points(), &ref->tree()};
     tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
       if (stop.stop_requested()) return;
@@ -458,7 +459,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       const bool moved = path.size() >= 3 && (hi - lo).head<2>().norm() > 3.0f;
       const Eigen::Vector3d street = quality::main_horizontal_direction(moved ? path : pts);
       quality_json[k] = quality::fragment_quality({&pts, &tree}, refc, street, drive.origin, opts.quality_options);
-      report("quality", ++qdone, frags.size());
+      const std::size_t covered = qpoints += frags[k].indices.size();
+      report("quality", ++qdone, frags.size(), covered);
     });
   }
   const double quality_s = since(t);

@@ -113,8 +113,9 @@ Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts);
 /// flags and every parameter; a valid --config file. The report records it as "options".
 nlohmann::json registration_options_json(const RegisterOptions& opts);
 
-/// Progress: (stage, done, total).
-using Progress = std::function<void(const std::string&, std::size_t, std::size_t)>;
+/// Progress: (stage, done, total, points): `points` the points the stage has finished so far
+/// (fine and quality: those of the finished fragments), 0 where a stage does not count them.
+using Progress = std::function<void(const std::string& stage, std::size_t done, std::size_t total, std::size_t points)>;
 
 /// Runs the job; returns the report (also written to out_dir/report.json). A stop request
 /// is honoured between stages and fragments: the result is then Code::kCancelled and

@@ -134,7 +134,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
     std::string last_stage;
     std::size_t best_done = 0;
     double best_pct = 0.0;
-    auto progress = [&](const std::string& stage, std::size_t done, std::size_t total) {
+    auto progress = [&](const std::string& stage, std::size_t done, std::size_t total, std::size_t /*points*/) {
       std::lock_guard lock(pm);
       if (stage == last_stage && done <= best_done) return;  // fragments report out of order
       if (stage != last_stage) best_done = 0;

@@ -170,3 +170,26 @@ TEST(Cli, RegisterTakesItsSettingsFromAConfigFileAndFlagsGivenOverrideIt) {
 }
 
 }  // namespace
+
+namespace {
+
+// On a terminal `sscreg register` shows the stage, fragment i/n and points/s on one line
+// (script(1) gives it a pseudo-terminal); through a pipe it stays quiet.
+TEST(Cli, RegisterShowsProgressWithPointsPerSecondOnATerminalOnly) {
+  sscreg::test::TempDir tmp;
+  ASSERT_EQ(run("simulate --preset tiny --seed 5 --out " + tmp.path("d")).code, 0);
+  const std::string d = tmp.path("d");
+  const std::string args = "register --source " + d + "/source.las --reference " + d + "/reference.las --trajectory " + d +
+                           "/trajectory.csv --coarse off";
+  const std::string cmd = "script -qec \"" + std::string(SSCREG_CLI) + " " + args + " --out " + tmp.path("tty") + "\" /dev/null > " +
+                          tmp.path("typescript") + " 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string shown = sscreg::test::read_file(tmp.path("typescript"));
+  EXPECT_THAT(shown, ::testing::ContainsRegex("fine +[0-9]+/[0-9]+ fragments, [0-9.]+ M points, [0-9.]+ M points/s"));
+  EXPECT_THAT(shown, ::testing::HasSubstr("write"));
+  const CliRun piped = run(args + " --out " + tmp.path("pipe"));
+  ASSERT_EQ(piped.code, 0) << piped.err;
+  EXPECT_THAT(piped.err, ::testing::Not(::testing::HasSubstr("points/s"))) << "quiet when stderr is not a terminal";
+}
+
+}  // namespace
