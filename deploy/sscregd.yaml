@@ -16,6 +16,9 @@ instance_id: ""
 # The reference cloud(s) every job registers to, loaded at start.
 references:
   - "/var/lib/sscreg/reference/city.laz"
+# Registration settings every job starts from ("sscreg config" prints one; docs/CONFIG.md);
+# a job's own options win over its flags. Unset: the defaults.
+# registration_config: "/etc/sscreg/registration.yaml"
 # The reference index cache ("" = DATA_DIR/reference.cache, "off" = none): a restart reads it
 # instead of rebuilding the index while the files (path, size, time) are unchanged.
 reference_cache: ""

@@ -96,8 +96,17 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
       ++orphans;
     }
   if (orphans > 0) spdlog::warn("{} orphaned upload folder(s) without a job removed", orphans);
+  pipeline::RegisterOptions job_defaults;
+  pipeline::RegisterConfig job_flags;
+  if (!opts.registration_config.empty()) {
+    SSCREG_TRY(pipeline::load_register_config(opts.registration_config, job_defaults, job_flags));
+    spdlog::info("jobs start from the registration settings in {}", opts.registration_config);
+  }
+  // The reference indexed as the jobs' settings say (both clouds' covariances alike).
+  reference::ReferenceOptions ref_opts = job_defaults.reference;
+  ref_opts.plane_epsilon = job_defaults.fine.covariance.plane_epsilon;
   d->scheduler = std::make_unique<JobScheduler>(*d->store, *d->blobs, d->reference, d->hub, d->metrics, opts.workers,
-                                                opts.threads);
+                                                opts.threads, job_defaults, job_flags);
   d->core = std::unique_ptr<ServiceCore>(new ServiceCore{*d->store, *d->blobs, *d->auth, *d->scheduler, d->hub, d->reference, d->metrics,
                                                                opts.limits, {}, {}, {}});
   d->service = std::make_unique<RegistrationService>(*d->core);
@@ -172,7 +181,7 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
                                                            : opts.reference_cache;
   // Load (from the cache when it matches the files, else build and refresh the cache) and
   // swap in; jobs running keep the index they hold.
-  d->core->load_reference = [raw, cache](const std::vector<std::string>& refs) -> Status {
+  d->core->load_reference = [raw, cache, ref_opts](const std::vector<std::string>& refs) -> Status {
     spdlog::info("loading the reference: {} file(s)", refs.size());
     Result<std::shared_ptr<const reference::ReferenceIndex>> idx = make_status(Code::kNotFound, "no cache");
     const ServerOptions& o = raw->opts;
@@ -182,16 +191,16 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
       t.tile_size_m = o.reference_tile_size_m;
       t.margin_m = o.reference_tile_margin_m;
       t.memory_budget_bytes = o.reference_memory_budget;
-      idx = reference::ReferenceIndex::open_tiled(cache + ".tiles", refs, {}, t);
+      idx = reference::ReferenceIndex::open_tiled(cache + ".tiles", refs, ref_opts, t);
       if (!idx.ok()) return idx.status();
     } else if (!cache.empty()) {
-      idx = reference::ReferenceIndex::load_cache(cache, refs);
+      idx = reference::ReferenceIndex::load_cache(cache, refs, ref_opts);
       if (!idx.ok() && idx.status().code() != Code::kNotFound) spdlog::warn("reference cache not used: {}", idx.status().message());
     }
     if (!idx.ok()) {
       auto origin = reference::ReferenceIndex::origin_for_files(refs);
       if (!origin.ok()) return origin.status();
-      idx = reference::ReferenceIndex::build(refs, *origin);
+      idx = reference::ReferenceIndex::build(refs, *origin, ref_opts);
       if (!idx.ok()) return idx.status();
       if (!cache.empty()) {
         if (Status s = (*idx)->save_cache(cache); !s.ok()) spdlog::warn("reference cache not written: {}", s.message());

@@ -32,6 +32,8 @@ int main(int argc, char** argv) {
   auto* f_instance = app.add_option("--instance-id", flags.instance_id, "PostgreSQL queue: this daemon's name (default host:port)");
   auto* f_lease = app.add_option("--store-lease", flags.store_lease_s, "PostgreSQL queue: lease of a claimed job, s (default 30)");
   auto* f_ref = app.add_option("--reference", flags.references, "Reference cloud file(s), loaded at start");
+  auto* f_reg = app.add_option("--registration-config", flags.registration_config,
+                               "Registration settings every job starts from (sscreg config; docs/CONFIG.md); a job's own options win");
   auto* f_cache = app.add_option("--reference-cache", flags.reference_cache,
                                  "Reference index cache file (default DATA_DIR/reference.cache; 'off' for none)");
   auto* f_budget = app.add_option("--reference-memory-budget", flags.reference_memory_budget,
@@ -72,6 +74,7 @@ int main(int argc, char** argv) {
   if (*f_instance) o.instance_id = flags.instance_id;
   if (*f_lease) o.store_lease_s = flags.store_lease_s;
   if (*f_ref) o.references = flags.references;
+  if (*f_reg) o.registration_config = flags.registration_config;
   if (*f_workers) o.workers = flags.workers;
   if (*f_cache) o.reference_cache = flags.reference_cache;
   if (*f_budget) o.reference_memory_budget = flags.reference_memory_budget;

@@ -40,6 +40,7 @@ Result<ServerOptions> load_config(const std::string& path, ServerOptions o) {
     else if (key == "store_lease_s") SSCREG_TRY(read(v, key, path, o.store_lease_s));
     else if (key == "instance_id") SSCREG_TRY(read(v, key, path, o.instance_id));
     else if (key == "references") SSCREG_TRY(read(v, key, path, o.references));
+    else if (key == "registration_config") SSCREG_TRY(read(v, key, path, o.registration_config));
     else if (key == "reference_cache") SSCREG_TRY(read(v, key, path, o.reference_cache));
     else if (key == "reference_memory_budget") SSCREG_TRY(read(v, key, path, o.reference_memory_budget));
     else if (key == "reference_tile_size_m") SSCREG_TRY(read(v, key, path, o.reference_tile_size_m));

@@ -27,6 +27,10 @@ struct ServerOptions {
   double store_lease_s = 30.0;              ///< PostgreSQL: a claimed job's lease, renewed every third of it
   std::string instance_id;                  ///< PostgreSQL: this daemon's name in the queue ("" = host name + port)
   std::vector<std::string> references;      ///< reference cloud files, loaded at start
+  /// A registration settings file (`sscreg config`; docs/CONFIG.md) every job starts from: its
+  /// flags are the jobs' defaults (a job's own options win), its parameters apply to all jobs,
+  /// and the reference is indexed with its reference settings. "" = the defaults.
+  std::string registration_config;
   std::string reference_cache;              ///< index cache file ("" = data_dir/reference.cache, "off" = none)
   /// Tiled reference (references larger than memory): tiles of this many metres held in
   /// at most reference_memory_budget bytes; each job gets the tiles around its drive.

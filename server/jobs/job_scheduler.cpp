@@ -31,13 +31,15 @@ double percent_of(const std::string& stage, std::size_t done, std::size_t total)
 }  // namespace
 
 JobScheduler::JobScheduler(JobStore& store, DirBlobStore& blobs, ReferenceHolder& reference, JobHub& hub, Metrics& metrics,
-                           int workers, int threads)
+                           int workers, int threads, pipeline::RegisterOptions defaults, pipeline::RegisterConfig default_flags)
     : store_(store),
       blobs_(blobs),
       reference_(reference),
       hub_(hub),
       metrics_(metrics),
       workers_(workers),
+      defaults_(std::move(defaults)),
+      default_flags_(std::move(default_flags)),
       arena_(threads > 0 ? threads : tbb::task_arena::automatic) {}
 
 JobScheduler::~JobScheduler() { stop(0.0); }
@@ -113,14 +115,22 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   hub_.publish(job);
 
   Result<nlohmann::json> result = Status(Code::kCancelled, "the job was cancelled");
-  pipeline::RegisterOptions opts;
+  pipeline::RegisterOptions opts = defaults_;
   Status options_ok;
   {
     const auto o = nlohmann::json::parse(job.options_json, nullptr, false);
-    options_ok = pipeline::apply_job_flags({o.value("fragmentation", ""), o.value("coarse", ""), o.value("plain_gicp", false),
-                                            o.value("motion", ""), o.value("stops", "")},
+    // The job's own flags, else the daemon's registration settings, else the defaults.
+    const pipeline::JobFlags& base = default_flags_.flags;
+    auto flag = [&](const char* key, const std::string& fallback) {
+      const std::string v = o.is_object() ? o.value(key, std::string()) : std::string();
+      return v.empty() ? fallback : v;
+    };
+    options_ok = pipeline::apply_job_flags({flag("fragmentation", base.fragmentation), flag("coarse", base.coarse),
+                                            (o.is_object() && o.value("plain_gicp", false)) || base.plain_gicp,
+                                            flag("motion", base.motion), flag("stops", base.stops)},
                                            opts);
-    opts.compress_cloud = o.value("compress_output", false);
+    if (default_flags_.apply == "piecewise") opts.apply = drift::ApplyMode::kPiecewise;
+    opts.compress_cloud = o.is_object() && o.value("compress_output", false);
   }
   if (!options_ok.ok()) result = options_ok;
   auto ref = options_ok.ok() ? reference_.wait(ss.get_token()) : nullptr;

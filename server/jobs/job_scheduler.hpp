@@ -17,6 +17,7 @@
 
 #include "server/blob/dir_blob_store.hpp"
 #include "server/jobs/job_hub.hpp"
+#include "core/pipeline/config.hpp"
 #include "server/jobs/job_store.hpp"
 #include "server/jobs/reference_holder.hpp"
 #include "server/metrics/metrics.hpp"
@@ -26,8 +27,10 @@ namespace sscreg::server {
 /// Threading: start/stop from the owner; notify/cancel from any thread.
 class JobScheduler {
  public:
+  /// Every job starts from `defaults` (parameters) and `default_flags` (where the job's
+  /// options leave a flag unset).
   JobScheduler(JobStore& store, DirBlobStore& blobs, ReferenceHolder& reference, JobHub& hub, Metrics& metrics, int workers,
-               int threads);
+               int threads, pipeline::RegisterOptions defaults = {}, pipeline::RegisterConfig default_flags = {});
   ~JobScheduler();
 
   void start();
@@ -48,6 +51,8 @@ class JobScheduler {
   JobHub& hub_;
   Metrics& metrics_;
   int workers_;
+  pipeline::RegisterOptions defaults_;
+  pipeline::RegisterConfig default_flags_;
   tbb::task_arena arena_;
   std::mutex mu_;
   std::condition_variable_any cv_;

@@ -236,6 +236,53 @@ TEST_F(Server, TheMotionModelAndTheStopRuleAreJobOptions) {
   EXPECT_EQ(list->jobs_size(), 1);
 }
 
+TEST_F(Server, JobsStartFromTheDaemonsRegistrationSettingsAndTheirOwnOptionsWin) {
+  {
+    std::ofstream f(tmp_.path("registration.yaml"));
+    f << "fragmentation: fixed:20\nmotion: rigid\ngicp: {max_iterations: 30}\nquality: {enabled: false}\n";
+  }
+  ServerOptions o;
+  o.registration_config = tmp_.path("registration.yaml");
+  auto d = start(o);
+  ASSERT_TRUE(d);
+  auto c = connect(*d);
+  client::SubmitArgs plain = drive("settings");
+  client::SubmitArgs own = drive("own");
+  own.options.set_motion("linear");
+  std::vector<nlohmann::json> reports;
+  for (const auto* a : {&plain, &own}) {
+    auto job = c->submit(*a);
+    ASSERT_TRUE(job.ok()) << job.status().to_string();
+    ASSERT_EQ(wait_end(*c, job->id()).state(), v1::JOB_STATE_SUCCEEDED);
+    auto rep = c->report(job->id());
+    ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+    reports.push_back(nlohmann::json::parse(rep->json()));
+  }
+  for (const auto& j : reports) {
+    EXPECT_EQ(j["options"]["fragmentation"], "fixed:20");
+    EXPECT_EQ(j["options"]["gicp"]["max_iterations"], 30);
+    EXPECT_EQ(j["summary"]["quality"]["computed"], false);
+    const auto& f0 = j["fragments"][0];
+    EXPECT_NEAR(f0["gps_time"][1].get<double>() - f0["gps_time"][0].get<double>(), 20.0, 1e-6);
+  }
+  EXPECT_EQ(reports[0]["options"]["motion"], "rigid") << "the daemon's settings";
+  EXPECT_EQ(reports[1]["options"]["motion"], "linear") << "the job's own option wins";
+  // A bad settings file stops the daemon at start, naming the file and the key.
+  {
+    std::ofstream f(tmp_.path("bad.yaml"));
+    f << "gicp: {max_iteration: 30}\n";
+  }
+  ServerOptions bad;
+  bad.listen = "127.0.0.1:0";
+  bad.data_dir = tmp_.path("bad-data");
+  bad.references = {sim("reference.las")};
+  bad.registration_config = tmp_.path("bad.yaml");
+  auto refused = Daemon::start(bad);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find(tmp_.path("bad.yaml") + ": 'gicp.max_iteration' (line 1): unknown key"), std::string::npos)
+      << refused.status().message();
+}
+
 TEST_F(Server, DeadlinesEndUploadsAndWatchesAndNothingHalfDoneIsKept) {
   auto d = start();
   auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(d->port()), grpc::InsecureChannelCredentials());
