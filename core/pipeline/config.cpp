@@ -106,7 +106,9 @@ Status read_number(const YAML::Node& v, const Field& f, const std::string& where
                             v.IsScalar() ? v.Scalar() : std::string("a ") + (v.IsMap() ? "mapping" : "list"));
   }
   const bool integral = std::is_integral_v<T>;
-  const bool in_range = std::isfinite(d) && (f.min_open ? d > f.min : d >= f.min) && d <= f.max;
+  // An integer field also stops where its type does (casting beyond it is undefined).
+  const double max = integral ? std::min(f.max, static_cast<double>(std::numeric_limits<T>::max())) : f.max;
+  const bool in_range = std::isfinite(d) && (f.min_open ? d > f.min : d >= f.min) && d <= max;
   if (!in_range || (integral && d != std::floor(d)))
     return invalid_argument("{}: expected {}, got {}", where, accepted(f, integral ? "an integer" : "a number"), v.Scalar());
   *out = static_cast<T>(d);
@@ -154,7 +156,8 @@ Status parse_register_config(const std::string& text, const std::string& name, R
   for (const auto& f : table)
     if (sections.empty() || sections.back() != f.section) sections.emplace_back(f.section);
   for (const auto& kv : root) {
-    const std::string key = kv.first.as<std::string>();
+    if (!kv.first.IsScalar()) return invalid_argument("{}: line {}: a key must be a name", name, kv.first.Mark().line + 1);
+    const std::string key = kv.first.Scalar();
     const YAML::Node& v = kv.second;
     const std::string where = fmt::format("{}: '{}' (line {})", name, key, kv.first.Mark().line + 1);
     if (key == "fragmentation") SSCREG_TRY(read_string(v, where, c.flags.fragmentation));
@@ -171,7 +174,8 @@ Status parse_register_config(const std::string& text, const std::string& name, R
     } else if (std::find(sections.begin(), sections.end(), key) != sections.end()) {
       if (!v.IsMap()) return invalid_argument("{}: expected a mapping of the section's keys", where);
       for (const auto& kv2 : v) {
-        const std::string k2 = kv2.first.as<std::string>();
+        if (!kv2.first.IsScalar()) return invalid_argument("{}: line {}: a key must be a name", name, kv2.first.Mark().line + 1);
+        const std::string k2 = kv2.first.Scalar();
         const std::string where2 = fmt::format("{}: '{}.{}' (line {})", name, key, k2, kv2.first.Mark().line + 1);
         const Field* field = nullptr;
         std::string known;

@@ -56,6 +56,9 @@ TEST(RegisterConfig, BadFilesAreRefusedNamingTheKeyAndNothingIsHalfApplied) {
       {"gicp: {max_iterations: 20}\napply: sideways\n", "'apply' must be 'smooth' or 'piecewise'"},
       {"gicp: [1, 2\n", "not valid YAML"},
       {"- a\n- b\n", "expected a mapping of sections and keys"},
+      {"gicp: {max_iterations: 20}\n? [a, b]\n: 1\n", "line 2: a key must be a name"},
+      {"planar_voxels: {min_points: 1e30}\n", "'planar_voxels.min_points' (line 1): expected an integer >= 0, got 1e30"},
+      {"ssc: {normal_neighbors: 1e12}\n", "expected an integer >= 3 and <= 1000, got 1e12"},
   };
   for (const Case& c : cases) {
     RegisterOptions opts;
