@@ -16,6 +16,7 @@ void to_proto(const JobRecord& j, v1::Job& out) {
     out.mutable_options()->set_compress_output(o.value("compress_output", false));
     out.mutable_options()->set_motion(o.value("motion", ""));
     out.mutable_options()->set_stops(o.value("stops", ""));
+    out.mutable_options()->set_settings(o.value("settings", ""));
   }
   out.mutable_options()->set_priority(j.priority);
   out.set_stage(j.stage);
@@ -40,7 +41,8 @@ std::string options_json(const v1::JobOptions& o) {
                         {"plain_gicp", o.plain_gicp()},
                         {"compress_output", o.compress_output()},
                         {"motion", o.motion()},
-                        {"stops", o.stops()}}
+                        {"stops", o.stops()},
+                        {"settings", o.settings()}}
       .dump();
 }
 

@@ -8,6 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/io/point_io.hpp"
+#include "core/pipeline/config.hpp"
 #include "core/pipeline/register.hpp"
 #include "server/log/logging.hpp"
 #include "server/proto_convert.hpp"
@@ -104,6 +105,12 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
                                                    s.options().motion(), s.options().stops()},
                                                   probe); !st.ok())
       return invalid_argument("JobSpec.options: {}", st.message());
+    if (s.options().settings().size() > (64u << 10))
+      return invalid_argument("JobSpec.options.settings: {} bytes, at most 65536", s.options().settings().size());
+    if (!s.options().settings().empty()) {
+      pipeline::RegisterConfig cfg;
+      SSCREG_TRY(pipeline::parse_register_config(s.options().settings(), "JobSpec.options.settings", probe, cfg));
+    }
     if (!v1::FileFormat_IsValid(s.format())) return invalid_argument("JobSpec.format: unknown value {}", static_cast<int>(s.format()));
     if (s.sha256().size() != 64 || s.sha256().find_first_not_of("0123456789abcdef") != std::string::npos)
       return invalid_argument("JobSpec.sha256: expected 64 lower-case hex digits, got '{}'", s.sha256());

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -93,7 +94,8 @@ Command add_submit(CLI::App& app) {
   struct Args {
     Remote r;
     client::SubmitArgs s;
-    std::string fragmentation = "ssc", coarse = "auto", motion = "linear", stops = "join";
+    // Flags not given are sent empty: the daemon's registration settings decide.
+    std::string fragmentation, coarse, motion, stops, config;
     bool plain_gicp = false, wait = false;
     int priority = 0;
     std::string output_format;
@@ -103,15 +105,20 @@ Command add_submit(CLI::App& app) {
   sub->add_option("file", a->s.file, "The drive (LAS with GPS time, or PLY/PCD/text with a gps_time column)")->required();
   sub->add_option("--name", a->s.name, "A name for the job (default: the file name)");
   sub->add_option("--trajectory", a->s.trajectory, "Trajectory CSV sent with the drive");
-  sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS")->capture_default_str();
-  sub->add_option("--coarse", a->coarse, "auto | always | off")->capture_default_str();
+  sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS (default: the daemon's, ssc)");
+  sub->add_option("--coarse", a->coarse, "auto | always | off (default: the daemon's, auto)");
   sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels");
-  sub->add_option("--motion", a->motion, "linear: each fragment's pose may drift linearly in time while it is fitted; rigid: one pose (the paper)")
-      ->check(CLI::IsMember({"linear", "rigid"}))
-      ->capture_default_str();
-  sub->add_option("--stops", a->stops, "join: a stop that would open a fragment joins the one before it; off: the paper's frames")
-      ->check(CLI::IsMember({"join", "off"}))
-      ->capture_default_str();
+  sub->add_option("--motion", a->motion,
+                  "linear: each fragment's pose may drift linearly in time while it is fitted; rigid: one pose (the paper) "
+                  "(default: the daemon's, linear)")
+      ->check(CLI::IsMember({"linear", "rigid"}));
+  sub->add_option("--stops", a->stops,
+                  "join: a stop that would open a fragment joins the one before it; off: the paper's frames (default: the "
+                  "daemon's, join)")
+      ->check(CLI::IsMember({"join", "off"}));
+  sub->add_option("--config", a->config,
+                  "Registration settings for this job (YAML or JSON, docs/CONFIG.md), over the daemon's; the flags above win")
+      ->check(CLI::ExistingFile);
   sub->add_option("--priority", a->priority, "Higher runs first");
   sub->add_flag("--wait", a->wait, "Follow the job until it ends; exit 0 only if it succeeded");
   sub->add_option("--output-format", a->output_format,
@@ -129,6 +136,12 @@ Command add_submit(CLI::App& app) {
             a->s.options.set_motion(a->motion);
             a->s.options.set_stops(a->stops);
             a->s.options.set_priority(a->priority);
+            if (!a->config.empty()) {
+              std::ifstream in(a->config);
+              std::stringstream text;
+              text << in.rdbuf();
+              a->s.options.set_settings(text.str());
+            }
             const bool tty = stderr_is_tty();
             const auto t0 = std::chrono::steady_clock::now();
             if (tty)

@@ -48,6 +48,9 @@ def requests(args):
     spec.options.coarse = args.coarse
     spec.options.motion = args.motion
     spec.options.stops = args.stops
+    if args.config:
+        with open(args.config, encoding="utf-8") as c:
+            spec.options.settings = c.read()
     if args.trajectory:
         with open(args.trajectory, "rb") as t:
             spec.trajectory_csv = t.read()
@@ -77,10 +80,12 @@ def main():
     s.add_argument("file")
     s.add_argument("--trajectory")
     s.add_argument("--name")
-    s.add_argument("--fragmentation", default="ssc")
-    s.add_argument("--coarse", default="auto")
-    s.add_argument("--motion", default="linear", choices=["linear", "rigid"])
-    s.add_argument("--stops", default="join", choices=["join", "off"])
+    # Not given: sent empty, the daemon's registration settings decide.
+    s.add_argument("--fragmentation", default="")
+    s.add_argument("--coarse", default="")
+    s.add_argument("--motion", default="", choices=["", "linear", "rigid"])
+    s.add_argument("--stops", default="", choices=["", "join", "off"])
+    s.add_argument("--config", help="registration settings for this job (YAML or JSON, docs/CONFIG.md)")
     s.add_argument("--wait", action="store_true")
     w = sub.add_parser("watch")
     w.add_argument("id")

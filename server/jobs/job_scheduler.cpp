@@ -119,17 +119,22 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   Status options_ok;
   {
     const auto o = nlohmann::json::parse(job.options_json, nullptr, false);
-    // The job's own flags, else the daemon's registration settings, else the defaults.
-    const pipeline::JobFlags& base = default_flags_.flags;
+    // The job's own flags, else its settings' flags, else the daemon's, else the defaults; its
+    // settings' parameters over the daemon's.
+    pipeline::RegisterConfig job_cfg = default_flags_;
+    const std::string settings = o.is_object() ? o.value("settings", std::string()) : std::string();
+    if (!settings.empty()) options_ok = pipeline::parse_register_config(settings, "JobOptions.settings", opts, job_cfg);
+    const pipeline::JobFlags& base = job_cfg.flags;
     auto flag = [&](const char* key, const std::string& fallback) {
       const std::string v = o.is_object() ? o.value(key, std::string()) : std::string();
       return v.empty() ? fallback : v;
     };
-    options_ok = pipeline::apply_job_flags({flag("fragmentation", base.fragmentation), flag("coarse", base.coarse),
+    if (options_ok.ok())
+      options_ok = pipeline::apply_job_flags({flag("fragmentation", base.fragmentation), flag("coarse", base.coarse),
                                             (o.is_object() && o.value("plain_gicp", false)) || base.plain_gicp,
                                             flag("motion", base.motion), flag("stops", base.stops)},
                                            opts);
-    if (default_flags_.apply == "piecewise") opts.apply = drift::ApplyMode::kPiecewise;
+    if (job_cfg.apply == "piecewise") opts.apply = drift::ApplyMode::kPiecewise;
     opts.compress_cloud = o.is_object() && o.value("compress_output", false);
   }
   if (!options_ok.ok()) result = options_ok;

@@ -267,6 +267,34 @@ TEST_F(Server, JobsStartFromTheDaemonsRegistrationSettingsAndTheirOwnOptionsWin)
   }
   EXPECT_EQ(reports[0]["options"]["motion"], "rigid") << "the daemon's settings";
   EXPECT_EQ(reports[1]["options"]["motion"], "linear") << "the job's own option wins";
+  // A job's own settings go over the daemon's; its option fields over their flags.
+  {
+    client::SubmitArgs mine = drive("mine");
+    mine.options.set_settings("gicp: {max_iterations: 25}\nfragmentation: fixed:30\nstops: off\n");
+    mine.options.set_stops("join");
+    auto job = c->submit(mine);
+    ASSERT_TRUE(job.ok()) << job.status().to_string();
+    EXPECT_NE(job->options().settings().find("max_iterations: 25"), std::string::npos);
+    ASSERT_EQ(wait_end(*c, job->id()).state(), v1::JOB_STATE_SUCCEEDED);
+    auto rep = c->report(job->id());
+    ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+    const auto j = nlohmann::json::parse(rep->json());
+    EXPECT_EQ(j["options"]["gicp"]["max_iterations"], 25);
+    EXPECT_EQ(j["options"]["fragmentation"], "fixed:30");
+    EXPECT_EQ(j["options"]["stops"], "join");
+    EXPECT_EQ(j["options"]["motion"], "rigid") << "the daemon's, where neither the job nor its settings say";
+    EXPECT_EQ(j["options"]["quality"]["enabled"], false);
+  }
+  {
+    client::SubmitArgs bad_settings = drive("bad settings");
+    bad_settings.options.set_settings("planar_voxels: {min_consistency: 2}\n");
+    auto r = c->submit(bad_settings);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    EXPECT_NE(r.status().message().find("JobSpec.options.settings: 'planar_voxels.min_consistency' (line 1): expected a number >= 0 and <= 1"),
+              std::string::npos)
+        << r.status().message();
+  }
   // A bad settings file stops the daemon at start, naming the file and the key.
   {
     std::ofstream f(tmp_.path("bad.yaml"));
@@ -804,12 +832,31 @@ TEST_F(Server, ThePythonClientSubmitsWatchesAndFetches) {
   ASSERT_TRUE(j.ok()) << "the Python client printed '" << id << "'";
   EXPECT_EQ(j->state(), v1::JOB_STATE_SUCCEEDED);
   EXPECT_EQ(j->options().motion(), "rigid") << "the Python client passes the job options";
+  EXPECT_EQ(j->options().stops(), "") << "what it is not told it leaves to the daemon";
   auto [fs, fetched] = python_client(server + " fetch " + id + " --out " + tmp_.path("py"), tmp_.path("f"));
   ASSERT_EQ(fs, 0);
   auto reg = io::read_cloud(tmp_.path("py") + "/registered.las");
   ASSERT_TRUE(reg.ok());
   EXPECT_EQ(reg->size(), io::read_cloud(sim("source.las"))->size());
   EXPECT_TRUE(std::filesystem::exists(tmp_.path("py") + "/report.json"));
+  // Settings files go with the job, from the Python client and from sscreg submit.
+  test::write_file(tmp_.path("job.yaml"), "gicp: {max_iterations: 25}\n");
+  auto [ps, pout] = python_client(server + " submit " + sim("source.las") + " --config " + tmp_.path("job.yaml"), tmp_.path("p"));
+  ASSERT_EQ(ps, 0) << pout;
+  auto pj = c->get(pout.substr(0, pout.find('\n')));
+  ASSERT_TRUE(pj.ok());
+  EXPECT_EQ(pj->options().settings(), "gicp: {max_iterations: 25}\n");
+  const std::string cli = std::string(SSCREG_CLI) + " submit --server 127.0.0.1:" + std::to_string(d->port()) + " " + sim("source.las") +
+                          " --config " + tmp_.path("job.yaml") + " --motion rigid > " + tmp_.path("cli.out") + " 2> " + tmp_.path("cli.err");
+  ASSERT_EQ(std::system(cli.c_str()), 0) << test::read_file(tmp_.path("cli.err"));
+  std::string cli_out = test::read_file(tmp_.path("cli.out"));
+  while (!cli_out.empty() && cli_out.back() == '\n') cli_out.pop_back();
+  const std::string cli_id = cli_out.substr(cli_out.rfind('\n') + 1);  // the job id: the last line of stdout
+  auto cj = c->get(cli_id);
+  ASSERT_TRUE(cj.ok()) << "sscreg submit printed '" << cli_out << "'";
+  EXPECT_EQ(cj->options().settings(), "gicp: {max_iterations: 25}\n");
+  EXPECT_EQ(cj->options().motion(), "rigid");
+  EXPECT_EQ(cj->options().fragmentation(), "") << "sscreg submit leaves what it is not told to the daemon";
   // A refused input is exit 3, and the daemon keeps serving.
   test::write_file(tmp_.path("junk.las"), "not a point cloud at all");
   auto [bs, bad] = python_client(server + " submit " + tmp_.path("junk.las"), tmp_.path("b"));
