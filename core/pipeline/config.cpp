@@ -116,18 +116,18 @@ Status read_number(const YAML::Node& v, const Field& f, const std::string& where
 }
 
 Status read_field(const YAML::Node& v, const Field& f, const std::string& where) {
-  if (auto* b = std::get_if<bool*>(&f.target)) {
-    try {
-      **b = v.as<bool>();
-    } catch (const YAML::Exception&) {
-      return invalid_argument("{}: expected true or false, got '{}'", where, v.IsScalar() ? v.Scalar() : "a mapping or list");
-    }
-    return {};
-  }
   return std::visit(
       [&](auto* p) -> Status {
-        if constexpr (std::is_same_v<decltype(p), bool*>) return {};
-        else return read_number(v, f, where, p);
+        if constexpr (!std::is_same_v<decltype(p), bool*>) {
+          return read_number(v, f, where, p);
+        } else {
+          try {
+            *p = v.as<bool>();
+          } catch (const YAML::Exception&) {
+            return invalid_argument("{}: expected true or false, got '{}'", where, v.IsScalar() ? v.Scalar() : "a mapping or list");
+          }
+          return {};
+        }
       },
       f.target);
 }

@@ -121,15 +121,16 @@ TEST(Cli, SimulateWritesADriveAndRefusesUnknownPresets) {
   EXPECT_THAT(bad.err, ::testing::HasSubstr("unknown simulator preset 'nowhere'"));
 }
 
-}  // namespace
-
-namespace {
+// Simulates a tiny drive into tmp/d; returns register's --source, --reference and --trajectory for it.
+std::string tiny_drive(sscreg::test::TempDir& tmp, int seed) {
+  const std::string d = tmp.path("d");
+  EXPECT_EQ(run("simulate --preset tiny --seed " + std::to_string(seed) + " --out " + d).code, 0);
+  return "--source " + d + "/source.las --reference " + d + "/reference.las --trajectory " + d + "/trajectory.csv";
+}
 
 TEST(Cli, RegisterTakesItsSettingsFromAConfigFileAndFlagsGivenOverrideIt) {
   sscreg::test::TempDir tmp;
-  ASSERT_EQ(run("simulate --preset tiny --seed 3 --out " + tmp.path("d")).code, 0);
-  const std::string d = tmp.path("d");
-  const std::string drive = "--source " + d + "/source.las --reference " + d + "/reference.las --trajectory " + d + "/trajectory.csv";
+  const std::string drive = tiny_drive(tmp, 3);
   {
     std::ofstream cfg(tmp.path("cfg.yaml"));
     cfg << "# a user's settings\nfragmentation: fixed:20\nmotion: linear\nquality: {enabled: false}\nfragmenter: {max_stop_join_s: 12}\n";
@@ -169,18 +170,11 @@ TEST(Cli, RegisterTakesItsSettingsFromAConfigFileAndFlagsGivenOverrideIt) {
   EXPECT_FALSE(std::filesystem::exists(tmp.path("out2")));
 }
 
-}  // namespace
-
-namespace {
-
 // On a terminal `sscreg register` shows the stage, fragment i/n and points/s on one line
 // (script(1) gives it a pseudo-terminal); through a pipe it stays quiet.
 TEST(Cli, RegisterShowsProgressWithPointsPerSecondOnATerminalOnly) {
   sscreg::test::TempDir tmp;
-  ASSERT_EQ(run("simulate --preset tiny --seed 5 --out " + tmp.path("d")).code, 0);
-  const std::string d = tmp.path("d");
-  const std::string args = "register --source " + d + "/source.las --reference " + d + "/reference.las --trajectory " + d +
-                           "/trajectory.csv --coarse off";
+  const std::string args = "register " + tiny_drive(tmp, 5) + " --coarse off";
   const std::string cmd = "script -qec \"" + std::string(SSCREG_CLI) + " " + args + " --out " + tmp.path("tty") + "\" /dev/null > " +
                           tmp.path("typescript") + " 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
