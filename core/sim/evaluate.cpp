@@ -77,6 +77,17 @@ Result<nlohmann::json> evaluate_report(const SimTruth& sim, const nlohmann::json
     excess.push_back(ours - fl);
     nlohmann::json row = {{"index", f.at("index")}, {"status", f.at("status")}, {"points", a.size()}, {"floor_m", fl},
                           {"error_m", ours}, {"excess_m", ours - fl}, {"identity_m", ident}};
+    // Where ours is off the best rigid transform: the shift it gives the points' centroid
+    // beyond the best one's, and the rotation between the two.
+    {
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (const auto& p : a) c += p;
+      c /= static_cast<double>(a.size());
+      const Eigen::Vector3d off = (To * c.homogeneous()).head<3>() - (best * c.homogeneous()).head<3>();
+      const Eigen::Matrix3d dR = To.topLeftCorner<3, 3>() * best.topLeftCorner<3, 3>().transpose();
+      row["excess_shift_m"] = {off.x(), off.y(), off.z()};
+      row["excess_rotation_deg"] = Eigen::AngleAxisd(dR).angle() * 180.0 / M_PI;
+    }
     // The quality check against the truth: at each stable patch, the true error of the
     // corrected points along the patch normal (their mean in the M3C2 cylinder) beside the
     // M3C2 distance the report measured there.

@@ -3,11 +3,14 @@
 // the surface it was cast at).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
 
+#include "core/cloud/cloud.hpp"
 #include "core/io/point_io.hpp"
+#include "core/sim/evaluate.hpp"
 #include "core/sim/urban_drive.hpp"
 #include "tests/support/test_support.hpp"
 
@@ -184,6 +187,33 @@ TEST(Simulator, WrittenFilesCarryTheTruth) {
   EXPECT_EQ(j["schema"], "sscreg.sim.truth/1");
   EXPECT_EQ(DriftModel::from_json(j["drift"]).at(d.t_end()), d.drift().at(d.t_end()));
   EXPECT_GT(j["points_by_label"]["building"].get<int>(), 1000);
+}
+
+TEST(Simulator, EvaluationSaysHowFarAndWhichWayAFragmentIsOffItsBestTransform) {
+  test::TempDir tmp;
+  ASSERT_TRUE(write_drive(tiny(5), tmp.dir().string()).ok());
+  auto sim = load_truth(tmp.dir().string());
+  ASSERT_TRUE(sim.ok()) << sim.status().to_string();
+  const auto [t0, t1] = std::minmax_element(sim->recorded.gps_time.begin(), sim->recorded.gps_time.end());
+  auto evaluate = [&](const Eigen::Matrix4d& T_abs) {
+    const nlohmann::json rep = {
+        {"fragments", {{{"index", 0}, {"status", "ok"}, {"gps_time", {*t0, *t1 + 1}}, {"transform", cloud::to_row_major(T_abs)}}}}};
+    auto ev = evaluate_report(*sim, rep);
+    EXPECT_TRUE(ev.ok()) << ev.status().to_string();
+    return (*ev)["fragments"][0];
+  };
+  // The truth's offset from the drive: identity leaves the recorded points where they are.
+  const auto id = evaluate(Eigen::Matrix4d::Identity());
+  const Eigen::Vector3d s0(id["excess_shift_m"][0], id["excess_shift_m"][1], id["excess_shift_m"][2]);
+  EXPECT_GT(s0.norm(), 1e-3) << "the tiny drive drifts";
+  // 5 mm more along x (an absolute shift) is 5 mm more along x at the centroid, same rotation.
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T(0, 3) = 0.005;
+  const auto moved = evaluate(T);
+  const Eigen::Vector3d s1(moved["excess_shift_m"][0], moved["excess_shift_m"][1], moved["excess_shift_m"][2]);
+  EXPECT_NEAR((s1 - s0 - Eigen::Vector3d(0.005, 0, 0)).norm(), 0.0, 1e-6);
+  EXPECT_NEAR(moved["excess_rotation_deg"].get<double>(), id["excess_rotation_deg"].get<double>(), 1e-9);
+  EXPECT_GE(moved["excess_m"].get<double>(), 0.0);
 }
 
 TEST(Simulator, CoarsePresetHasALargeInitialOffset) {
