@@ -100,7 +100,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
 
   Status take_spec(const v1::JobSpec& s) {
     spec_ = s;
-    pipeline::RegisterOptions probe;
+    pipeline::RegisterOptions probe = core_.scheduler.defaults();
     if (Status st = pipeline::apply_job_flags({s.options().fragmentation(), s.options().coarse(), s.options().plain_gicp(),
                                                    s.options().motion(), s.options().stops()},
                                                   probe); !st.ok())
@@ -110,6 +110,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     if (!s.options().settings().empty()) {
       pipeline::RegisterConfig cfg;
       SSCREG_TRY(pipeline::parse_register_config(s.options().settings(), "JobSpec.options.settings", probe, cfg));
+      SSCREG_TRY(pipeline::check_reference_settings(core_.scheduler.defaults(), probe, "JobSpec.options.settings"));
     }
     if (!v1::FileFormat_IsValid(s.format())) return invalid_argument("JobSpec.format: unknown value {}", static_cast<int>(s.format()));
     if (s.sha256().size() != 64 || s.sha256().find_first_not_of("0123456789abcdef") != std::string::npos)

@@ -212,6 +212,19 @@ Status load_register_config(const std::string& path, RegisterOptions& opts, Regi
   return parse_register_config(ss.str(), path, opts, config);
 }
 
+Status check_reference_settings(const RegisterOptions& daemon, const RegisterOptions& job, const std::string& name) {
+  auto differs = [&](const char* key, double d, double j) -> Status {
+    if (d == j) return {};
+    return invalid_argument("{}: '{}' is {:g} but the daemon's reference is indexed with {:g}: the reference is indexed "
+                            "once for every job, so set it in the daemon's registration settings (sscregd "
+                            "--registration-config), or leave it out",
+                            name, key, j, d);
+  };
+  SSCREG_TRY(differs("reference.voxel_size_m", daemon.reference.voxel_size_m, job.reference.voxel_size_m));
+  SSCREG_TRY(differs("reference.normal_neighbors", daemon.reference.normal_neighbors, job.reference.normal_neighbors));
+  return differs("gicp.plane_epsilon", daemon.fine.covariance.plane_epsilon, job.fine.covariance.plane_epsilon);
+}
+
 nlohmann::json register_parameters_json(const RegisterOptions& opts) {
   RegisterOptions copy = opts;
   nlohmann::json j = nlohmann::json::object();

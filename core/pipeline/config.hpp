@@ -36,6 +36,12 @@ Status load_register_config(const std::string& path, RegisterOptions& opts, Regi
 /// The same from text already read (`name` names it in errors).
 Status parse_register_config(const std::string& text, const std::string& name, RegisterOptions& opts, RegisterConfig& config);
 
+/// A job's settings (`job`, read over the daemon's `daemon`) against what the daemon's
+/// reference was indexed with: the `reference` section and `gicp.plane_epsilon` (both clouds'
+/// covariances are regularised alike) cannot change per job. INVALID_ARGUMENT naming `name`, the
+/// key, both values and where to set it.
+Status check_reference_settings(const RegisterOptions& daemon, const RegisterOptions& job, const std::string& name);
+
 /// The parameters of `opts` in the file's layout (sections and keys, current values): what
 /// --print-config prints and the report records under "options".
 nlohmann::json register_parameters_json(const RegisterOptions& opts);

@@ -124,6 +124,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
     pipeline::RegisterConfig job_cfg = default_flags_;
     const std::string settings = o.is_object() ? o.value("settings", std::string()) : std::string();
     if (!settings.empty()) options_ok = pipeline::parse_register_config(settings, "JobOptions.settings", opts, job_cfg);
+    if (options_ok.ok()) options_ok = pipeline::check_reference_settings(defaults_, opts, "JobOptions.settings");
     const pipeline::JobFlags& base = job_cfg.flags;
     auto flag = [&](const char* key, const std::string& fallback) {
       const std::string v = o.is_object() ? o.value(key, std::string()) : std::string();

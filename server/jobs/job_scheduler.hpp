@@ -33,6 +33,9 @@ class JobScheduler {
                int threads, pipeline::RegisterOptions defaults = {}, pipeline::RegisterConfig default_flags = {});
   ~JobScheduler();
 
+  /// The parameters every job starts from (a job's settings are read over them).
+  const pipeline::RegisterOptions& defaults() const { return defaults_; }
+
   void start();
   /// Wakes an idle worker (a job was queued).
   void notify();

@@ -270,7 +270,8 @@ TEST_F(Server, JobsStartFromTheDaemonsRegistrationSettingsAndTheirOwnOptionsWin)
   // A job's own settings go over the daemon's; its option fields over their flags.
   {
     client::SubmitArgs mine = drive("mine");
-    mine.options.set_settings("gicp: {max_iterations: 25}\nfragmentation: fixed:30\nstops: off\n");
+    // The daemon's own reference resolution, said again, is no change.
+    mine.options.set_settings("gicp: {max_iterations: 25}\nfragmentation: fixed:30\nstops: off\nreference: {voxel_size_m: 0.05}\n");
     mine.options.set_stops("join");
     auto job = c->submit(mine);
     ASSERT_TRUE(job.ok()) << job.status().to_string();
@@ -292,6 +293,18 @@ TEST_F(Server, JobsStartFromTheDaemonsRegistrationSettingsAndTheirOwnOptionsWin)
     ASSERT_FALSE(r.ok());
     EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
     EXPECT_NE(r.status().message().find("JobSpec.options.settings: 'planar_voxels.min_consistency' (line 1): expected a number >= 0 and <= 1"),
+              std::string::npos)
+        << r.status().message();
+  }
+  // Settings the daemon's reference was indexed with cannot change per job: refused, not ignored.
+  for (const char* text : {"reference: {voxel_size_m: 0.03}\n", "gicp: {plane_epsilon: 0.003}\n"}) {
+    client::SubmitArgs other_reference = drive("other reference");
+    other_reference.options.set_settings(text);
+    auto r = c->submit(other_reference);
+    ASSERT_FALSE(r.ok()) << text;
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    const std::string key = std::string(text).substr(0, 9) == "reference" ? "'reference.voxel_size_m' is 0.03" : "'gicp.plane_epsilon' is 0.003";
+    EXPECT_NE(r.status().message().find("JobSpec.options.settings: " + key + " but the daemon's reference is indexed with"),
               std::string::npos)
         << r.status().message();
   }
