@@ -13,6 +13,7 @@ struct SimArgs {
   std::string preset = "street", out;
   std::uint64_t seed = 1;
   bool classify = false;
+  double noise_returns = 0.0;
   int threads = 0;
 };
 }  // namespace
@@ -24,6 +25,10 @@ Command add_simulate(CLI::App& app) {
   sub->add_option("--seed", a->seed, "Random seed (same seed, same drive)")->capture_default_str();
   sub->add_option("--out", a->out, "Output directory")->required();
   sub->add_flag("--classify", a->classify, "Write ASPRS classes into source.las as well");
+  sub->add_option("--noise-returns", a->noise_returns,
+                  "Share of the drive's returns from the air (dust, rain, birds; label noise, ASPRS 7), 0 to 0.5")
+      ->check(CLI::Range(0.0, 0.5))
+      ->capture_default_str();
   sub->add_option("--threads", a->threads, "Worker threads (default: all cores)");
   return {sub, [a] {
             auto cfg = sim::preset(a->preset, a->seed);
@@ -32,6 +37,7 @@ Command add_simulate(CLI::App& app) {
               return static_cast<int>(kUsage);
             }
             cfg->classify_source = a->classify;
+            cfg->noise_returns = a->noise_returns;
             const bool tty = stderr_is_tty();
             auto progress = [tty](const std::string& stage, double f) {
               if (tty) std::fprintf(stderr, "\r%-24s %5.1f%%", stage.c_str(), 100.0 * std::min(1.0, f));

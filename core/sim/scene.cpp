@@ -23,6 +23,7 @@ const char* label_name(Label l) {
     case Label::kCarParked: return "car_parked";
     case Label::kCarMoving: return "car_moving";
     case Label::kPedestrian: return "pedestrian";
+    case Label::kNoise: return "noise";
   }
   return "unknown";
 }
@@ -38,6 +39,7 @@ std::uint8_t asprs_class(Label l) {
     case Label::kCarMoving: return 65;
     case Label::kPedestrian: return 66;
     case Label::kPole: return 67;
+    case Label::kNoise: return 7;  // low point (noise)
   }
   return 1;
 }

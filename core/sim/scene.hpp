@@ -15,6 +15,7 @@ namespace sscreg::sim {
 enum class Label : std::uint8_t {
   kRoad = 1, kSidewalk, kCurb, kGrass, kBuilding, kWindow, kBalcony, kPole, kTrunk, kCrown,
   kCarParked, kCarMoving, kPedestrian,
+  kNoise,  ///< a return from the air (dust, rain, a bird): UrbanDrive's noise_returns
 };
 const char* label_name(Label l);
 /// ASPRS code written to classified outputs (64-67 are user-defined here; docs/SIMULATOR.md).

@@ -75,6 +75,7 @@ std::uint16_t reflectivity(Label l) {
     case Label::kTrunk: case Label::kCrown: return 20000;
     case Label::kCarParked: case Label::kCarMoving: return 40000;
     case Label::kPedestrian: return 14000;
+    case Label::kNoise: return 3000;
   }
   return 10000;
 }
@@ -94,6 +95,7 @@ nlohmann::json DriveConfig::to_json() const {
           {"profile_hz", profile_hz},
           {"points_per_profile", points_per_profile},
           {"range_noise_m", range_noise_m},
+          {"noise_returns", noise_returns},
           {"max_range_m", max_range_m},
           {"max_translation_m", max_translation_m},
           {"max_rotation_deg", max_rotation_deg},
@@ -464,7 +466,16 @@ void UrbanDrive::scan_profile(const Scene& scene, const TrajectorySample& pose, 
       if (!scene.cast(ray, 0.5, config_.max_range_m, t, key, hit)) continue;
       Rng rng(key);
       const double dn = noise * rng.normal();
-      const Eigen::Vector3d local = ray.o + (hit.t + dn) * ray.d;
+      double range = hit.t + dn;
+      if (drifted && config_.noise_returns > 0) {
+        Rng air(hash_keys(key, 0x6169722d6e6f6973ull));  // "air-nois"
+        if (air.chance(config_.noise_returns) && hit.t > 1.5) {
+          range = air.uniform(1.0, hit.t - 0.5);
+          hit.label = Label::kNoise;
+          hit.normal = -ray.d;
+        }
+      }
+      const Eigen::Vector3d local = ray.o + range * ray.d;
       SimPoint sp;
       sp.t = t;
       sp.true_abs = to_abs(local);
@@ -687,7 +698,7 @@ Result<SimulateSummary> write_drive(const DriveConfig& config, const std::string
                         {"stop", {drive.stop_interval().first, drive.stop_interval().second}}};
   truth_json["points_by_label"] = by_label;
   truth_json["labels"] = nlohmann::json::object();
-  for (int l = 1; l <= static_cast<int>(Label::kPedestrian); ++l) {
+  for (int l = 1; l <= static_cast<int>(Label::kNoise); ++l) {
     const auto lab = static_cast<Label>(l);
     truth_json["labels"][label_name(lab)] = {{"user_data", l}, {"asprs_class", asprs_class(lab)},
                                              {"dynamic", is_dynamic(lab)}, {"vegetation", is_vegetation(lab)}};

@@ -39,6 +39,10 @@ struct DriveConfig {
   double profile_hz = 40.0;
   int points_per_profile = 450;
   double range_noise_m = 0.003;
+  /// Share of the drive's returns that come from the air instead (dust, rain, birds: label
+  /// noise, ASPRS 7), at a uniform range between 1 m and the surface the ray was cast at; their
+  /// own random stream, so 0 leaves every other draw as it was.
+  double noise_returns = 0.0;
   double max_range_m = 120.0;
   // Drift.
   double max_translation_m = 0.15;

@@ -189,6 +189,32 @@ TEST(Simulator, WrittenFilesCarryTheTruth) {
   EXPECT_GT(j["points_by_label"]["building"].get<int>(), 1000);
 }
 
+TEST(Simulator, ReturnsFromTheAirAreTheirShareAndLeaveEveryOtherPointAsItWas) {
+  DriveConfig noisy = tiny(2);
+  noisy.noise_returns = 0.05;
+  const UrbanDrive clean_drive(tiny(2)), noisy_drive(noisy);
+  const auto clean = scan_middle(clean_drive), air = scan_middle(noisy_drive);
+  ASSERT_EQ(clean.size(), air.size()) << "a return from the air replaces the ray's return";
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < air.size(); ++i) {
+    ASSERT_EQ(air[i].ray_key, clean[i].ray_key);
+    if (air[i].label != Label::kNoise) {
+      EXPECT_EQ(air[i].recorded_abs, clean[i].recorded_abs);
+      EXPECT_EQ(air[i].true_abs, clean[i].true_abs);
+      continue;
+    }
+    ++n;
+    // On the same ray, short of the surface and at least 1 m from the sensor.
+    const Eigen::Vector3d sensor = (clean_drive.T_abs_local() * clean_drive.pose_at(air[i].t).sensor.homogeneous()).head<3>();
+    const double r_air = (air[i].true_abs - sensor).norm(), r_surface = (clean[i].true_abs - sensor).norm();
+    EXPECT_GE(r_air, 1.0 - 1e-6);
+    EXPECT_LT(r_air, r_surface - 0.4);
+    EXPECT_NEAR((air[i].true_abs - sensor).normalized().dot((clean[i].true_abs - sensor).normalized()), 1.0, 1e-9);
+    EXPECT_EQ(asprs_class(air[i].label), 7);
+  }
+  EXPECT_NEAR(static_cast<double>(n) / static_cast<double>(air.size()), 0.05, 0.01);
+}
+
 TEST(Simulator, EvaluationSaysHowFarAndWhichWayAFragmentIsOffItsBestTransform) {
   test::TempDir tmp;
   ASSERT_TRUE(write_drive(tiny(5), tmp.dir().string()).ok());
