@@ -33,6 +33,7 @@ add_library(sscreg_core
   pipeline/register.cpp
   quality/m3c2.cpp
   quality/stable_patches.cpp
+  preprocess/outliers.cpp
   preprocess/static_filter.cpp
   preprocess/voxel_grid.cpp
   reference/reference_index.cpp

@@ -31,7 +31,7 @@ sscreg_add_test(io
   unit/io/fuzz_replay_test.cpp
   unit/io/laz_test.cpp
   fuzz/laz_fuzz_target.cpp)
-sscreg_add_test(preprocess unit/preprocess/voxel_grid_test.cpp unit/preprocess/static_filter_test.cpp)
+sscreg_add_test(preprocess unit/preprocess/voxel_grid_test.cpp unit/preprocess/static_filter_test.cpp unit/preprocess/outliers_test.cpp)
 sscreg_add_test(coarse unit/coarse/coarse_test.cpp)
 sscreg_add_test(drift unit/drift/correction_test.cpp)
 sscreg_add_test(fine unit/fine/gicp_test.cpp unit/fine/planar_voxels_test.cpp unit/fine/pv_gicp_test.cpp)
@@ -87,6 +87,8 @@ add_executable(bench_laz bench/laz_bench.cpp)
 target_link_libraries(bench_laz PRIVATE sscreg_core TBB::tbb)
 add_executable(bench_identity_quality bench/identity_quality.cpp)
 target_link_libraries(bench_identity_quality PRIVATE sscreg_core)
+add_executable(bench_outliers bench/outliers_bench.cpp)
+target_link_libraries(bench_outliers PRIVATE sscreg_core)
 add_executable(bench_excess_diagnosis bench/excess_diagnosis.cpp)
 target_link_libraries(bench_excess_diagnosis PRIVATE sscreg_core)
 

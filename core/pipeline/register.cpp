@@ -211,6 +211,26 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   const double reference_s = since(t) + assemble_s;
   if (stop.stop_requested()) return cancelled;
 
+  // Isolated returns (dust, rain, birds) out of the working points.
+  preprocess::OutlierStats outlier_stats;
+  if (opts.remove_outliers) {
+    report("outliers", 0, 1, work.size());
+    preprocess::OutlierOptions oo = opts.outliers;
+    oo.method = opts.outliers_global_test ? preprocess::OutlierOptions::Method::kGlobal : preprocess::OutlierOptions::Method::kLocal;
+    const auto keep = preprocess::outlier_mask(work.xyz, oo, &outlier_stats);
+    std::size_t w = 0;
+    for (std::size_t i = 0; i < work.size(); ++i) {
+      if (!keep[i]) continue;
+      work.xyz[w] = work.xyz[i];
+      work.gps_time[w] = work.gps_time[i];
+      work_to_drive[w] = work_to_drive[i];
+      ++w;
+    }
+    work.xyz.resize(w);
+    work.gps_time.resize(w);
+    work_to_drive.resize(w);
+  }
+
   // Without classes, the geometric filter (not in the reference; foliage scatter).
   preprocess::StaticFilterStats filter_stats;
   if (!classified && opts.geometric_filter) {
@@ -606,6 +626,12 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"source_points", drive.size()},
                           {"static_points", work.size()},
                           {"classification_filter", classified},
+                          {"outliers",
+                           {{"applied", opts.remove_outliers},
+                            {"test", opts.outliers_global_test ? "global" : "local"},
+                            {"removed", outlier_stats.removed},
+                            {"mean_neighbour_distance_m", outlier_stats.mean_distance_m},
+                            {"seconds", outlier_stats.seconds}}},
                           {"geometric_filter",
                            {{"applied", !classified && opts.geometric_filter},
                             {"removed_far_from_reference", filter_stats.far_from_reference},

@@ -16,6 +16,7 @@
 #include "core/drift/correction.hpp"
 #include "core/fine/pv_gicp.hpp"
 #include "core/fragment/fragmenter.hpp"
+#include "core/preprocess/outliers.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/quality/stable_patches.hpp"
 #include "core/reference/reference_index.hpp"
@@ -57,6 +58,11 @@ struct RegisterOptions {
   /// the absolute error rises (docs/BENCHMARKS.md).
   bool geometric_filter = false;
   preprocess::StaticFilterOptions static_filter;
+  /// Statistical outlier removal [3.1] on the working points (before the geometric filter and
+  /// fragmentation); removed points are still written, corrected like their neighbours.
+  bool remove_outliers = false;
+  bool outliers_global_test = false;  ///< PCL's global test instead of the density-aware one
+  preprocess::OutlierOptions outliers;
   double min_fitness = 0.3;  ///< below: the fragment failed
   /// Fewer planar voxels than this (1 m voxels: about as many m2 of planar surface seen by both
   /// clouds): the fragment failed, too little to register on (PV-GICP only).

@@ -2,6 +2,7 @@
 // and registration moving every fragment towards the truth.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -13,6 +14,7 @@
 #include "core/pipeline/register.hpp"
 #include "core/quality/stable_patches.hpp"
 #include "core/sim/evaluate.hpp"
+#include "core/sim/scene.hpp"
 #include "core/sim/urban_drive.hpp"
 #include "tests/support/test_support.hpp"
 
@@ -263,6 +265,40 @@ TEST(Register, FragmentsWithTooLittleToRegisterOnAreFailedWithTheirReason) {
   }
   EXPECT_GE(undetermined, 1u);
   EXPECT_LT(undetermined, fc.size());
+}
+
+TEST(Register, OutlierRemovalTakesReturnsFromTheAirOutOfTheFitAndStillWritesThem) {
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("tiny", 8);
+  cfg.noise_returns = 0.01;
+  ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
+  auto sim = sim::load_truth(sim_dir);
+  ASSERT_TRUE(sim.ok());
+  const auto noise_class = sim::asprs_class(sim::Label::kNoise);
+  const auto noise = static_cast<std::size_t>(std::count(sim->truth.classification.begin(), sim->truth.classification.end(), noise_class));
+  ASSERT_GT(noise, 1000u);
+  pipeline::RegisterOptions opts;
+  opts.quality = false;
+  opts.remove_outliers = true;
+  const std::string out = tmp.path("out");
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out, {}};
+  auto rep = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  const auto& o = (*rep)["summary"]["outliers"];
+  EXPECT_EQ(o["applied"], true);
+  EXPECT_EQ(o["test"], "local");
+  // Most air returns found, few surface points taken with them (bench_outliers has the split).
+  const auto removed = o["removed"].get<std::size_t>();
+  EXPECT_GT(removed, noise / 2) << o.dump();
+  EXPECT_LT(removed, 2 * noise) << o.dump();
+  EXPECT_EQ((*rep)["summary"]["static_points"].get<std::size_t>(), sim->recorded.size() - removed);
+  auto reg = io::read_cloud(out + "/registered.las");
+  ASSERT_TRUE(reg.ok());
+  EXPECT_EQ(reg->size(), sim->recorded.size()) << "removed from the fit, not from the output";
+  auto ev = sim::evaluate_report(*sim, *rep);
+  ASSERT_TRUE(ev.ok());
+  for (const auto& f : (*ev)["fragments"]) EXPECT_LT(f["excess_m"].get<double>(), 0.01) << f.dump();
 }
 
 TEST(Register, SmoothCorrectionHasNoStepsAtFragmentBoundaries) {
