@@ -68,13 +68,31 @@ struct Linearisation {
   }
 };
 
+constexpr std::uint32_t kNoHint = UINT32_MAX;
+
+// The nearest target point within sqrt(max_sq). `hint` (per source point, kept across
+// iterations): last iteration's nearest; the nearest now is no farther than it, so the search
+// is bounded by its distance (the same answer, far fewer tree nodes once the fit settles).
+bool nearest_target(const GicpTarget& tgt, const Eigen::Vector3f& q, float max_sq, std::uint32_t* hint, std::uint32_t& j,
+                    float& d2) {
+  float bound = max_sq;
+  if (hint && *hint != kNoHint) {
+    const float dh = ((*tgt.points)[*hint] - q).squaredNorm();
+    if (dh < max_sq) bound = std::min(max_sq, dh * (1.0f + 1e-5f) + 1e-12f);  // float rounding of either distance
+  }
+  const bool found = tgt.tree->nearest(q, bound, j, d2) && d2 <= max_sq;
+  if (hint) *hint = found ? j : kNoHint;
+  return found;
+}
+
 // One GICP factor [Segal 2009, eq. 2]: r = q - T p, W = (Cq + R Cp R^T)^-1, left perturbation.
 void linearise_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
-                     const GicpTarget& tgt, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, float max_sq, Linearisation& acc) {
+                     const GicpTarget& tgt, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, float max_sq, std::uint32_t* hint,
+                     Linearisation& acc) {
   const Eigen::Vector3d p = R * src[i].cast<double>() + t;
   std::uint32_t j = 0;
   float d2 = 0.0f;
-  if (!tgt.tree->nearest(p.cast<float>(), max_sq, j, d2)) return;
+  if (!nearest_target(tgt, p.cast<float>(), max_sq, hint ? &hint[i] : nullptr, j, d2)) return;
   const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
   const Eigen::Matrix3d C = (*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose();
   const Eigen::Matrix3d W = C.inverse();
@@ -90,11 +108,12 @@ void linearise_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, con
 }
 
 Linearisation linearise(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov, const GicpTarget& tgt,
-                        const Eigen::Matrix4d& T, float max_sq, bool parallel) {
+                        const Eigen::Matrix4d& T, float max_sq, bool parallel, std::uint32_t* hint = nullptr) {
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
   const Eigen::Vector3d t = T.topRightCorner<3, 1>();
-  return sum_over_points<Linearisation>(
-      src.size(), parallel, [&](std::size_t i, Linearisation& acc) { linearise_point(i, src, src_cov, tgt, R, t, max_sq, acc); });
+  return sum_over_points<Linearisation>(src.size(), parallel, [&](std::size_t i, Linearisation& acc) {
+    linearise_point(i, src, src_cov, tgt, R, t, max_sq, hint, acc);
+  });
 }
 
 }  // namespace
@@ -140,6 +159,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   }
   const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
   Linearisation lin;
+  std::vector<std::uint32_t> hint(source.size(), kNoHint);
   // Correspondence changes can leave Gauss-Newton in a limit cycle of tiny updates: stop
   // when the mean cost has not improved for `kStall` iterations and keep the best pose.
   constexpr int kStall = 5;
@@ -147,7 +167,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   Eigen::Matrix4d best_T = res.T_target_source;
   int stall = 0;
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
-    lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel);
+    lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, hint.data());
     if (lin.count < 6) {
       res.reason = "fewer than 6 correspondences";
       break;
@@ -161,7 +181,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       res.T_target_source = best_T;
       res.converged = true;
       res.reason = "cost stalled: no decrease in 5 iterations (best pose kept)";
-      lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel);
+      lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, hint.data());
       break;
     }
     const Eigen::Matrix<double, 6, 1> delta = lin.H.ldlt().solve(-lin.g);
@@ -175,7 +195,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       res.converged = true;
       res.reason = "update below tolerance";
       ++res.iterations;
-      lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel);
+      lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, hint.data());
       break;
     }
   }
@@ -252,14 +272,14 @@ struct PoseAtTau {
 // (d_mid, d_rate) is [J, tau J] to first order.
 void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                               const std::vector<float>& tau, const GicpTarget& tgt, const PoseAtTau& pose, float max_sq,
-                              DriftingSums& acc) {
+                              std::uint32_t* hint, DriftingSums& acc) {
   const double ti = static_cast<double>(tau[i]);
   Eigen::Matrix3d R;
   Eigen::Vector3d p;
   pose.at(ti, src[i].cast<double>(), R, p);
   std::uint32_t j = 0;
   float d2 = 0.0f;
-  if (!tgt.tree->nearest(p.cast<float>(), max_sq, j, d2)) return;
+  if (!nearest_target(tgt, p.cast<float>(), max_sq, hint ? &hint[i] : nullptr, j, d2)) return;
   const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
   const Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
   Eigen::Matrix<double, 3, 6> J;
@@ -279,10 +299,10 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
 
 Linearisation12 linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                                    const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
-                                   bool parallel) {
+                                   bool parallel, std::uint32_t* hint) {
   const PoseAtTau at(pose);
   return sum_over_points<DriftingSums>(src.size(), parallel, [&](std::size_t i, DriftingSums& acc) {
-                                          linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, acc);
+                                          linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, hint, acc);
                                         })
       .assemble();
 }
@@ -354,8 +374,9 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   DriftingPose best = res.pose;
   int stall = 0;
   Linearisation12 lin;
+  std::vector<std::uint32_t> hint(source.size(), kNoHint);
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
-    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel);
+    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, hint.data());
     if (lin.count < 12) {
       res.reason = "fewer than 12 correspondences";
       break;

@@ -1,5 +1,8 @@
 #include "core/fine/kdtree.hpp"
 
+#include <cmath>
+#include <limits>
+
 #include <nanoflann.hpp>
 
 namespace sscreg::fine {
@@ -46,6 +49,9 @@ bool KdTree::nearest(const Eigen::Vector3f& q, float max_sq_dist, std::uint32_t&
   std::uint32_t i = 0;
   float d = 0.0f;
   rs.init(&i, &d);
+  // Only points strictly closer than the worst distance are taken and branches farther are
+  // pruned: start it just above the bound (the same answer, fewer nodes visited).
+  d = std::nextafter(max_sq_dist, std::numeric_limits<float>::infinity());
   impl_->tree.findNeighbors(rs, q.data(), nanoflann::SearchParams());
   if (rs.size() == 0 || d > max_sq_dist) return false;
   index = i;
