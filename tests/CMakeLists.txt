@@ -103,6 +103,9 @@ endif()
 find_package(PCL 1.13 QUIET COMPONENTS common registration kdtree search features)
 if(PCL_FOUND)
   add_executable(bench_gicp_peers bench/gicp_peers.cpp)
-  target_include_directories(bench_gicp_peers PRIVATE ${PCL_INCLUDE_DIRS})
+  target_include_directories(bench_gicp_peers SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  # GCC 12 warns (-Warray-bounds, a false positive on Eigen's SSE load of a Vector3f) in PCL
+  # 1.13's transformation_estimation_svd.hpp once inlined here; not our code to fix.
+  target_compile_options(bench_gicp_peers PRIVATE -Wno-array-bounds)
   target_link_libraries(bench_gicp_peers PRIVATE sscreg_test_support ${PCL_LIBRARIES} TBB::tbb)
 endif()
