@@ -82,6 +82,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"outliers", "neighbors", &o.outliers.neighbors, 1, 1000},
       {"outliers", "std_ratio", &o.outliers.std_ratio, 0, kInf, true},
       {"outliers", "local_ratio", &o.outliers.local_ratio, 1, kInf, true},
+      {"outliers", "max_scattering", &o.outliers.max_scattering, 0, 1},
       {"static_filter", "enabled", &o.geometric_filter},
       {"static_filter", "max_reference_distance_m", &o.static_filter.max_reference_distance_m, 0, kInf, true},
       {"static_filter", "max_scattering", &o.static_filter.max_scattering, 0, 1},

@@ -628,7 +628,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"classification_filter", classified},
                           {"outliers",
                            {{"applied", opts.remove_outliers},
-                            {"test", opts.outliers_global_test ? "global" : "local"},
+                            {"test", preprocess::outlier_method_name(opts.outliers_global_test ? preprocess::OutlierOptions::Method::kGlobal
+                                                                                                 : preprocess::OutlierOptions::Method::kLocal)},
                             {"removed", outlier_stats.removed},
                             {"mean_neighbour_distance_m", outlier_stats.mean_distance_m},
                             {"seconds", outlier_stats.seconds}}},

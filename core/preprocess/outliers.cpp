@@ -7,17 +7,10 @@
 #include <Eigen/Eigenvalues>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_reduce.h>
 
 #include "core/fine/kdtree.hpp"
 
 namespace sscreg::preprocess {
-
-Result<OutlierOptions::Method> outlier_method(const std::string& name) {
-  if (name == "local") return OutlierOptions::Method::kLocal;
-  if (name == "global") return OutlierOptions::Method::kGlobal;
-  return invalid_argument("outlier method '{}': expected local or global", name);
-}
 
 const char* outlier_method_name(OutlierOptions::Method m) { return m == OutlierOptions::Method::kLocal ? "local" : "global"; }
 

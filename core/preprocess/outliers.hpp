@@ -11,12 +11,10 @@
 ///    from the air near each other, which the ratio alone misses.
 
 #include <cstdint>
-#include <string>
 #include <vector>
 
 #include <Eigen/Core>
 
-#include "core/base/status.hpp"
 
 namespace sscreg::preprocess {
 
@@ -35,8 +33,7 @@ struct OutlierStats {
   double seconds = 0.0;
 };
 
-/// "local" | "global".
-Result<OutlierOptions::Method> outlier_method(const std::string& name);
+/// "local" | "global" (the report's and the benchmark's name).
 const char* outlier_method_name(OutlierOptions::Method m);
 
 /// Mask (true = kept) over `points` (any frame; float locals).

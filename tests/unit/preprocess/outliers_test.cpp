@@ -2,6 +2,7 @@
 // test keeps a sparse far surface that PCL's global test takes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "core/preprocess/outliers.hpp"
@@ -61,13 +62,13 @@ TEST(Outliers, TheDensityAwareTestKeepsASparseFarSurfaceThatTheGlobalOneRemoves)
   EXPECT_GT(removed_sparse(OutlierOptions::Method::kGlobal), (pts.size() - dense) / 2) << "d far above the cloud's mean + 3 sd";
 }
 
-TEST(Outliers, SmallCloudsAndMethodNames) {
-  const std::vector<Eigen::Vector3f> few(5, Eigen::Vector3f::Zero());
-  const auto keep = outlier_mask(few, {});
+TEST(Outliers, ACloudSmallerThanTheNeighbourhoodKeepsEveryPoint) {
+  const std::vector<Eigen::Vector3f> few = {{0, 0, 0}, {0.1f, 0, 0}, {0, 0.1f, 0}, {50, 50, 50}, {0, 0, 0.1f}};
+  OutlierStats st;
+  const auto keep = outlier_mask(few, {}, &st);
   EXPECT_EQ(std::count(keep.begin(), keep.end(), true), 5) << "fewer points than neighbours: nothing to compare";
-  EXPECT_EQ(*outlier_method("global"), OutlierOptions::Method::kGlobal);
-  EXPECT_EQ(*outlier_method("local"), OutlierOptions::Method::kLocal);
-  EXPECT_FALSE(outlier_method("pcl").ok());
+  EXPECT_EQ(st.removed, 0u);
+  EXPECT_EQ(st.input, 5u);
 }
 
 }  // namespace
