@@ -214,7 +214,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // Isolated returns (dust, rain, birds) out of the working points.
   preprocess::OutlierStats outlier_stats;
   if (opts.remove_outliers) {
-    report("outliers", 0, 1, work.size());
+    report("outliers", 0, 1);
     preprocess::OutlierOptions oo = opts.outliers;
     oo.method = opts.outliers_global_test ? preprocess::OutlierOptions::Method::kGlobal : preprocess::OutlierOptions::Method::kLocal;
     const auto keep = preprocess::outlier_mask(work.xyz, oo, &outlier_stats);
