@@ -211,16 +211,11 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   const double reference_s = since(t) + assemble_s;
   if (stop.stop_requested()) return cancelled;
 
-  // Isolated returns (dust, rain, birds) out of the working points.
-  preprocess::OutlierStats outlier_stats;
-  if (opts.remove_outliers) {
-    report("outliers", 0, 1);
-    preprocess::OutlierOptions oo = opts.outliers;
-    oo.method = opts.outliers_global_test ? preprocess::OutlierOptions::Method::kGlobal : preprocess::OutlierOptions::Method::kLocal;
-    const auto keep = preprocess::outlier_mask(work.xyz, oo, &outlier_stats);
+  // The working points a filter keeps (mask true), in place, with their drive indices.
+  auto keep_working = [&](const std::vector<bool>& mask) {
     std::size_t w = 0;
     for (std::size_t i = 0; i < work.size(); ++i) {
-      if (!keep[i]) continue;
+      if (!mask[i]) continue;
       work.xyz[w] = work.xyz[i];
       work.gps_time[w] = work.gps_time[i];
       work_to_drive[w] = work_to_drive[i];
@@ -229,25 +224,21 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     work.xyz.resize(w);
     work.gps_time.resize(w);
     work_to_drive.resize(w);
+  };
+
+  // Isolated returns (dust, rain, birds) out of the working points.
+  preprocess::OutlierOptions outlier_opts = opts.outliers;
+  outlier_opts.method = opts.outliers_global_test ? preprocess::OutlierOptions::Method::kGlobal : preprocess::OutlierOptions::Method::kLocal;
+  preprocess::OutlierStats outlier_stats;
+  if (opts.remove_outliers) {
+    report("outliers", 0, 1);
+    keep_working(preprocess::outlier_mask(work.xyz, outlier_opts, &outlier_stats));
   }
 
   // Without classes, the geometric filter (not in the reference; foliage scatter).
   preprocess::StaticFilterStats filter_stats;
-  if (!classified && opts.geometric_filter) {
-    const auto mask = preprocess::geometric_static_mask(work.xyz, ref->tree(), opts.static_filter, &filter_stats);
-    cloud::Cloud kept;
-    kept.origin = work.origin;
-    kept.resize(0, cloud::kGpsTime);
-    std::vector<std::uint32_t> kept_to_drive;
-    for (std::size_t i = 0; i < work.size(); ++i) {
-      if (!mask[i]) continue;
-      kept.xyz.push_back(work.xyz[i]);
-      kept.gps_time.push_back(work.gps_time[i]);
-      kept_to_drive.push_back(work_to_drive[i]);
-    }
-    work = std::move(kept);
-    work_to_drive = std::move(kept_to_drive);
-  }
+  if (!classified && opts.geometric_filter)
+    keep_working(preprocess::geometric_static_mask(work.xyz, ref->tree(), opts.static_filter, &filter_stats));
 
   // 3. Fragments.
   t = Clock::now();
@@ -628,8 +619,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"classification_filter", classified},
                           {"outliers",
                            {{"applied", opts.remove_outliers},
-                            {"test", preprocess::outlier_method_name(opts.outliers_global_test ? preprocess::OutlierOptions::Method::kGlobal
-                                                                                                 : preprocess::OutlierOptions::Method::kLocal)},
+                            {"test", preprocess::outlier_method_name(outlier_opts.method)},
                             {"removed", outlier_stats.removed},
                             {"mean_neighbour_distance_m", outlier_stats.mean_distance_m},
                             {"seconds", outlier_stats.seconds}}},
