@@ -1,5 +1,5 @@
 #pragma once
-/// \file A 3D kd-tree over float points (nanoflann), built once and queried from many
+/// \file A 3D kd-tree over float points (our own: median splits, contiguous leaves), built once and queried from many
 /// threads: k nearest neighbours and nearest-within-radius.
 
 #include <cstdint>
@@ -14,7 +14,7 @@ namespace sscreg::fine {
 class KdTree {
  public:
   /// Indexes `points` (the vector must outlive the tree and stay unchanged).
-  explicit KdTree(const std::vector<Eigen::Vector3f>& points, int leaf_size = 16);
+  explicit KdTree(const std::vector<Eigen::Vector3f>& points, int leaf_size = 16);  ///< leaves of at most 64
   ~KdTree();
   KdTree(const KdTree&) = delete;
   KdTree& operator=(const KdTree&) = delete;
@@ -22,6 +22,9 @@ class KdTree {
   /// The k nearest points to q (fewer if the cloud is smaller): indices and squared
   /// distances, nearest first; returns how many were found.
   std::size_t knn(const Eigen::Vector3f& q, std::size_t k, std::uint32_t* indices, float* sq_dists) const;
+  /// The same among the points closer than sqrt(max_sq_dist) (fewer than k when fewer are):
+  /// with a good guess of the k-th distance the search prunes from the start.
+  std::size_t knn(const Eigen::Vector3f& q, std::size_t k, float max_sq_dist, std::uint32_t* indices, float* sq_dists) const;
   /// The nearest point within sqrt(max_sq_dist), or false.
   bool nearest(const Eigen::Vector3f& q, float max_sq_dist, std::uint32_t& index, float& sq_dist) const;
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
@@ -24,8 +25,14 @@ void for_each_local_pca(const std::vector<Eigen::Vector3f>& points, const KdTree
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
     std::vector<std::uint32_t> idx(k);
     std::vector<float> d2(k);
+    // The points come in spatial runs (voxel order): the last k-th distance, doubled, bounds
+    // this search; when fewer than k lie within it, the search is repeated unbounded (the
+    // same neighbours either way).
+    float guess = std::numeric_limits<float>::infinity();
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      const std::size_t n = tree.knn(points[i], k, idx.data(), d2.data());
+      std::size_t n = tree.knn(points[i], k, guess, idx.data(), d2.data());
+      if (n < k && guess < std::numeric_limits<float>::infinity()) n = tree.knn(points[i], k, idx.data(), d2.data());
+      guess = n == k ? 2.0f * d2[k - 1] : std::numeric_limits<float>::infinity();
       if (n < 3) {
         f(i, static_cast<const Eigen::Vector3d*>(nullptr), static_cast<const Eigen::Matrix3d*>(nullptr));
         continue;

@@ -51,5 +51,70 @@ TEST(KdTree, NearestWithinALimitIsTheBruteForceOneAndThePointOnTheLimitCounts) {
   EXPECT_FALSE(t2.nearest({1, 0, 0}, std::nextafter(1.0f, 0.0f), j, d2));
 }
 
+// k nearest and radius against brute force, on a cloud with duplicates and a plane (the
+// splits then meet equal coordinates), on clouds smaller than k and on one of a single
+// repeated point; the bounded k nearest equals the unbounded one whenever k lie within its
+// bound (the PCA's guessed bound relies on it).
+TEST(KdTree, KnnAndRadiusAreTheBruteForceOnesOnDuplicatesPlanesAndTinyClouds) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 4.0f);
+  std::vector<Eigen::Vector3f> pts;
+  for (int i = 0; i < 3000; ++i) pts.push_back({u(rng), u(rng), u(rng)});
+  for (int i = 0; i < 3000; ++i) pts.push_back({u(rng), u(rng), 2.0f});  // a plane: equal z
+  for (int i = 0; i < 200; ++i) pts.push_back(pts[static_cast<std::size_t>(i) * 7]);  // duplicates
+  const KdTree tree(pts, 16);
+  ASSERT_EQ(tree.size(), pts.size());
+  constexpr std::size_t k = 20;
+  std::vector<std::uint32_t> idx(k), idx_b(k), within;
+  std::vector<float> d2(k), d2_b(k);
+  for (int q = 0; q < 300; ++q) {
+    const Eigen::Vector3f x = q % 3 == 0 ? pts[static_cast<std::size_t>(q) * 13] : Eigen::Vector3f(u(rng), u(rng), u(rng));
+    std::vector<float> all(pts.size());
+    for (std::size_t i = 0; i < pts.size(); ++i) all[i] = (pts[i] - x).squaredNorm();
+    std::vector<float> sorted = all;
+    std::sort(sorted.begin(), sorted.end());
+    ASSERT_EQ(tree.knn(x, k, idx.data(), d2.data()), k);
+    for (std::size_t m = 0; m < k; ++m) {
+      EXPECT_FLOAT_EQ(d2[m], sorted[m]) << "query " << q << " rank " << m;
+      EXPECT_FLOAT_EQ(all[idx[m]], d2[m]) << "the index is the point at that distance";
+      if (m > 0) {
+        EXPECT_NE(idx[m], idx[m - 1]);
+        EXPECT_LE(d2[m - 1], d2[m]);
+      }
+    }
+    // Bounded: above the k-th distance, the same neighbours; below it, only those closer.
+    ASSERT_EQ(tree.knn(x, k, 2.0f * sorted[k - 1] + 1e-6f, idx_b.data(), d2_b.data()), k);
+    EXPECT_EQ(d2_b, d2);
+    const float tight = d2[k / 2];
+    const std::size_t closer = static_cast<std::size_t>(std::lower_bound(d2.begin(), d2.end(), tight) - d2.begin());
+    EXPECT_EQ(tree.knn(x, k, tight, idx_b.data(), d2_b.data()), closer);
+    // Radius: every point strictly inside.
+    const float r = 0.3f;
+    tree.radius(x, r, within);
+    std::size_t inside = 0;
+    for (float d : all) inside += d < r * r;
+    EXPECT_EQ(within.size(), inside);
+    for (auto i : within) EXPECT_LT(all[i], r * r);
+  }
+  // Smaller than k, a single repeated point, empty.
+  const std::vector<Eigen::Vector3f> few = {{0, 0, 0}, {1, 0, 0}, {0, 2, 0}};
+  const KdTree t3(few);
+  EXPECT_EQ(t3.knn({0.9f, 0, 0}, k, idx.data(), d2.data()), 3u);
+  EXPECT_EQ(idx[0], 1u);
+  EXPECT_EQ(idx[1], 0u);
+  EXPECT_EQ(idx[2], 2u);
+  const std::vector<Eigen::Vector3f> same(100, Eigen::Vector3f(3, 3, 3));
+  const KdTree ts(same);
+  ASSERT_EQ(ts.knn({3, 3, 3}, k, idx.data(), d2.data()), k);
+  EXPECT_EQ(d2[k - 1], 0.0f);
+  EXPECT_EQ(ts.radius({3, 3, 3.5f}, 1.0f, within), 100u);
+  const std::vector<Eigen::Vector3f> none;
+  const KdTree te(none);
+  EXPECT_EQ(te.knn({0, 0, 0}, k, idx.data(), d2.data()), 0u);
+  std::uint32_t j = 0;
+  float dd = 0.0f;
+  EXPECT_FALSE(te.nearest({0, 0, 0}, 1e9f, j, dd));
+}
+
 }  // namespace
 }  // namespace sscreg::fine
