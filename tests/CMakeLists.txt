@@ -89,6 +89,8 @@ add_executable(bench_identity_quality bench/identity_quality.cpp)
 target_link_libraries(bench_identity_quality PRIVATE sscreg_core)
 add_executable(bench_outliers bench/outliers_bench.cpp)
 target_link_libraries(bench_outliers PRIVATE sscreg_core)
+add_executable(bench_kdtree bench/kdtree_bench.cpp)
+target_link_libraries(bench_kdtree PRIVATE sscreg_core TBB::tbb)
 add_executable(bench_excess_diagnosis bench/excess_diagnosis.cpp)
 target_link_libraries(bench_excess_diagnosis PRIVATE sscreg_core)
 
