@@ -174,9 +174,15 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
     }
     const double mean = lin.error / static_cast<double>(lin.count);
     if (mean < best_mean * (1.0 - 1e-9)) {
+      const bool settled = best_mean - mean < opts.relative_cost_stop * best_mean;
       best_mean = mean;
       best_T = res.T_target_source;
       stall = 0;
+      if (settled) {
+        res.converged = true;
+        res.reason = "cost decrease below the relative stop";
+        break;
+      }
     } else if (++stall >= kStall) {
       res.T_target_source = best_T;
       res.converged = true;

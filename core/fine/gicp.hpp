@@ -49,6 +49,9 @@ struct GicpOptions {
   double max_correspondence_distance_m = 1.0;  ///< pairs farther apart are ignored
   double rotation_eps_rad = 1e-6;              ///< converged when an update rotates less ...
   double translation_eps_m = 1e-6;             ///< ... and moves less than this
+  /// Also converged when an iteration lowers the mean cost by less than this share of it
+  /// (0: off): for a fit that only starts another.
+  double relative_cost_stop = 0.0;
   bool parallel = true;                        ///< false: the serial twin (same result)
 };
 

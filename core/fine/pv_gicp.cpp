@@ -197,9 +197,17 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     return res;
   }
   // From the rigid fit: the drifting one then only refines (started from `initial` its first
-  // steps, far from the surfaces, can put the error into the rate).
-  const GicpResult rigid = gicp(src_sel, cs, gt, initial, opts.gicp);
+  // steps, far from the surfaces, can put the error into the rate). As a start it stops once
+  // an iteration lowers the cost by less than 1e-4 of it (the drifting fit's own stop) instead
+  // of waiting for the tolerances or five iterations without a decrease; when the fragment
+  // stays rigid, the fit goes on to them.
+  GicpOptions start = opts.gicp;
+  start.relative_cost_stop = 1e-4;
+  GicpResult rigid = gicp(src_sel, cs, gt, initial, start);
   auto stay_rigid = [&](std::string why) {
+    const int started = rigid.iterations;
+    rigid = gicp(src_sel, cs, gt, rigid.T_target_source, opts.gicp);
+    rigid.iterations += started;
     res.gicp = rigid;
     res.motion_note = std::move(why);
     res.seconds_gicp = since(t1);

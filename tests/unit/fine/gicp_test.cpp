@@ -73,6 +73,34 @@ TEST(Gicp, RecoversAKnownTransformOnOrthogonalPlanes) {
   EXPECT_EQ(s.iterations, r.iterations);
 }
 
+// A fit that only starts another (PV-GICP's rigid start of the drifting fit) stops once the
+// cost settles: fewer iterations, and near the fully converged pose (clean planes converge in
+// four iterations: a stop at half the cost shows it).
+TEST(Gicp, ARelativeCostStopEndsTheFitOnceTheCostSettles) {
+  const auto target = corner(3, 60000);
+  const auto source_true = corner(4, 30000);
+  const Eigen::Matrix4d T_err = make_T(0.5, 0.3, -1.2, {0.45, 0.35, -0.1});
+  const auto source = transformed(source_true, T_err);
+  KdTree tt(target), ts(source);
+  const auto ct = estimate_covariances(target, tt), cs = estimate_covariances(source, ts);
+  GicpTarget tgt{&target, &tt, &ct};
+  const GicpResult full = gicp(source, cs, tgt, Eigen::Matrix4d::Identity());
+  GicpOptions start;
+  start.relative_cost_stop = 0.5;
+  const GicpResult rough = gicp(source, cs, tgt, Eigen::Matrix4d::Identity(), start);
+  EXPECT_EQ(rough.reason, "cost decrease below the relative stop");
+  EXPECT_TRUE(rough.converged);
+  EXPECT_LT(rough.iterations, full.iterations);
+  const auto [deg, m] = difference(rough.T_target_source, full.T_target_source);
+  EXPECT_LT(deg, 0.01);
+  EXPECT_LT(m, 0.002);
+  // Resumed without it, it reaches the full fit's pose.
+  const GicpResult resumed = gicp(source, cs, tgt, rough.T_target_source);
+  const auto [deg2, m2] = difference(resumed.T_target_source, full.T_target_source);
+  EXPECT_LT(deg2, 0.001);
+  EXPECT_LT(m2, 0.0002);
+}
+
 TEST(Gicp, HessianRevealsADegenerateCorridor) {
   // Ground and one facade only: translation along the facade is unconstrained.
   std::mt19937 rng(3);
