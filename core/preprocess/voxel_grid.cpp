@@ -13,27 +13,23 @@ namespace sscreg::preprocess {
 namespace {
 
 // 32 bits per axis, counted from the cloud's minimum: 4e9 voxels per axis (86,000 km at 2 cm).
-__extension__ using Key = unsigned __int128;
-
-Key pack(std::uint64_t x, std::uint64_t y, std::uint64_t z) {
-  return (static_cast<Key>(x & 0xFFFFFFFFu) << 64) | (static_cast<Key>(y & 0xFFFFFFFFu) << 32) | static_cast<Key>(z & 0xFFFFFFFFu);
+__extension__ using WideKey = unsigned __int128;
+WideKey pack_wide(std::uint64_t x, std::uint64_t y, std::uint64_t z) {
+  return (static_cast<WideKey>(x & 0xFFFFFFFFu) << 64) | (static_cast<WideKey>(y & 0xFFFFFFFFu) << 32) |
+         static_cast<WideKey>(z & 0xFFFFFFFFu);
 }
+// 21 bits per axis (42 km at 2 cm, every drive fragment and most references): half the bytes
+// to sort, and the same order as the wide key (x, then y, then z), so the same output.
+constexpr std::uint64_t kNarrowAxis = 1u << 21;
+std::uint64_t pack_narrow(std::uint64_t x, std::uint64_t y, std::uint64_t z) { return (x << 42) | (y << 21) | z; }
 
-}  // namespace
-
-VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions& opts) {
+template <typename Key, typename Pack>
+VoxelGridResult downsample(const cloud::Cloud& in, const VoxelGridOptions& opts, const Eigen::Vector3d& shift, double inv, Pack pack) {
   VoxelGridResult out;
   out.cloud.origin = in.origin;
   const bool time = in.has(cloud::kGpsTime);
   out.cloud.resize(0, time ? cloud::kGpsTime : cloud::kNone);
   const std::size_t n = in.size();
-  if (n == 0) return out;
-  // Voxels sit on the absolute lattice (multiples of the size), so two clouds share voxels
-  // whatever their origins; indices are counted from the lattice cell of the minimum.
-  const cloud::Box b = in.bounds();
-  const double inv = 1.0 / opts.voxel_size_m;
-  const Eigen::Vector3d first = (b.min * inv).array().floor();
-  const Eigen::Vector3d shift = in.origin * inv - first;  // local * inv + shift = index from first
   std::vector<std::pair<Key, std::uint32_t>> keys(n);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
@@ -58,14 +54,14 @@ VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions&
       Eigen::Vector3d sum = Eigen::Vector3d::Zero();
       double tsum = 0.0;
       for (std::size_t k = starts[v]; k < starts[v + 1]; ++k) {
-        sum += in.xyz[keys[k].second].cast<double>();
+        sum += in.xyz[keys[k].second].template cast<double>();
         if (time) tsum += in.gps_time[keys[k].second];
       }
       const double m = static_cast<double>(starts[v + 1] - starts[v]);
       const Eigen::Vector3d c = sum / m;
       double best = std::numeric_limits<double>::infinity();
       for (std::size_t k = starts[v]; k < starts[v + 1]; ++k) {
-        const double d = (in.xyz[keys[k].second].cast<double>() - c).squaredNorm();
+        const double d = (in.xyz[keys[k].second].template cast<double>() - c).squaredNorm();
         if (d < best) {
           best = d;
           rep[v] = keys[k].second;
@@ -87,6 +83,26 @@ VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions&
     out.representative.push_back(rep[v]);
   }
   return out;
+}
+
+}  // namespace
+
+VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions& opts) {
+  if (in.size() == 0) {
+    VoxelGridResult out;
+    out.cloud.origin = in.origin;
+    out.cloud.resize(0, in.has(cloud::kGpsTime) ? cloud::kGpsTime : cloud::kNone);
+    return out;
+  }
+  // Voxels sit on the absolute lattice (multiples of the size), so two clouds share voxels
+  // whatever their origins; indices are counted from the lattice cell of the minimum.
+  const cloud::Box b = in.bounds();
+  const double inv = 1.0 / opts.voxel_size_m;
+  const Eigen::Vector3d first = (b.min * inv).array().floor();
+  const Eigen::Vector3d shift = in.origin * inv - first;  // local * inv + shift = index from first
+  const Eigen::Vector3d cells = (b.max * inv).array().floor() - first.array() + 2.0;  // a cell of margin for rounding
+  if (cells.maxCoeff() < static_cast<double>(kNarrowAxis)) return downsample<std::uint64_t>(in, opts, shift, inv, pack_narrow);
+  return downsample<WideKey>(in, opts, shift, inv, pack_wide);
 }
 
 std::vector<Eigen::Vector3f> voxel_centroids(const std::vector<Eigen::Vector3f>& points, double voxel_size_m) {

@@ -72,5 +72,34 @@ TEST(VoxelGrid, DeterministicAndRepresentativeIsAMember) {
   EXPECT_TRUE(voxel_downsample(Cloud(), {}).cloud.empty());
 }
 
+// Clouds within 2^21 voxels per axis sort 64-bit keys, wider ones 128-bit keys: the same
+// voxels in the same order either way (a cluster alone, then with a second one 45 km away,
+// beyond the narrow keys' 42 km at 2 cm).
+TEST(VoxelGrid, NarrowAndWideKeysGiveTheSameVoxelsInTheSameOrder) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-20.0f, 20.0f);
+  Cloud near;
+  near.origin = {691000.0, 5334000.0, 520.0};
+  near.resize(0, cloud::kGpsTime);
+  for (int i = 0; i < 50000; ++i) {
+    near.xyz.emplace_back(u(rng), u(rng), 0.1f * u(rng));
+    near.gps_time.push_back(302400.0 + 1e-4 * i);
+  }
+  Cloud both = near;
+  for (int i = 0; i < 5000; ++i) {
+    both.xyz.emplace_back(45000.0f + u(rng), u(rng), 0.1f * u(rng));
+    both.gps_time.push_back(302500.0);
+  }
+  const auto a = voxel_downsample(near, {0.02, 1, true}), b = voxel_downsample(both, {0.02, 1, true});
+  ASSERT_GT(b.cloud.size(), a.cloud.size());
+  for (std::size_t v = 0; v < a.cloud.size(); ++v) {
+    ASSERT_EQ(a.cloud.xyz[v], b.cloud.xyz[v]) << v;
+    ASSERT_EQ(a.count[v], b.count[v]);
+    ASSERT_EQ(a.cloud.gps_time[v], b.cloud.gps_time[v]);
+  }
+  for (std::size_t i = 0; i < near.size(); ++i) ASSERT_EQ(a.voxel_of[i], b.voxel_of[i]);
+  for (std::size_t v = a.cloud.size(); v < b.cloud.size(); ++v) EXPECT_GT(b.cloud.xyz[v].x(), 40000.0f);
+}
+
 }  // namespace
 }  // namespace sscreg::preprocess
