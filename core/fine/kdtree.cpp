@@ -128,6 +128,7 @@ KdTree::KdTree(const std::vector<Eigen::Vector3f>& points, int leaf_size) : impl
 KdTree::~KdTree() = default;
 
 std::size_t KdTree::size() const { return impl_->ids.size(); }
+const std::vector<std::uint32_t>& KdTree::leaf_order() const { return impl_->ids; }
 
 namespace {
 // The k nearest so far, sorted by distance (ties: the first found stays first).

@@ -33,6 +33,9 @@ class KdTree {
   std::size_t radius(const Eigen::Vector3f& q, float radius, std::vector<std::uint32_t>& indices) const;
 
   std::size_t size() const;
+  /// The points' indices in the order the leaves hold them (neighbours next to each other):
+  /// querying a tree's own points in this order reuses the cache from one query to the next.
+  const std::vector<std::uint32_t>& leaf_order() const;
 
  private:
   struct Impl;

@@ -22,14 +22,17 @@ namespace sscreg::fine {
 template <typename F>
 void for_each_local_pca(const std::vector<Eigen::Vector3f>& points, const KdTree& tree, int num_neighbors, F&& f) {
   const std::size_t k = static_cast<std::size_t>(std::max(3, num_neighbors));
+  // A tree over these points: visited in its leaf order (the order does not change a result).
+  const std::uint32_t* order = tree.size() == points.size() ? tree.leaf_order().data() : nullptr;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
     std::vector<std::uint32_t> idx(k);
     std::vector<float> d2(k);
-    // The points come in spatial runs (voxel order): the last k-th distance, doubled, bounds
+    // Neighbouring queries follow each other: the last k-th distance, doubled, bounds
     // this search; when fewer than k lie within it, the search is repeated unbounded (the
     // same neighbours either way).
     float guess = std::numeric_limits<float>::infinity();
-    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+    for (std::size_t pos = r.begin(); pos < r.end(); ++pos) {
+      const std::size_t i = order ? order[pos] : pos;
       std::size_t n = tree.knn(points[i], k, guess, idx.data(), d2.data());
       if (n < k && guess < std::numeric_limits<float>::infinity()) n = tree.knn(points[i], k, idx.data(), d2.data());
       guess = n == k ? 2.0f * d2[k - 1] : std::numeric_limits<float>::infinity();
