@@ -119,6 +119,14 @@ Result<std::unique_ptr<PointWriter>> open_writer(const std::string& path, const 
                           path);
 }
 
+std::optional<std::size_t> trusted_point_count(const std::string& path, const PointReader& reader) {
+  std::error_code ec;
+  const std::uintmax_t bytes = std::filesystem::file_size(path, ec);
+  const auto count = reader.info().point_count;
+  if (!count || ec || *count > bytes / 2) return std::nullopt;
+  return static_cast<std::size_t>(*count);
+}
+
 Result<cloud::Cloud> read_cloud(const std::string& path, const ReadOptions& opts) {
   SSCREG_ASSIGN_OR_RETURN(auto reader, open_reader(path, opts));
   cloud::Cloud all, batch;
@@ -131,6 +139,7 @@ Result<cloud::Cloud> read_cloud(const std::string& path, const ReadOptions& opts
       all.scalar_names = batch.scalar_names;
       all.resize(0, batch.attrs);
       all.origin = batch.origin;
+      if (const auto count = trusted_point_count(path, *reader)) all.reserve(*count);  // once, not by doubling
       first = false;
     }
     if (n == 0) break;

@@ -88,6 +88,13 @@ Result<std::unique_ptr<PointReader>> open_reader(const std::string& path, const 
 /// Opens a reader over any byte source (uploads, memory, the fuzzer).
 Result<std::unique_ptr<PointReader>> open_reader(std::unique_ptr<ByteSource> src, const ReadOptions& opts = {});
 
+/// The header's point count of `path` when it can be trusted with memory: no file we read
+/// stores a point in less than 2 bytes (LAZ reaches ~4; 2 is 15:1 on a 30-byte record), so a
+/// count beyond half the file's size (a damaged or hostile header) gives nothing, and what a
+/// trusted count reserves is no more than an honest file of that size would fill. For sizing
+/// arrays before reading.
+std::optional<std::size_t> trusted_point_count(const std::string& path, const PointReader& reader);
+
 /// Opens a writer for `path` (format from options or extension).
 Result<std::unique_ptr<PointWriter>> open_writer(const std::string& path, const WriteOptions& opts = {});
 

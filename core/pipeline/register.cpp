@@ -190,6 +190,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   work.origin = drive.origin;
   work.resize(0, cloud::kGpsTime);
   std::vector<std::uint32_t> work_to_drive;
+  work.reserve(drive.size());
+  work_to_drive.reserve(drive.size());
   for (std::size_t i = 0; i < drive.size(); ++i) {
     if (classified && !static_class(drive.classification[i])) continue;
     work.xyz.push_back(drive.xyz[i]);

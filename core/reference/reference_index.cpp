@@ -34,6 +34,7 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
   all.resize(0, cloud::kNone);
   for (const auto& f : files) {
     SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
+    if (const auto count = io::trusted_point_count(f, *reader)) all.xyz.reserve(all.xyz.size() + *count);
     cloud::Cloud batch;
     while (true) {
       SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));

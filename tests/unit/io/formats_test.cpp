@@ -2,6 +2,7 @@
 // variants (encodings, headers, delimiters, column specs).
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <random>
 
 #include "core/io/field_map.hpp"
@@ -217,6 +218,44 @@ TEST(PcdFormat, NanPointsOfOrganisedCloudsAreSkipped) {
   ASSERT_TRUE(n.ok());
   EXPECT_EQ(*n, 3u);
   EXPECT_EQ((*r)->info().skipped_invalid, 1u);
+}
+
+// A reader that claims whatever count it is given (a damaged or hostile header).
+class ClaimingReader : public PointReader {
+ public:
+  explicit ClaimingReader(std::optional<std::uint64_t> count) { info_.point_count = count; }
+  const CloudInfo& info() const override { return info_; }
+  Result<std::size_t> read(Cloud&, std::size_t) override { return std::size_t{0}; }
+
+ private:
+  CloudInfo info_;
+};
+
+// The header's count sizes the arrays before reading only when the file could hold that many
+// points (2 bytes each at least): honest LAS and LAZ counts pass, a count beyond half the
+// file's size or without a file gives nothing, and reading is the same either way.
+TEST(PointCount, TrustedOnlyWhenTheFileCouldHoldThatManyPoints) {
+  const Cloud in = float_cloud(3000);
+  test::TempDir tmp;
+  for (const char* ext : {"las", "laz", "ply"}) {
+    const std::string path = tmp.path(std::string("c.") + ext);
+    ASSERT_OK(write_cloud(path, in));
+    auto reader = open_reader(path);
+    ASSERT_TRUE(reader.ok()) << reader.status().to_string();
+    const auto count = trusted_point_count(path, **reader);
+    ASSERT_TRUE(count.has_value()) << ext;
+    EXPECT_EQ(*count, in.size()) << ext;
+    auto back = read_cloud(path);
+    ASSERT_TRUE(back.ok());
+    EXPECT_EQ(back->size(), in.size());
+  }
+  const std::string path = tmp.path("c.las");
+  const auto bytes = std::filesystem::file_size(path);
+  EXPECT_EQ(trusted_point_count(path, ClaimingReader(bytes / 2)), bytes / 2);
+  EXPECT_FALSE(trusted_point_count(path, ClaimingReader(bytes / 2 + 1)).has_value());
+  EXPECT_FALSE(trusted_point_count(path, ClaimingReader(1ull << 40)).has_value());
+  EXPECT_FALSE(trusted_point_count(path, ClaimingReader(std::nullopt)).has_value());
+  EXPECT_FALSE(trusted_point_count(tmp.path("missing.las"), ClaimingReader(10)).has_value());
 }
 
 }  // namespace
