@@ -278,7 +278,9 @@ TEST(Laz, EveryWritableLayoutRoundTripsThroughTheChunkCodec) {
         ASSERT_EQ(in.size(), n * codec.record_length());
         std::vector<std::uint8_t> chunk;
         codec.encode(in.data(), n, chunk);
-        if (n == 5000) EXPECT_LT(chunk.size(), in.size()) << "format " << format;
+        if (n == 5000) {
+          EXPECT_LT(chunk.size(), in.size()) << "format " << format;
+        }
         std::vector<std::uint8_t> out(in.size());
         laz::ChunkCodec decoder(vlr);  // a fresh codec: nothing carried over from encoding
         const Status s = decoder.decode(chunk, n, out.data());
