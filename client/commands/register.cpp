@@ -11,6 +11,7 @@
 #include "core/io/point_io.hpp"
 #include "core/pipeline/config.hpp"
 #include "core/pipeline/register.hpp"
+#include "core/reference/reference_index.hpp"
 #include "core/report/html_report.hpp"
 #include "core/sim/evaluate.hpp"
 
@@ -30,6 +31,7 @@ struct RegisterArgs {
   std::string stops = "join";
   double rate_prior = fine::PvGicpOptions{}.rate_prior;
   std::string config;
+  std::string reference_cache;
   // Flags given on the command line override the config file.
   std::map<std::string, const CLI::Option*> given;
   bool has(const std::string& flag) const { return given.at(flag)->count() > 0; }
@@ -77,7 +79,32 @@ int run_register(const RegisterArgs& a) {
     const std::string line = stage_line(stage, done, total, points, std::chrono::duration<double>(now - stage_start).count());
     std::fprintf(stderr, "\r%-72s", line.c_str());
   };
-  auto rep = pipeline::register_drive(a.in, opts, progress);
+  pipeline::RegisterInput in = a.in;
+  if (!a.reference_cache.empty()) {
+    // The reference indexed once and kept on disk: a later run with the same files (sizes
+    // and modification times) and reference settings loads it instead of indexing again.
+    reference::ReferenceOptions ro = opts.reference;
+    ro.plane_epsilon = opts.fine.covariance.plane_epsilon;  // as register_drive indexes it
+    const auto t0 = std::chrono::steady_clock::now();
+    auto idx = reference::ReferenceIndex::load_cache(a.reference_cache, in.references, ro);
+    if (!idx.ok()) {
+      if (idx.status().code() != Code::kNotFound)
+        std::fprintf(stderr, "sscreg: reference cache not used: %s\n", idx.status().message().c_str());
+      auto origin = reference::ReferenceIndex::origin_for_files(in.references);
+      if (origin.ok()) idx = reference::ReferenceIndex::build(in.references, *origin, ro);
+      else idx = origin.status();
+      if (!idx.ok()) {
+        print_error(idx.status().message());
+        return idx.status().code() == Code::kInvalidArgument || idx.status().code() == Code::kDataLoss ? kBadInput : kFailure;
+      }
+      if (const Status st = (*idx)->save_cache(a.reference_cache); !st.ok())
+        std::fprintf(stderr, "sscreg: reference cache not written: %s\n", st.message().c_str());
+    }
+    std::fprintf(stderr, "sscreg: reference %s in %.1f s (%s)\n", (*idx)->from_cache() ? "loaded from the cache" : "indexed and cached",
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), a.reference_cache.c_str());
+    in.reference = *idx;
+  }
+  auto rep = pipeline::register_drive(in, opts, progress);
   if (tty) std::fprintf(stderr, "\n");
   if (!rep.ok()) {
     print_error(rep.status().message());
@@ -127,6 +154,9 @@ Command add_register(CLI::App& app) {
                   "With --motion linear: ridge on the drift rate, relative to the mean diagonal of the pose's information")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  sub->add_option("--reference-cache", a->reference_cache,
+                  "Keep the indexed reference in FILE: later runs on the same reference files and settings load it "
+                  "instead of indexing again (rebuilt when the files or settings change)");
   sub->add_option("--config", a->config,
                   "Settings file (YAML or JSON): the flags above and the method's parameters by stage; flags given "
                   "here override it. `sscreg config` prints every key with its default")

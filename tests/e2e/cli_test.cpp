@@ -186,4 +186,41 @@ TEST(Cli, RegisterShowsProgressWithPointsPerSecondOnATerminalOnly) {
   EXPECT_THAT(piped.err, ::testing::Not(::testing::HasSubstr("points/s"))) << "quiet when stderr is not a terminal";
 }
 
+// --reference-cache: the first run indexes the reference and keeps it, the next loads it and
+// registers the same; a changed reference setting makes it stale (rebuilt, said so), and a
+// damaged cache is reported and rebuilt, never fatal.
+TEST(Cli, RegisterKeepsTheIndexedReferenceInACacheAndRebuildsItWhenStaleOrDamaged) {
+  sscreg::test::TempDir tmp;
+  const std::string drive = tiny_drive(tmp, 4) + " --coarse off --reference-cache " + tmp.path("ref.cache");
+  const CliRun first = run("register " + drive + " --out " + tmp.path("a"));
+  ASSERT_EQ(first.code, 0) << first.err;
+  EXPECT_THAT(first.err, ::testing::HasSubstr("reference indexed and cached"));
+  ASSERT_TRUE(std::filesystem::exists(tmp.path("ref.cache")));
+  const CliRun second = run("register " + drive + " --out " + tmp.path("b"));
+  ASSERT_EQ(second.code, 0) << second.err;
+  EXPECT_THAT(second.err, ::testing::HasSubstr("reference loaded from the cache"));
+  const auto ra = nlohmann::json::parse(sscreg::test::read_file(tmp.path("a/report.json")));
+  const auto rb = nlohmann::json::parse(sscreg::test::read_file(tmp.path("b/report.json")));
+  ASSERT_EQ(ra["fragments"].size(), rb["fragments"].size());
+  for (std::size_t k = 0; k < ra["fragments"].size(); ++k) {
+    EXPECT_EQ(rb["fragments"][k]["status"], "ok") << k;
+    for (int e = 0; e < 16; ++e)
+      EXPECT_NEAR(ra["fragments"][k]["transform"][e].get<double>(), rb["fragments"][k]["transform"][e].get<double>(), 1e-9) << k;
+  }
+  {
+    std::ofstream cfg(tmp.path("ref.yaml"));
+    cfg << "reference: {normal_neighbors: 16}\n";
+  }
+  const CliRun stale = run("register " + drive + " --config " + tmp.path("ref.yaml") + " --out " + tmp.path("c"));
+  ASSERT_EQ(stale.code, 0) << stale.err;
+  EXPECT_THAT(stale.err, ::testing::HasSubstr("reference cache not used"));
+  EXPECT_THAT(stale.err, ::testing::HasSubstr("stale"));
+  EXPECT_THAT(stale.err, ::testing::HasSubstr("reference indexed and cached"));
+  std::filesystem::resize_file(tmp.path("ref.cache"), 1000);  // damaged: cut short
+  const CliRun damaged = run("register " + drive + " --config " + tmp.path("ref.yaml") + " --out " + tmp.path("d2"));
+  ASSERT_EQ(damaged.code, 0) << damaged.err;
+  EXPECT_THAT(damaged.err, ::testing::HasSubstr("reference cache not used"));
+  EXPECT_THAT(damaged.err, ::testing::HasSubstr("reference indexed and cached"));
+}
+
 }  // namespace
