@@ -102,9 +102,8 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
     SSCREG_TRY(pipeline::load_register_config(opts.registration_config, job_defaults, job_flags));
     spdlog::info("jobs start from the registration settings in {}", opts.registration_config);
   }
-  // The reference indexed as the jobs' settings say (both clouds' covariances alike).
-  reference::ReferenceOptions ref_opts = job_defaults.reference;
-  ref_opts.plane_epsilon = job_defaults.fine.covariance.plane_epsilon;
+  // The reference indexed as the jobs' settings say.
+  const reference::ReferenceOptions ref_opts = pipeline::reference_options(job_defaults);
   d->scheduler = std::make_unique<JobScheduler>(*d->store, *d->blobs, d->reference, d->hub, d->metrics, opts.workers,
                                                 opts.threads, job_defaults, job_flags);
   d->core = std::unique_ptr<ServiceCore>(new ServiceCore{*d->store, *d->blobs, *d->auth, *d->scheduler, d->hub, d->reference, d->metrics,
@@ -194,17 +193,12 @@ Result<std::unique_ptr<Daemon>> Daemon::start(const ServerOptions& opts) {
       idx = reference::ReferenceIndex::open_tiled(cache + ".tiles", refs, ref_opts, t);
       if (!idx.ok()) return idx.status();
     } else if (!cache.empty()) {
-      idx = reference::ReferenceIndex::load_cache(cache, refs, ref_opts);
-      if (!idx.ok() && idx.status().code() != Code::kNotFound) spdlog::warn("reference cache not used: {}", idx.status().message());
-    }
-    if (!idx.ok()) {
-      auto origin = reference::ReferenceIndex::origin_for_files(refs);
-      if (!origin.ok()) return origin.status();
-      idx = reference::ReferenceIndex::build(refs, *origin, ref_opts);
+      idx = reference::ReferenceIndex::load_or_build(cache, refs, ref_opts, [](const std::string& why) { spdlog::warn("{}", why); });
       if (!idx.ok()) return idx.status();
-      if (!cache.empty()) {
-        if (Status s = (*idx)->save_cache(cache); !s.ok()) spdlog::warn("reference cache not written: {}", s.message());
-      }
+    } else {
+      SSCREG_ASSIGN_OR_RETURN(const Eigen::Vector3d origin, reference::ReferenceIndex::origin_for_files(refs));
+      idx = reference::ReferenceIndex::build(refs, origin, ref_opts);
+      if (!idx.ok()) return idx.status();
     }
     spdlog::info("reference loaded{}{}: {} points read, {} kept, {:.1f} s", (*idx)->tiled() ? " (tiled)" : "",
                  (*idx)->from_cache() ? " from the cache" : "", (*idx)->input_points(), (*idx)->working_points(),

@@ -83,22 +83,12 @@ int run_register(const RegisterArgs& a) {
   if (!a.reference_cache.empty()) {
     // The reference indexed once and kept on disk: a later run with the same files (sizes
     // and modification times) and reference settings loads it instead of indexing again.
-    reference::ReferenceOptions ro = opts.reference;
-    ro.plane_epsilon = opts.fine.covariance.plane_epsilon;  // as register_drive indexes it
     const auto t0 = std::chrono::steady_clock::now();
-    auto idx = reference::ReferenceIndex::load_cache(a.reference_cache, in.references, ro);
+    auto idx = reference::ReferenceIndex::load_or_build(a.reference_cache, in.references, pipeline::reference_options(opts),
+                                                        [](const std::string& why) { std::fprintf(stderr, "sscreg: %s\n", why.c_str()); });
     if (!idx.ok()) {
-      if (idx.status().code() != Code::kNotFound)
-        std::fprintf(stderr, "sscreg: reference cache not used: %s\n", idx.status().message().c_str());
-      auto origin = reference::ReferenceIndex::origin_for_files(in.references);
-      if (origin.ok()) idx = reference::ReferenceIndex::build(in.references, *origin, ro);
-      else idx = origin.status();
-      if (!idx.ok()) {
-        print_error(idx.status().message());
-        return idx.status().code() == Code::kInvalidArgument || idx.status().code() == Code::kDataLoss ? kBadInput : kFailure;
-      }
-      if (const Status st = (*idx)->save_cache(a.reference_cache); !st.ok())
-        std::fprintf(stderr, "sscreg: reference cache not written: %s\n", st.message().c_str());
+      print_error(idx.status().message());
+      return idx.status().code() == Code::kInvalidArgument || idx.status().code() == Code::kDataLoss ? kBadInput : kFailure;
     }
     std::fprintf(stderr, "sscreg: reference %s in %.1f s (%s)\n", (*idx)->from_cache() ? "loaded from the cache" : "indexed and cached",
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), a.reference_cache.c_str());

@@ -137,7 +137,7 @@ struct Knn {
   std::uint32_t* idx;
   float* d2;
   const std::uint32_t* ids;
-  float limit = std::numeric_limits<float>::infinity();
+  float limit;
   float worst() const { return count < k ? limit : d2[k - 1]; }
   void take(float d, std::uint32_t i) {
     if (d >= worst()) return;
@@ -174,10 +174,7 @@ struct Within {
 }  // namespace
 
 std::size_t KdTree::knn(const Eigen::Vector3f& q, std::size_t k, std::uint32_t* indices, float* sq_dists) const {
-  if (size() == 0 || k == 0) return 0;
-  Knn v{k, 0, indices, sq_dists, impl_->ids.data()};
-  impl_->run(q, v);
-  return v.count;
+  return knn(q, k, std::numeric_limits<float>::infinity(), indices, sq_dists);
 }
 
 std::size_t KdTree::knn(const Eigen::Vector3f& q, std::size_t k, float max_sq_dist, std::uint32_t* indices, float* sq_dists) const {

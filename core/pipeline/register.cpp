@@ -149,6 +149,12 @@ Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts) {
   return {};
 }
 
+reference::ReferenceOptions reference_options(const RegisterOptions& opts) {
+  reference::ReferenceOptions ro = opts.reference;
+  ro.plane_epsilon = opts.fine.covariance.plane_epsilon;  // both clouds' covariances alike
+  return ro;
+}
+
 Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOptions& opts, const Progress& progress,
                                       std::stop_token stop) {
   const auto t_total = Clock::now();
@@ -206,9 +212,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   report("reference", 0, 1);
   std::shared_ptr<const reference::ReferenceIndex> ref = served;
   if (!ref) {
-    reference::ReferenceOptions ro = opts.reference;
-    ro.plane_epsilon = opts.fine.covariance.plane_epsilon;  // both clouds' covariances alike
-    SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, drive.origin, ro));
+    SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, drive.origin, reference_options(opts)));
   }
   const double reference_s = since(t) + assemble_s;
   if (stop.stop_requested()) return cancelled;

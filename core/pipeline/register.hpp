@@ -119,6 +119,10 @@ Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts);
 /// flags and every parameter; a valid --config file. The report records it as "options".
 nlohmann::json registration_options_json(const RegisterOptions& opts);
 
+/// The settings a reference is indexed with for jobs of these options: the reference's own,
+/// its covariances regularised as the drive's (gicp.plane_epsilon).
+reference::ReferenceOptions reference_options(const RegisterOptions& opts);
+
 /// Progress: (stage, done, total, points): `points` the points the stage has finished so far
 /// (fine and quality: those of the finished fragments), 0 where a stage does not count them.
 using Progress = std::function<void(const std::string& stage, std::size_t done, std::size_t total, std::size_t points)>;

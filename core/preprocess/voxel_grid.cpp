@@ -88,12 +88,7 @@ VoxelGridResult downsample(const cloud::Cloud& in, const VoxelGridOptions& opts,
 }  // namespace
 
 VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions& opts) {
-  if (in.size() == 0) {
-    VoxelGridResult out;
-    out.cloud.origin = in.origin;
-    out.cloud.resize(0, in.has(cloud::kGpsTime) ? cloud::kGpsTime : cloud::kNone);
-    return out;
-  }
+  if (in.size() == 0) return downsample<std::uint64_t>(in, opts, Eigen::Vector3d::Zero(), 1.0, pack_narrow);  // empty, same layout
   // Voxels sit on the absolute lattice (multiples of the size), so two clouds share voxels
   // whatever their origins; indices are counted from the lattice cell of the minimum.
   const cloud::Box b = in.bounds();

@@ -97,6 +97,19 @@ Status ReferenceIndex::save_cache(const std::string& cache) const {
   return f.commit();
 }
 
+Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::load_or_build(const std::string& cache,
+                                                                            const std::vector<std::string>& files,
+                                                                            const ReferenceOptions& opts,
+                                                                            const std::function<void(const std::string&)>& warn) {
+  auto idx = load_cache(cache, files, opts);
+  if (idx.ok()) return idx;
+  if (idx.status().code() != Code::kNotFound) warn("reference cache not used: " + idx.status().message());
+  SSCREG_ASSIGN_OR_RETURN(const Eigen::Vector3d origin, origin_for_files(files));
+  SSCREG_ASSIGN_OR_RETURN(auto built, build(files, origin, opts));
+  if (const Status st = built->save_cache(cache); !st.ok()) warn("reference cache not written: " + st.message());
+  return built;
+}
+
 Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::load_cache(const std::string& cache, const std::vector<std::string>& files,
                                                                          const ReferenceOptions& opts) {
   const auto t0 = std::chrono::steady_clock::now();

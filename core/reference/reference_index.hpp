@@ -3,6 +3,7 @@
 /// frame, with a kd-tree, per-point normals and GICP covariances, built once and shared read-only by every
 /// fragment of a job (the daemon will keep it in memory across jobs).
 
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -39,6 +40,12 @@ class ReferenceIndex {
                                                                   const ReferenceOptions& opts = {});
   /// Writes the index (points, normals, covariances, the file stamps) atomically.
   Status save_cache(const std::string& cache) const;
+  /// The cached index when `cache` holds a fresh one, else built in the files' own frame
+  /// (origin_for_files) and saved there. A stale or damaged cache, or one that cannot be
+  /// written, is not an error: `warn` is told why, and the index is built (or kept unsaved).
+  static Result<std::shared_ptr<const ReferenceIndex>> load_or_build(const std::string& cache, const std::vector<std::string>& files,
+                                                                     const ReferenceOptions& opts,
+                                                                     const std::function<void(const std::string&)>& warn);
 
   /// A tiled reference for references larger than memory: opens the tile cache `cache`
   /// (building it first when it is missing or stale). It holds only the tile directory;
