@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <mutex>
 
@@ -166,23 +167,62 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::filesystem::create_directories(in.out_dir, ec);
   if (ec) return make_status(Code::kPermissionDenied, "{}: cannot create the output directory: {}", in.out_dir, ec.message());
 
-  // 1. The drive (all points; registration works on the static ones).
+  // 1. The drive, read batch by batch into what registration needs (positions, times and
+  // classes; every other attribute is read again when the corrected cloud is written), so a
+  // delivery is never held whole with all its attributes.
   auto t = Clock::now();
   report("read", 0, 1);
-  SSCREG_ASSIGN_OR_RETURN(cloud::Cloud drive, io::read_cloud(in.source));
-  if (drive.empty()) return invalid_argument("{}: the source drive has no points", in.source);
-  if (!drive.has(cloud::kGpsTime))
+  SSCREG_ASSIGN_OR_RETURN(auto source_reader, io::open_reader(in.source));
+  if (!(source_reader->info().attrs & cloud::kGpsTime))
     return invalid_argument("{}: the source has no GPS time; registration by distance frames is not available yet", in.source);
+  const bool has_classes = (source_reader->info().attrs & cloud::kClassification) != 0;
+  cloud::Cloud drive;  // the drive's frame and size (its points are in `work`)
+  drive.origin = source_reader->info().origin;
+  cloud::Cloud work;
+  work.resize(0, cloud::kGpsTime);
+  std::vector<std::uint8_t> work_class;
+  std::size_t source_points = 0;
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::infinity()), hi = -lo;
+  {
+    if (const auto count = io::trusted_point_count(in.source, *source_reader)) {
+      work.reserve(*count);
+      if (has_classes) work_class.reserve(*count);
+    }
+    cloud::Cloud batch;
+    while (true) {
+      SSCREG_ASSIGN_OR_RETURN(std::size_t n, source_reader->read(batch, 1u << 20));
+      if (n == 0) break;
+      drive.origin = batch.origin;
+      work.xyz.insert(work.xyz.end(), batch.xyz.begin(), batch.xyz.end());
+      work.gps_time.insert(work.gps_time.end(), batch.gps_time.begin(), batch.gps_time.end());
+      if (has_classes) work_class.insert(work_class.end(), batch.classification.begin(), batch.classification.end());
+      for (const auto& p : batch.xyz) {
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+      }
+      source_points += n;
+      if (stop.stop_requested()) return cancelled;
+    }
+  }
+  source_reader.reset();
+  if (source_points == 0) return invalid_argument("{}: the source drive has no points", in.source);
+  work.origin = drive.origin;
   // The job frame: the prebuilt reference's, else the drive's own origin. A tiled
   // reference gives the index over the tiles around this drive.
   std::shared_ptr<const reference::ReferenceIndex> served = in.reference;
   double assemble_s = 0.0;
   if (served && served->tiled()) {
     const auto ta = Clock::now();
-    SSCREG_ASSIGN_OR_RETURN(served, served->for_drive(drive.bounds()));
+    cloud::Box bounds;
+    bounds.min = drive.origin + lo.cast<double>();
+    bounds.max = drive.origin + hi.cast<double>();
+    SSCREG_ASSIGN_OR_RETURN(served, served->for_drive(bounds));
     assemble_s = since(ta);
   }
-  if (served) drive.rebase(served->origin());
+  if (served) {
+    work.rebase(served->origin());
+    drive.origin = work.origin;
+  }
   std::optional<io::Trajectory> traj;
   if (!in.trajectory.empty()) {
     SSCREG_ASSIGN_OR_RETURN(io::Trajectory tr, io::read_trajectory(in.trajectory));
@@ -190,20 +230,20 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     for (auto& p : tr.poses) p.position -= drive.origin;
     traj = std::move(tr);
   }
-  const bool classified = opts.use_classification && drive.has(cloud::kClassification) &&
-                          std::any_of(drive.classification.begin(), drive.classification.end(), [](std::uint8_t c) { return c > 1; });
-  cloud::Cloud work;
-  work.origin = drive.origin;
-  work.resize(0, cloud::kGpsTime);
-  std::vector<std::uint32_t> work_to_drive;
-  work.reserve(drive.size());
-  work_to_drive.reserve(drive.size());
-  for (std::size_t i = 0; i < drive.size(); ++i) {
-    if (classified && !static_class(drive.classification[i])) continue;
-    work.xyz.push_back(drive.xyz[i]);
-    work.gps_time.push_back(drive.gps_time[i]);
-    work_to_drive.push_back(static_cast<std::uint32_t>(i));
+  const bool classified = opts.use_classification && has_classes &&
+                          std::any_of(work_class.begin(), work_class.end(), [](std::uint8_t c) { return c > 1; });
+  if (classified) {  // the static classes only, in place
+    std::size_t w = 0;
+    for (std::size_t i = 0; i < source_points; ++i) {
+      if (!static_class(work_class[i])) continue;
+      work.xyz[w] = work.xyz[i];
+      work.gps_time[w] = work.gps_time[i];
+      ++w;
+    }
+    work.xyz.resize(w);
+    work.gps_time.resize(w);
   }
+  std::vector<std::uint8_t>().swap(work_class);
   const double read_s = since(t) - assemble_s;
   if (stop.stop_requested()) return cancelled;
 
@@ -217,19 +257,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   const double reference_s = since(t) + assemble_s;
   if (stop.stop_requested()) return cancelled;
 
-  // The working points a filter keeps (mask true), in place, with their drive indices.
+  // The working points a filter keeps (mask true), in place.
   auto keep_working = [&](const std::vector<bool>& mask) {
     std::size_t w = 0;
     for (std::size_t i = 0; i < work.size(); ++i) {
       if (!mask[i]) continue;
       work.xyz[w] = work.xyz[i];
       work.gps_time[w] = work.gps_time[i];
-      work_to_drive[w] = work_to_drive[i];
       ++w;
     }
     work.xyz.resize(w);
     work.gps_time.resize(w);
-    work_to_drive.resize(w);
   };
 
   // Isolated returns (dust, rain, birds) out of the working points.
@@ -620,7 +658,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                          {{"fragments", frags.size()},
                           {"ok", n_ok},
                           {"failed", frags.size() - n_ok},
-                          {"source_points", drive.size()},
+                          {"source_points", source_points},
                           {"static_points", work.size()},
                           {"classification_filter", classified},
                           {"outliers",

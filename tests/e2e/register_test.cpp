@@ -301,6 +301,46 @@ TEST(Register, OutlierRemovalTakesReturnsFromTheAirOutOfTheFitAndStillWritesThem
   for (const auto& f : (*ev)["fragments"]) EXPECT_LT(f["excess_m"].get<double>(), 0.01) << f.dump();
 }
 
+// A drive with ASPRS classes registers on its static classes (ground, building, unclassified)
+// alone, and still writes every point with its class.
+TEST(Register, AClassifiedDriveRegistersOnItsStaticClassesAndWritesEveryPoint) {
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("tiny", 8);
+  cfg.classify_source = true;
+  ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
+  auto src = io::read_cloud(sim_dir + "/source.las");
+  ASSERT_TRUE(src.ok());
+  const auto is_static = [](std::uint8_t c) { return c <= 2 || c == 6 || c == 11; };
+  const auto static_points = static_cast<std::size_t>(std::count_if(src->classification.begin(), src->classification.end(), is_static));
+  ASSERT_LT(static_points, src->size() * 95 / 100) << "the tiny street has cars, pedestrians and trees";
+  ASSERT_GT(static_points, src->size() / 2);
+  pipeline::RegisterOptions opts;
+  opts.quality = false;
+  const std::string out = tmp.path("out");
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out, {}};
+  auto rep = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  EXPECT_EQ((*rep)["summary"]["source_points"].get<std::size_t>(), src->size());
+  EXPECT_EQ((*rep)["summary"]["static_points"].get<std::size_t>(), static_points);
+  std::size_t per_fragment = 0, all = 0;
+  for (const auto& f : (*rep)["fragments"]) {
+    per_fragment += f["static_points"].get<std::size_t>();
+    all += f["points"].get<std::size_t>();
+  }
+  EXPECT_EQ(per_fragment, static_points);
+  EXPECT_EQ(all, src->size());
+  auto reg = io::read_cloud(out + "/registered.las");
+  ASSERT_TRUE(reg.ok());
+  ASSERT_EQ(reg->size(), src->size());
+  EXPECT_EQ(reg->classification, src->classification);
+  auto ev = sim::evaluate_report(sim_dir, *rep);
+  ASSERT_TRUE(ev.ok()) << ev.status().to_string();
+  // On this seed the classes matter: without them (the geometric filter) one fragment is 30 mm
+  // above its floor.
+  for (const auto& f : (*ev)["fragments"]) EXPECT_LT(f["excess_m"].get<double>(), 0.01) << f.dump();
+}
+
 TEST(Register, SmoothCorrectionHasNoStepsAtFragmentBoundaries) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
