@@ -19,19 +19,22 @@ const char* kSeedNames[5] = {"+X", "-X", "+Y", "-Y", "+Z"};
 }  // namespace
 
 SscResult semi_sphere_check(const std::vector<Eigen::Vector3f>& points, const SscOptions& opts) {
-  SscResult res;
-  const Eigen::Vector3d seeds[5] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}};
-  for (int k = 0; k < 5; ++k) res.seeds[static_cast<std::size_t>(k)].initial = seeds[k];
-  if (points.size() < 10) {
-    res.reason = "fewer than 10 points";
-    return res;
-  }
-  // Thin, then turn the longest horizontal axis (2D PCA) onto x.
+  if (points.size() < 10) return semi_sphere_check_thinned({}, points.size(), opts);
   cloud::Cloud c;
   c.resize(0, cloud::kNone);
   c.xyz = points;
-  const auto thin = preprocess::voxel_downsample(c, {opts.voxel_size_m, 1});
-  const std::vector<Eigen::Vector3f>& p = thin.cloud.xyz;
+  return semi_sphere_check_thinned(preprocess::voxel_downsample(c, {opts.voxel_size_m, 1}).cloud.xyz, points.size(), opts);
+}
+
+SscResult semi_sphere_check_thinned(const std::vector<Eigen::Vector3f>& p, std::size_t recorded, const SscOptions& opts) {
+  SscResult res;
+  const Eigen::Vector3d seeds[5] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}};
+  for (int k = 0; k < 5; ++k) res.seeds[static_cast<std::size_t>(k)].initial = seeds[k];
+  if (recorded < 10 || p.empty()) {
+    res.reason = "fewer than 10 points";
+    return res;
+  }
+  // Turn the longest horizontal axis (2D PCA) onto x.
   Eigen::Vector2d mean2 = Eigen::Vector2d::Zero();
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (const auto& q : p) {

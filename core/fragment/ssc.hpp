@@ -54,4 +54,9 @@ struct SscResult {
 /// Threading: parallel inside (normal estimation).
 SscResult semi_sphere_check(const std::vector<Eigen::Vector3f>& points, const SscOptions& opts = {});
 
+/// The same check on the fragment's points already thinned on the absolute lattice of
+/// opts.voxel_size_m (one centroid per voxel, ordered by voxel: what semi_sphere_check does
+/// first); `recorded` is how many points they stand for.
+SscResult semi_sphere_check_thinned(const std::vector<Eigen::Vector3f>& thinned, std::size_t recorded, const SscOptions& opts = {});
+
 }  // namespace sscreg::fragment

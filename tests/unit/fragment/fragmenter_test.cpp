@@ -80,6 +80,32 @@ TEST(Fragmenter, SscFragmentsPartitionTheDriveAndRecordTheirDecisions) {
     }
 }
 
+// The fragmenter thins each frame once and merges the frames of a check; the check must be
+// the one on the fragment's own points, thinned whole.
+TEST(Fragmenter, EachChecksThinnedFramesGiveTheCheckOfItsOwnPoints) {
+  const Drive& dr = drive();
+  FragmenterOptions opts;
+  opts.stationary_frame_m = 0.0;  // no stop joins: each fragment's points are those of its last check
+  auto f = fragment_drive(dr.cloud, &dr.traj, opts);
+  ASSERT_TRUE(f.ok()) << f.status().to_string();
+  ASSERT_GE(f->size(), 2u);
+  std::size_t compared = 0;
+  for (const auto& x : *f) {
+    if (std::any_of(x.log.begin(), x.log.end(), [](const std::string& l) { return l.find("merged here") != std::string::npos; }))
+      continue;  // a tail merged after the check
+    std::vector<Eigen::Vector3f> pts;
+    for (auto i : x.indices) pts.push_back(dr.cloud.xyz[i]);
+    const SscResult own = semi_sphere_check(pts, opts.ssc);
+    EXPECT_EQ(x.ssc.normals, own.normals);
+    EXPECT_EQ(x.ssc.accepted, own.accepted);
+    EXPECT_NEAR(x.ssc.mean_displacement, own.mean_displacement, 1e-9);
+    EXPECT_NEAR(x.ssc.yaw_rad, own.yaw_rad, 1e-9);
+    for (std::size_t k = 0; k < 5; ++k) EXPECT_EQ(x.ssc.seeds[k].population, own.seeds[k].population) << "seed " << k;
+    ++compared;
+  }
+  EXPECT_GE(compared, 2u);
+}
+
 TEST(Fragmenter, DistanceValidationMergesTheFramesOfAStop) {
   const Drive& dr = drive();
   FragmenterOptions o;
