@@ -90,8 +90,9 @@ int run_register(const RegisterArgs& a) {
       print_error(idx.status().message());
       return idx.status().code() == Code::kInvalidArgument || idx.status().code() == Code::kDataLoss ? kBadInput : kFailure;
     }
+    in.reference_prepared_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::fprintf(stderr, "sscreg: reference %s in %.1f s (%s)\n", (*idx)->from_cache() ? "loaded from the cache" : "indexed and cached",
-                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), a.reference_cache.c_str());
+                 in.reference_prepared_s, a.reference_cache.c_str());
     in.reference = *idx;
   }
   auto rep = pipeline::register_drive(in, opts, progress);

@@ -254,7 +254,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   if (!ref) {
     SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, drive.origin, reference_options(opts)));
   }
-  const double reference_s = since(t) + assemble_s;
+  const double reference_s = since(t) + assemble_s + in.reference_prepared_s;
   if (stop.stop_requested()) return cancelled;
 
   // The working points a filter keeps (mask true), in place.

@@ -98,6 +98,10 @@ struct RegisterInput {
   /// A reference index already built (the daemon keeps one in memory): used instead of
   /// reading `references`, and the job runs in its frame.
   std::shared_ptr<const reference::ReferenceIndex> reference;
+  /// Seconds spent preparing `reference` for this job alone (sscreg register's cache load
+  /// or build): reported in timing.reference_s with any tile assembly (the daemon's index,
+  /// built once for all jobs, counts 0).
+  double reference_prepared_s = 0.0;
 };
 
 /// The corrected drive's file name in the output directory: registered.las or registered.laz.

@@ -207,6 +207,16 @@ TEST(Cli, RegisterKeepsTheIndexedReferenceInACacheAndRebuildsItWhenStaleOrDamage
     for (int e = 0; e < 16; ++e)
       EXPECT_NEAR(ra["fragments"][k]["transform"][e].get<double>(), rb["fragments"][k]["transform"][e].get<double>(), 1e-9) << k;
   }
+  // The reference's time is this run's (indexing and caching it, then loading it), as the
+  // run says on stderr ("... in 1.2 s").
+  for (const auto* r : {&first, &second}) {
+    const auto& rep = r == &first ? ra : rb;
+    const std::size_t at = r->err.find(" s (" + tmp.path("ref.cache"));
+    ASSERT_NE(at, std::string::npos) << r->err;
+    const double said = std::stod(r->err.substr(r->err.rfind(" in ", at) + 4));
+    EXPECT_NEAR(rep["timing"]["reference_s"].get<double>(), said, 0.051) << r->err;
+    EXPECT_GT(rep["timing"]["reference_s"].get<double>(), 0.01);
+  }
   {
     std::ofstream cfg(tmp.path("ref.yaml"));
     cfg << "reference: {normal_neighbors: 16}\n";
