@@ -180,6 +180,7 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
     while (i < n && key[order[i]] < k0) ++i;
     frame_start[f] = f == frames ? n : i;
   }
+  std::vector<double>().swap(key);  // 8 bytes per point no longer needed (10^8 point drives)
   auto k_of = [&](std::size_t f) { return f == frames ? std::nextafter(k_last, INFINITY) : k_first + static_cast<double>(f) * frame; };
   auto length = [&](std::size_t f0, std::size_t f1) {
     return by_time ? path.length(k_of(f0), k_of(f1)) : k_of(f1) - k_of(f0);

@@ -100,11 +100,70 @@ VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions&
   return downsample<WideKey>(in, opts, shift, inv, pack_wide);
 }
 
-std::vector<Eigen::Vector3f> voxel_centroids(const std::vector<Eigen::Vector3f>& points, double voxel_size_m) {
-  cloud::Cloud c;
-  c.resize(0, cloud::kNone);
-  c.xyz = points;
-  return voxel_downsample(c, {voxel_size_m, 1}).cloud.xyz;
+std::vector<Eigen::Vector3f> voxel_centroids(const std::vector<Eigen::Vector3f>& points, double voxel_size_m,
+                                             std::size_t chunk_points) {
+  const double inv = 1.0 / voxel_size_m;
+  Eigen::Vector3d first = Eigen::Vector3d::Zero(), cells = Eigen::Vector3d::Zero();
+  if (points.size() > chunk_points) {
+    Eigen::Vector3f lo = points[0], hi = points[0];
+    for (const auto& p : points) {
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    first = (lo.cast<double>() * inv).array().floor();
+    cells = (hi.cast<double>() * inv).array().floor() - first.array() + 2.0;
+  }
+  if (points.size() <= chunk_points || cells.maxCoeff() >= static_cast<double>(kNarrowAxis)) {
+    cloud::Cloud c;
+    c.resize(0, cloud::kNone);
+    c.xyz = points;
+    return voxel_downsample(c, {voxel_size_m, 1}).cloud.xyz;
+  }
+  // Per chunk: each voxel's sum and count (points summed in index order, as one pass does);
+  // then all chunks' voxels by (voxel, chunk), summed in chunk order.
+  struct Voxel {
+    std::uint64_t key;
+    std::uint32_t chunk;
+    std::uint32_t count;
+    Eigen::Vector3d sum;
+  };
+  std::vector<Voxel> voxels;
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
+  const Eigen::Vector3d shift = -first;
+  for (std::size_t c0 = 0, chunk = 0; c0 < points.size(); c0 += chunk_points, ++chunk) {
+    const std::size_t c1 = std::min(points.size(), c0 + chunk_points);
+    keys.resize(c1 - c0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(c0, c1), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+        const Eigen::Vector3d q = points[i].cast<double>() * inv + shift;
+        keys[i - c0] = {pack_narrow(static_cast<std::uint64_t>(std::max(0.0, std::floor(q.x()))),
+                                    static_cast<std::uint64_t>(std::max(0.0, std::floor(q.y()))),
+                                    static_cast<std::uint64_t>(std::max(0.0, std::floor(q.z())))),
+                        static_cast<std::uint32_t>(i)};
+      }
+    });
+    tbb::parallel_sort(keys.begin(), keys.end());
+    for (std::size_t a = 0; a < keys.size();) {
+      Voxel v{keys[a].first, static_cast<std::uint32_t>(chunk), 0, Eigen::Vector3d::Zero()};
+      for (; a < keys.size() && keys[a].first == v.key; ++a, ++v.count) v.sum += points[keys[a].second].cast<double>();
+      voxels.push_back(v);
+    }
+  }
+  std::vector<std::pair<std::uint64_t, std::uint32_t>>().swap(keys);
+  tbb::parallel_sort(voxels.begin(), voxels.end(),
+                     [](const Voxel& a, const Voxel& b) { return a.key != b.key ? a.key < b.key : a.chunk < b.chunk; });
+  std::vector<Eigen::Vector3f> out;
+  for (std::size_t a = 0; a < voxels.size();) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    double count = 0.0;
+    const std::uint64_t key = voxels[a].key;
+    for (; a < voxels.size() && voxels[a].key == key; ++a) {
+      sum += voxels[a].sum;
+      count += voxels[a].count;
+    }
+    out.push_back((sum / count).cast<float>());
+  }
+  return out;
 }
 
 }  // namespace sscreg::preprocess

@@ -103,3 +103,24 @@ TEST(VoxelGrid, NarrowAndWideKeysGiveTheSameVoxelsInTheSameOrder) {
 
 }  // namespace
 }  // namespace sscreg::preprocess
+
+namespace sscreg::preprocess {
+namespace {
+
+// A cloud thinned a chunk at a time (what a 10^8 point drive gets) has the voxels and the
+// order of one pass, each centroid to float rounding (the sums are added in another order).
+TEST(VoxelGrid, CentroidsInChunksAreThoseOfOnePass) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> x(-400.0f, 600.0f), y(-50.0f, 50.0f), z(0.0f, 3.0f);
+  std::vector<Eigen::Vector3f> pts(200000);
+  for (auto& p : pts) p = {x(rng), y(rng), z(rng)};
+  for (std::size_t i = 0; i < 20000; ++i) pts.push_back(pts[i * 7] + Eigen::Vector3f(0.001f, 0.0f, 0.0f));  // voxels across chunks
+  const auto whole = voxel_centroids(pts, 0.5);
+  const auto chunked = voxel_centroids(pts, 0.5, 1000);
+  ASSERT_EQ(chunked.size(), whole.size());
+  ASSERT_LT(whole.size(), pts.size() * 9 / 10) << "voxels shared by several points";
+  for (std::size_t v = 0; v < whole.size(); ++v) ASSERT_LT((chunked[v] - whole[v]).norm(), 1e-4f) << v;
+}
+
+}  // namespace
+}  // namespace sscreg::preprocess
