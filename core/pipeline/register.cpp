@@ -683,7 +683,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"fine_s", fine_s},
                           {"quality_s", quality_s},
                           {"write_s", write_s},
-                          {"total_s", since(t_total)}}}};
+                          {"total_s", since(t_total) + in.reference_prepared_s}}}};
   if (opts.compare_fixed_s > 0) {
     report("compare-fixed", 0, 1);
     RegisterOptions fixed = opts;

@@ -216,6 +216,10 @@ TEST(Cli, RegisterKeepsTheIndexedReferenceInACacheAndRebuildsItWhenStaleOrDamage
     const double said = std::stod(r->err.substr(r->err.rfind(" in ", at) + 4));
     EXPECT_NEAR(rep["timing"]["reference_s"].get<double>(), said, 0.051) << r->err;
     EXPECT_GT(rep["timing"]["reference_s"].get<double>(), 0.01);
+    double stages = 0.0;  // the total is the stages' sum, the reference's included
+    for (const char* s : {"read_s", "reference_s", "fragment_s", "drive_coarse_s", "fine_s", "quality_s", "write_s"})
+      stages += rep["timing"][s].get<double>();
+    EXPECT_NEAR(rep["timing"]["total_s"].get<double>(), stages, 0.05 * stages + 0.05) << rep["timing"].dump();
   }
   {
     std::ofstream cfg(tmp.path("ref.yaml"));
