@@ -150,7 +150,8 @@ void estimate_normals_and_covariances(const std::vector<Eigen::Vector3f>& points
 }
 
 GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
-                const GicpTarget& target, const Eigen::Matrix4d& initial, const GicpOptions& opts) {
+                const GicpTarget& target, const Eigen::Matrix4d& initial, const GicpOptions& opts,
+                std::vector<std::uint32_t>* hints) {
   GicpResult res;
   res.T_target_source = initial;
   if (source.empty() || target.points == nullptr || target.points->empty()) {
@@ -159,7 +160,12 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   }
   const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
   Linearisation lin;
-  std::vector<std::uint32_t> hint(source.size(), kNoHint);
+  std::vector<std::uint32_t> own;
+  if (!hints || hints->size() != source.size()) {
+    own.assign(source.size(), kNoHint);
+    if (hints) hints->swap(own);
+  }
+  std::vector<std::uint32_t>& hint = hints ? *hints : own;
   // Correspondence changes can leave Gauss-Newton in a limit cycle of tiny updates: stop
   // when the mean cost has not improved for `kStall` iterations and keep the best pose.
   constexpr int kStall = 5;
@@ -330,7 +336,8 @@ double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H0, cons
 }
 
 GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
-                         const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts) {
+                         const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts,
+                         std::vector<std::uint32_t>* hints) {
   GicpResult res;
   res.T_target_source = T;
   res.converged = true;
@@ -339,7 +346,8 @@ GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::
     return res;
   }
   const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
-  const Linearisation lin = linearise(source, source_covariances, target, T, max_sq, opts.parallel);
+  const bool hinted = hints && hints->size() == source.size();
+  const Linearisation lin = linearise(source, source_covariances, target, T, max_sq, opts.parallel, hinted ? hints->data() : nullptr);
   res.correspondences = lin.count;
   res.rmse_m = lin.count ? std::sqrt(lin.sq_dist / static_cast<double>(lin.count)) : 0.0;
   res.fitness = static_cast<double>(lin.count) / static_cast<double>(source.size());

@@ -68,8 +68,12 @@ struct GicpResult {
 };
 
 /// Registers `source` (with its covariances) to `target` starting from `initial`.
+/// `hints`: each source point's nearest target point from an earlier fit of the same source
+/// to the same target (UINT32_MAX: none), used to bound the searches and updated; the result
+/// does not depend on them, only the time (a later call starts where this one ended).
 GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
-                const GicpTarget& target, const Eigen::Matrix4d& initial, const GicpOptions& opts = {});
+                const GicpTarget& target, const Eigen::Matrix4d& initial, const GicpOptions& opts = {},
+                std::vector<std::uint32_t>* hints = nullptr);
 
 /// How well the worst direction of the shift at `centre` is constrained, the rotation
 /// marginalised: min / max eigenvalue of the translation information (Schur complement of the
@@ -81,8 +85,10 @@ double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H, const
 
 /// The result fields of gicp() (correspondences, RMSE, fitness, cost, Hessian) at the fixed
 /// pose T, from one linearisation; iterations 0.
+/// `hints` as in gicp().
 GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
-                         const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts = {});
+                         const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts = {},
+                         std::vector<std::uint32_t>* hints = nullptr);
 
 /// A pose that drifts linearly in time across a fragment: at normalised time tau in [-1, 1]
 /// (the fragment's middle at 0, its ends at -1 and 1) the pose is C Exp(tau * rate) C^-1 mid,

@@ -203,10 +203,12 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   // stays rigid, the fit goes on to them.
   GicpOptions start = opts.gicp;
   start.relative_cost_stop = 1e-4;
-  GicpResult rigid = gicp(src_sel, cs, gt, initial, start);
+  // Each selected point's nearest reference point, carried from fit to fit (bounds the searches).
+  std::vector<std::uint32_t> hints;
+  GicpResult rigid = gicp(src_sel, cs, gt, initial, start, &hints);
   auto stay_rigid = [&](std::string why) {
     const int started = rigid.iterations;
-    rigid = gicp(src_sel, cs, gt, rigid.T_target_source, opts.gicp);
+    rigid = gicp(src_sel, cs, gt, rigid.T_target_source, opts.gicp, &hints);
     rigid.iterations += started;
     res.gicp = rigid;
     res.motion_note = std::move(why);
@@ -250,7 +252,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
   const Eigen::Matrix4d T = rigid_summary(fit_points, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
   // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
-  res.gicp = gicp_evaluate(src_sel, cs, gt, T, opts.gicp);
+  res.gicp = gicp_evaluate(src_sel, cs, gt, T, opts.gicp, &hints);
   res.gicp.iterations = rigid.iterations + d.iterations;
   res.gicp.converged = d.converged;
   res.gicp.reason = d.reason;

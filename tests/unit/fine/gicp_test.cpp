@@ -101,6 +101,43 @@ TEST(Gicp, ARelativeCostStopEndsTheFitOnceTheCostSettles) {
   EXPECT_LT(m2, 0.0002);
 }
 
+// Hints carried from one fit to the next only bound the searches: the same fits, the same
+// evaluation, and every point with a correspondence has its nearest target point as hint.
+TEST(Gicp, HintsFromAnEarlierFitChangeNothingButTheSearch) {
+  const auto target = corner(3, 60000);
+  const auto source = transformed(corner(4, 30000), make_T(0.5, 0.3, -1.2, {0.15, 0.1, -0.05}));
+  KdTree tt(target), ts(source);
+  const auto ct = estimate_covariances(target, tt), cs = estimate_covariances(source, ts);
+  GicpTarget tgt{&target, &tt, &ct};
+  GicpOptions start;
+  start.relative_cost_stop = 1e-2;
+  std::vector<std::uint32_t> hints;
+  const GicpResult a = gicp(source, cs, tgt, Eigen::Matrix4d::Identity(), start, &hints);
+  ASSERT_EQ(hints.size(), source.size());
+  std::size_t hinted = 0;
+  for (std::size_t i = 0; i < source.size(); ++i) {
+    if (hints[i] == UINT32_MAX) continue;
+    ++hinted;
+    if (i % 97) continue;
+    const Eigen::Vector3f q = (a.T_target_source.cast<float>() * source[i].homogeneous()).head<3>();
+    std::uint32_t j = 0;
+    float d2 = 0.0f;
+    ASSERT_TRUE(tt.nearest(q, 1.0f, j, d2));
+    EXPECT_LE(d2, (target[hints[i]] - q).squaredNorm() + 1e-4f) << i;  // the hint: a nearest at a pose of the fit
+  }
+  EXPECT_GT(hinted, source.size() / 2);
+  const GicpResult resumed = gicp(source, cs, tgt, a.T_target_source, {}, &hints);
+  const GicpResult fresh = gicp(source, cs, tgt, a.T_target_source);
+  EXPECT_EQ(resumed.iterations, fresh.iterations);
+  EXPECT_EQ(resumed.correspondences, fresh.correspondences);
+  EXPECT_TRUE(resumed.T_target_source.isApprox(fresh.T_target_source, 0.0)) << resumed.T_target_source - fresh.T_target_source;
+  const GicpResult e1 = gicp_evaluate(source, cs, tgt, resumed.T_target_source, {}, &hints);
+  const GicpResult e0 = gicp_evaluate(source, cs, tgt, resumed.T_target_source);
+  EXPECT_EQ(e1.correspondences, e0.correspondences);
+  EXPECT_EQ(e1.error, e0.error);
+  EXPECT_EQ(e1.hessian, e0.hessian);
+}
+
 TEST(Gicp, HessianRevealsADegenerateCorridor) {
   // Ground and one facade only: translation along the facade is unconstrained.
   std::mt19937 rng(3);
