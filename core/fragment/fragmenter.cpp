@@ -6,9 +6,10 @@
 
 #include <Eigen/Eigenvalues>
 #include <fmt/format.h>
-#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
+
+#include "core/preprocess/voxel_grid.hpp"
 
 namespace sscreg::fragment {
 
@@ -31,85 +32,6 @@ class Path {
 
  private:
   std::vector<std::pair<double, Eigen::Vector3d>> samples_;
-};
-
-// SSC thins a check's points on the absolute lattice of its voxel size, and the checks of a
-// growing fragment share frames: each frame is thinned once into the sum and count of every
-// voxel it touches, and a check merges its frames' voxels into the centroids thinning all its
-// points would give (the sums are in double).
-class FrameVoxels {
- public:
-  struct Voxel {
-    std::uint64_t key;  // (x, y, z) cell from the drive's lowest, 21 bits each: the thinning's order
-    Eigen::Vector3d sum;
-    std::uint32_t count;
-    bool operator<(const Voxel& o) const { return key < o.key; }
-  };
-  // False when the drive spans 2^21 voxels or more along an axis (then each check thins).
-  bool build(const std::vector<Eigen::Vector3f>& xyz, const std::vector<std::uint32_t>& order,
-             const std::vector<std::size_t>& frame_start, double voxel_m) {
-    if (xyz.empty()) return false;
-    inv_ = 1.0 / voxel_m;
-    Eigen::Vector3f lo = xyz[0], hi = xyz[0];
-    for (const auto& p : xyz) {
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
-    }
-    first_ = (lo.cast<double>() * inv_).array().floor();
-    const Eigen::Vector3d cells = (hi.cast<double>() * inv_).array().floor() - first_.array() + 2.0;
-    if (cells.maxCoeff() >= static_cast<double>(1u << 21)) return false;
-    frames_.assign(frame_start.size() - 1, {});
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, frames_.size(), 1), [&](const tbb::blocked_range<std::size_t>& r) {
-      std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
-      for (std::size_t f = r.begin(); f < r.end(); ++f) {
-        keys.clear();
-        for (std::size_t i = frame_start[f]; i < frame_start[f + 1]; ++i) keys.push_back({key(xyz[order[i]]), order[i]});
-        std::sort(keys.begin(), keys.end());
-        auto& out = frames_[f];
-        for (std::size_t a = 0; a < keys.size();) {
-          Voxel v{keys[a].first, Eigen::Vector3d::Zero(), 0};
-          for (; a < keys.size() && keys[a].first == v.key; ++a, ++v.count) v.sum += xyz[keys[a].second].cast<double>();
-          out.push_back(v);
-        }
-      }
-    });
-    return true;
-  }
-  // The centroids of frames [f0, f1), ordered by voxel.
-  std::vector<Eigen::Vector3f> centroids(std::size_t f0, std::size_t f1) const {
-    std::vector<Voxel> all;
-    std::size_t total = 0;
-    for (std::size_t f = f0; f < f1; ++f) total += frames_[f].size();
-    all.reserve(total);
-    for (std::size_t f = f0; f < f1; ++f) {
-      const auto mid = static_cast<std::ptrdiff_t>(all.size());
-      all.insert(all.end(), frames_[f].begin(), frames_[f].end());
-      std::inplace_merge(all.begin(), all.begin() + mid, all.end());
-    }
-    std::vector<Eigen::Vector3f> c;
-    c.reserve(all.size());
-    for (std::size_t a = 0; a < all.size();) {
-      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      std::uint32_t count = 0;
-      const std::uint64_t k = all[a].key;
-      for (; a < all.size() && all[a].key == k; ++a) {
-        sum += all[a].sum;
-        count += all[a].count;
-      }
-      c.push_back((sum / static_cast<double>(count)).cast<float>());
-    }
-    return c;
-  }
-
- private:
-  std::uint64_t key(const Eigen::Vector3f& p) const {
-    const Eigen::Vector3d q = p.cast<double>() * inv_ - first_;
-    auto axis = [](double v) { return static_cast<std::uint64_t>(std::max(0.0, std::floor(v))); };
-    return (axis(q.x()) << 42) | (axis(q.y()) << 21) | axis(q.z());
-  }
-  double inv_ = 1.0;
-  Eigen::Vector3d first_ = Eigen::Vector3d::Zero();
-  std::vector<std::vector<Voxel>> frames_;
 };
 
 // `next` (the frames right after `prev`) becomes part of `prev`; `why` goes to its log.
@@ -186,8 +108,19 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
     return by_time ? path.length(k_of(f0), k_of(f1)) : k_of(f1) - k_of(f0);
   };
 
-  FrameVoxels voxels;
-  const bool thinned_frames = !fixed && voxels.build(drive.xyz, order, frame_start, opts.ssc.voxel_size_m);
+  // SSC thins a check's points, and the checks of a growing fragment share frames: each frame
+  // is summed voxel by voxel once and a check merges its frames' sums (the same centroids).
+  preprocess::VoxelSums lattice;
+  const bool thinned_frames = !fixed && lattice.set_lattice(drive.xyz, opts.ssc.voxel_size_m);
+  std::vector<std::vector<preprocess::VoxelSums::Voxel>> frame_voxels(thinned_frames ? frames : 0);
+  tbb::parallel_for(std::size_t(0), frame_voxels.size(), [&](std::size_t g) {
+    frame_voxels[g] = lattice.sum(drive.xyz, frame_start[g], frame_start[g + 1], order.data(), static_cast<std::uint32_t>(g), false);
+  });
+  auto thinned = [&](std::size_t f0, std::size_t f1) {
+    std::vector<preprocess::VoxelSums::Voxel> v;
+    for (std::size_t g = f0; g < f1; ++g) v.insert(v.end(), frame_voxels[g].begin(), frame_voxels[g].end());
+    return preprocess::VoxelSums::centroids(std::move(v));
+  };
 
   std::vector<Fragment> out;
   std::size_t f = 0;
@@ -234,7 +167,7 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
       }
       while (true) {
         if (thinned_frames) {
-          frag.ssc = semi_sphere_check_thinned(voxels.centroids(f, end), frame_start[end] - frame_start[f], opts.ssc);
+          frag.ssc = semi_sphere_check_thinned(thinned(f, end), frame_start[end] - frame_start[f], opts.ssc);
         } else {
           std::vector<Eigen::Vector3f> pts;
           pts.reserve(frame_start[end] - frame_start[f]);

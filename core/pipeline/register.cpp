@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
-#include <limits>
 #include <map>
 #include <mutex>
 
@@ -176,13 +175,11 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   if (!(source_reader->info().attrs & cloud::kGpsTime))
     return invalid_argument("{}: the source has no GPS time; registration by distance frames is not available yet", in.source);
   const bool has_classes = (source_reader->info().attrs & cloud::kClassification) != 0;
-  cloud::Cloud drive;  // the drive's frame and size (its points are in `work`)
-  drive.origin = source_reader->info().origin;
-  cloud::Cloud work;
+  cloud::Cloud work;  // the drive's points (all of them until the filters below) and its frame
   work.resize(0, cloud::kGpsTime);
+  work.origin = source_reader->info().origin;
   std::vector<std::uint8_t> work_class;
   std::size_t source_points = 0;
-  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::infinity()), hi = -lo;
   {
     if (const auto count = io::trusted_point_count(in.source, *source_reader)) {
       work.reserve(*count);
@@ -192,42 +189,31 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     while (true) {
       SSCREG_ASSIGN_OR_RETURN(std::size_t n, source_reader->read(batch, 1u << 20));
       if (n == 0) break;
-      drive.origin = batch.origin;
+      work.origin = batch.origin;
       work.xyz.insert(work.xyz.end(), batch.xyz.begin(), batch.xyz.end());
       work.gps_time.insert(work.gps_time.end(), batch.gps_time.begin(), batch.gps_time.end());
       if (has_classes) work_class.insert(work_class.end(), batch.classification.begin(), batch.classification.end());
-      for (const auto& p : batch.xyz) {
-        lo = lo.cwiseMin(p);
-        hi = hi.cwiseMax(p);
-      }
       source_points += n;
       if (stop.stop_requested()) return cancelled;
     }
   }
   source_reader.reset();
   if (source_points == 0) return invalid_argument("{}: the source drive has no points", in.source);
-  work.origin = drive.origin;
   // The job frame: the prebuilt reference's, else the drive's own origin. A tiled
   // reference gives the index over the tiles around this drive.
   std::shared_ptr<const reference::ReferenceIndex> served = in.reference;
   double assemble_s = 0.0;
   if (served && served->tiled()) {
     const auto ta = Clock::now();
-    cloud::Box bounds;
-    bounds.min = drive.origin + lo.cast<double>();
-    bounds.max = drive.origin + hi.cast<double>();
-    SSCREG_ASSIGN_OR_RETURN(served, served->for_drive(bounds));
+    SSCREG_ASSIGN_OR_RETURN(served, served->for_drive(work.bounds()));
     assemble_s = since(ta);
   }
-  if (served) {
-    work.rebase(served->origin());
-    drive.origin = work.origin;
-  }
+  if (served) work.rebase(served->origin());
   std::optional<io::Trajectory> traj;
   if (!in.trajectory.empty()) {
     SSCREG_ASSIGN_OR_RETURN(io::Trajectory tr, io::read_trajectory(in.trajectory));
     io::project_to_utm(tr);
-    for (auto& p : tr.poses) p.position -= drive.origin;
+    for (auto& p : tr.poses) p.position -= work.origin;
     traj = std::move(tr);
   }
   const bool classified = opts.use_classification && has_classes &&
@@ -252,7 +238,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   report("reference", 0, 1);
   std::shared_ptr<const reference::ReferenceIndex> ref = served;
   if (!ref) {
-    SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, drive.origin, reference_options(opts)));
+    SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, work.origin, reference_options(opts)));
   }
   const double reference_s = since(t) + assemble_s + in.reference_prepared_s;
   if (stop.stop_requested()) return cancelled;
@@ -329,7 +315,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                       {"inliers", cr.gror.inliers},
                       {"chosen", ch.candidates[ch.winner].name},
                       {"why", ch.why},
-                      {"prior", cloud::to_row_major(cloud::local_to_absolute(prior, drive.origin))},
+                      {"prior", cloud::to_row_major(cloud::local_to_absolute(prior, work.origin))},
                       {"seconds", cr.seconds}};
     }
   }
@@ -403,7 +389,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                                           win.overlap_refined, cs.min_overlap);
       }
     }
-    cj["initial_transform"] = cloud::to_row_major(cloud::local_to_absolute(initial, drive.origin));
+    cj["initial_transform"] = cloud::to_row_major(cloud::local_to_absolute(initial, work.origin));
     fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, opts.fine, &ref->covariances(), &times);
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);
@@ -438,7 +424,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   }
   std::vector<Eigen::Matrix4d> T_abs(frags.size(), Eigen::Matrix4d::Identity());
   for (std::size_t k = 0; k < frags.size(); ++k)
-    if (ok[k]) T_abs[k] = cloud::local_to_absolute(fine[k].gicp.T_target_source, drive.origin);
+    if (ok[k]) T_abs[k] = cloud::local_to_absolute(fine[k].gicp.T_target_source, work.origin);
   for (std::size_t k = 0; k < frags.size(); ++k) {
     if (ok[k]) continue;
     std::ptrdiff_t a = static_cast<std::ptrdiff_t>(k) - 1, b = static_cast<std::ptrdiff_t>(k) + 1;
@@ -450,9 +436,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       const double tb = 0.5 * (frags[static_cast<std::size_t>(b)].t_begin + frags[static_cast<std::size_t>(b)].t_end);
       const double tk = 0.5 * (frags[k].t_begin + frags[k].t_end);
       // Blend in the job frame: at absolute UTM magnitudes the blend would be metres off.
-      const Eigen::Matrix4d la = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(a)], drive.origin);
-      const Eigen::Matrix4d lb = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(b)], drive.origin);
-      T_abs[k] = cloud::local_to_absolute(drift::interpolate(la, lb, (tk - ta) / (tb - ta)), drive.origin);
+      const Eigen::Matrix4d la = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(a)], work.origin);
+      const Eigen::Matrix4d lb = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(b)], work.origin);
+      T_abs[k] = cloud::local_to_absolute(drift::interpolate(la, lb, (tk - ta) / (tb - ta)), work.origin);
     } else if (ha) {
       T_abs[k] = T_abs[static_cast<std::size_t>(a)];
     } else if (hb) {
@@ -477,13 +463,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     for (const auto& [key, sl] : slices) {
       const Eigen::Vector3d c = sl.first / static_cast<double>(sl.second);
       path_local[k].push_back(c.cast<float>());
-      const Eigen::Vector3d p = drive.origin + c;
+      const Eigen::Vector3d p = work.origin + c;
       paths[k].push_back({std::round(p.x() * 10) / 10, std::round(p.y() * 10) / 10});
     }
     poses[k] = {frags[k].t_begin, frags[k].t_end, frags[k].trajectory_length_m, centroids[k],
-                cloud::absolute_to_local(T_abs[k], drive.origin), !ok[k]};
+                cloud::absolute_to_local(T_abs[k], work.origin), !ok[k]};
   }
-  nlohmann::json drift_json = {{"ssc", drift::analyse(poses, drive.origin)}};
+  nlohmann::json drift_json = {{"ssc", drift::analyse(poses, work.origin)}};
 
   // 5b. Quality: M3C2 on stable patches between each corrected fragment and the reference.
   t = Clock::now();
@@ -494,7 +480,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     const quality::IndexedCloud refc{&ref->points(), &ref->tree()};
     tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
       if (stop.stop_requested()) return;
-      const Eigen::Matrix4d Tl = cloud::absolute_to_local(T_abs[k], drive.origin);
+      const Eigen::Matrix4d Tl = cloud::absolute_to_local(T_abs[k], work.origin);
       const Eigen::Matrix3f R = Tl.topLeftCorner<3, 3>().cast<float>();
       const Eigen::Vector3f tt = Tl.topRightCorner<3, 1>().cast<float>();
       std::vector<Eigen::Vector3f> pts;
@@ -513,7 +499,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       }
       const bool moved = path.size() >= 3 && (hi - lo).head<2>().norm() > 3.0f;
       const Eigen::Vector3d street = quality::main_horizontal_direction(moved ? path : pts);
-      quality_json[k] = quality::fragment_quality({&pts, &tree}, refc, street, drive.origin, opts.quality_options);
+      quality_json[k] = quality::fragment_quality({&pts, &tree}, refc, street, work.origin, opts.quality_options);
       const std::size_t covered = qpoints += frags[k].indices.size();
       report("quality", ++qdone, frags.size(), covered);
     });
@@ -527,7 +513,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     starts.push_back(f.t_begin);
     ends.push_back(f.t_end);
   }
-  const drift::Correction correction(starts, ends, T_abs, drive.origin, opts.apply);
+  const drift::Correction correction(starts, ends, T_abs, work.origin, opts.apply);
   // All drive points per fragment, counted while writing (registration used the static
   // subset in `indices`).
   std::vector<std::size_t> all_points(frags.size(), 0);

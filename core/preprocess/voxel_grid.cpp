@@ -102,56 +102,67 @@ VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions&
 
 std::vector<Eigen::Vector3f> voxel_centroids(const std::vector<Eigen::Vector3f>& points, double voxel_size_m,
                                              std::size_t chunk_points) {
-  const double inv = 1.0 / voxel_size_m;
-  Eigen::Vector3d first = Eigen::Vector3d::Zero(), cells = Eigen::Vector3d::Zero();
-  if (points.size() > chunk_points) {
-    Eigen::Vector3f lo = points[0], hi = points[0];
-    for (const auto& p : points) {
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
-    }
-    first = (lo.cast<double>() * inv).array().floor();
-    cells = (hi.cast<double>() * inv).array().floor() - first.array() + 2.0;
-  }
-  if (points.size() <= chunk_points || cells.maxCoeff() >= static_cast<double>(kNarrowAxis)) {
+  VoxelSums sums;
+  if (points.size() <= chunk_points || !sums.set_lattice(points, voxel_size_m)) {
     cloud::Cloud c;
     c.resize(0, cloud::kNone);
     c.xyz = points;
     return voxel_downsample(c, {voxel_size_m, 1}).cloud.xyz;
   }
-  // Per chunk: each voxel's sum and count (points summed in index order, as one pass does);
-  // then all chunks' voxels by (voxel, chunk), summed in chunk order.
-  struct Voxel {
-    std::uint64_t key;
-    std::uint32_t chunk;
-    std::uint32_t count;
-    Eigen::Vector3d sum;
+  std::vector<VoxelSums::Voxel> voxels;
+  for (std::size_t c0 = 0, part = 0; c0 < points.size(); c0 += chunk_points, ++part) {
+    const auto chunk = sums.sum(points, c0, std::min(points.size(), c0 + chunk_points), nullptr, static_cast<std::uint32_t>(part), true);
+    voxels.insert(voxels.end(), chunk.begin(), chunk.end());
+  }
+  return VoxelSums::centroids(std::move(voxels));
+}
+
+bool VoxelSums::set_lattice(const std::vector<Eigen::Vector3f>& points, double voxel_size_m) {
+  if (points.empty()) return false;
+  inv_ = 1.0 / voxel_size_m;
+  Eigen::Vector3f lo = points[0], hi = points[0];
+  for (const auto& p : points) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  first_ = (lo.cast<double>() * inv_).array().floor();
+  const Eigen::Vector3d cells = (hi.cast<double>() * inv_).array().floor() - first_.array() + 2.0;  // a cell of margin for rounding
+  return cells.maxCoeff() < static_cast<double>(kNarrowAxis);
+}
+
+std::vector<VoxelSums::Voxel> VoxelSums::sum(const std::vector<Eigen::Vector3f>& points, std::size_t begin, std::size_t end,
+                                             const std::uint32_t* order, std::uint32_t part, bool parallel) const {
+  // (voxel, point) pairs sorted, then one sum per run (points in index order, as one pass does).
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keys(end - begin);
+  auto key_of = [&](std::size_t a) {
+    const std::uint32_t i = order ? order[a] : static_cast<std::uint32_t>(a);
+    const Eigen::Vector3d q = points[i].cast<double>() * inv_ - first_;
+    keys[a - begin] = {pack_narrow(static_cast<std::uint64_t>(std::max(0.0, std::floor(q.x()))),
+                                   static_cast<std::uint64_t>(std::max(0.0, std::floor(q.y()))),
+                                   static_cast<std::uint64_t>(std::max(0.0, std::floor(q.z())))),
+                       i};
   };
-  std::vector<Voxel> voxels;
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
-  const Eigen::Vector3d shift = -first;
-  for (std::size_t c0 = 0, chunk = 0; c0 < points.size(); c0 += chunk_points, ++chunk) {
-    const std::size_t c1 = std::min(points.size(), c0 + chunk_points);
-    keys.resize(c1 - c0);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(c0, c1), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t i = r.begin(); i < r.end(); ++i) {
-        const Eigen::Vector3d q = points[i].cast<double>() * inv + shift;
-        keys[i - c0] = {pack_narrow(static_cast<std::uint64_t>(std::max(0.0, std::floor(q.x()))),
-                                    static_cast<std::uint64_t>(std::max(0.0, std::floor(q.y()))),
-                                    static_cast<std::uint64_t>(std::max(0.0, std::floor(q.z())))),
-                        static_cast<std::uint32_t>(i)};
-      }
+  if (parallel) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(begin, end), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t a = r.begin(); a < r.end(); ++a) key_of(a);
     });
     tbb::parallel_sort(keys.begin(), keys.end());
-    for (std::size_t a = 0; a < keys.size();) {
-      Voxel v{keys[a].first, static_cast<std::uint32_t>(chunk), 0, Eigen::Vector3d::Zero()};
-      for (; a < keys.size() && keys[a].first == v.key; ++a, ++v.count) v.sum += points[keys[a].second].cast<double>();
-      voxels.push_back(v);
-    }
+  } else {
+    for (std::size_t a = begin; a < end; ++a) key_of(a);
+    std::sort(keys.begin(), keys.end());
   }
-  std::vector<std::pair<std::uint64_t, std::uint32_t>>().swap(keys);
+  std::vector<Voxel> out;
+  for (std::size_t a = 0; a < keys.size();) {
+    Voxel v{keys[a].first, part, 0, Eigen::Vector3d::Zero()};
+    for (; a < keys.size() && keys[a].first == v.key; ++a, ++v.count) v.sum += points[keys[a].second].cast<double>();
+    out.push_back(v);
+  }
+  return out;
+}
+
+std::vector<Eigen::Vector3f> VoxelSums::centroids(std::vector<Voxel> voxels) {
   tbb::parallel_sort(voxels.begin(), voxels.end(),
-                     [](const Voxel& a, const Voxel& b) { return a.key != b.key ? a.key < b.key : a.chunk < b.chunk; });
+                     [](const Voxel& a, const Voxel& b) { return a.key != b.key ? a.key < b.key : a.part < b.part; });
   std::vector<Eigen::Vector3f> out;
   for (std::size_t a = 0; a < voxels.size();) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();

@@ -41,4 +41,30 @@ VoxelGridResult voxel_downsample(const cloud::Cloud& in, const VoxelGridOptions&
 std::vector<Eigen::Vector3f> voxel_centroids(const std::vector<Eigen::Vector3f>& points, double voxel_size_m,
                                              std::size_t chunk_points = std::size_t(1) << 22);
 
+/// Thinning in parts: the parts of a cloud (chunks, frames) summed voxel by voxel on one
+/// lattice, and any set of parts merged into the centroids thinning their points together
+/// gives (voxel_downsample's voxels and order; the sums in double, part after part).
+class VoxelSums {
+ public:
+  struct Voxel {
+    std::uint64_t key;   ///< (x, y, z) cell from the lattice's lowest, 21 bits each
+    std::uint32_t part;  ///< which part it was summed in (merging adds parts in this order)
+    std::uint32_t count;
+    Eigen::Vector3d sum;
+  };
+  /// The lattice of `voxel_size_m` (local frame) over `points`' bounds; false when it spans
+  /// 2^21 voxels or more along an axis (or there are no points).
+  bool set_lattice(const std::vector<Eigen::Vector3f>& points, double voxel_size_m);
+  /// The voxels of points[i] for i in [begin, end), or of points[order[i]] when `order` is
+  /// given, ordered by voxel. Threading: parallel inside when `parallel`.
+  std::vector<Voxel> sum(const std::vector<Eigen::Vector3f>& points, std::size_t begin, std::size_t end,
+                         const std::uint32_t* order, std::uint32_t part, bool parallel) const;
+  /// The centroids of the parts' voxels (any order in), ordered by voxel.
+  static std::vector<Eigen::Vector3f> centroids(std::vector<Voxel> voxels);
+
+ private:
+  double inv_ = 1.0;
+  Eigen::Vector3d first_ = Eigen::Vector3d::Zero();
+};
+
 }  // namespace sscreg::preprocess
