@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iterator>
+#include <memory>
 
 #include <Eigen/SVD>
 #include <fmt/format.h>
@@ -108,8 +110,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
                      const std::vector<double>* source_times) {
   PvGicpResult res;
   const auto t0 = std::chrono::steady_clock::now();
-  // The fragment at its working resolution (mean time and recorded points per centroid),
-  // placed by the initial pose.
+  // The fragment at its working resolution (mean time and recorded points per centroid).
   const bool drifting = opts.motion == PvGicpOptions::Motion::kLinear && source_times && source_times->size() == source.size() &&
                         !source.empty();
   WorkingPoints work;
@@ -122,14 +123,13 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   const std::vector<double>& times = work.times;
   const Eigen::Matrix3f R0 = initial.topLeftCorner<3, 3>().cast<float>();
   const Eigen::Vector3f t0v = initial.topRightCorner<3, 1>().cast<float>();
-  std::vector<Eigen::Vector3f> placed(src.size());
   Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
-  for (std::size_t i = 0; i < src.size(); ++i) {
-    placed[i] = R0 * src[i] + t0v;
-    lo = lo.cwiseMin(placed[i]);
-    hi = hi.cwiseMax(placed[i]);
+  for (const auto& p : src) {
+    const Eigen::Vector3f placed = R0 * p + t0v;
+    lo = lo.cwiseMin(placed);
+    hi = hi.cwiseMax(placed);
   }
-  // The reference crop around it.
+  // The reference crop around where the initial pose puts it.
   const float m = static_cast<float>(opts.target_margin_m);
   std::vector<std::uint32_t> crop;
   for (std::size_t i = 0; i < target.size(); ++i)
@@ -140,9 +140,6 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     tgt[k] = target[crop[k]];
     tgt_n[k] = target_normals[crop[k]];
   }
-  std::vector<Eigen::Vector3f> src_sel = src, tgt_sel = tgt;
-  std::vector<std::uint32_t> src_sel_index;         // into `src` (planar only)
-  std::vector<std::uint32_t> tgt_sel_index = crop;  // into `target`
   // Source normals and covariances from one PCA pass over the whole fragment (neighbourhoods
   // do not depend on the pose); the planar subset reuses them.
   std::vector<Eigen::Vector3f> src_normals;
@@ -153,47 +150,115 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     cov.num_neighbors = opts.normal_neighbors;
     estimate_normals_and_covariances(src, src_tree, cov, src_normals, src_covs);
   }
-  std::vector<Eigen::Matrix3f> cs = src_covs;
-  if (opts.planar_only) {
-    std::vector<Eigen::Vector3f> placed_normals(src_normals.size());
-    for (std::size_t i = 0; i < src_normals.size(); ++i) placed_normals[i] = R0 * src_normals[i];
-    res.voxels = select_planar_voxels(placed, placed_normals, tgt, tgt_n, opts.voxels);
-    src_sel.clear();
-    tgt_sel.clear();
-    cs.clear();
-    for (auto i : res.voxels.source_indices) {
-      src_sel.push_back(src[i]);
-      cs.push_back(src_covs[i]);
+  // The planar voxels where `pose` puts the fragment.
+  auto choose = [&](const Eigen::Matrix4d& pose) {
+    const Eigen::Matrix3f R = pose.topLeftCorner<3, 3>().cast<float>();
+    const Eigen::Vector3f t = pose.topRightCorner<3, 1>().cast<float>();
+    std::vector<Eigen::Vector3f> at(src.size()), at_normals(src.size());
+    for (std::size_t i = 0; i < src.size(); ++i) {
+      at[i] = R * src[i] + t;
+      at_normals[i] = R * src_normals[i];
     }
-    src_sel_index = res.voxels.source_indices;
-    tgt_sel_index.clear();
-    for (auto i : res.voxels.target_indices) {
-      tgt_sel.push_back(tgt[i]);
-      tgt_sel_index.push_back(crop[i]);
+    return select_planar_voxels(at, at_normals, tgt, tgt_n, opts.voxels);
+  };
+  // What GICP works on: the chosen voxels' points (all of them without planar_only), the
+  // target's search tree and covariances.
+  struct Selection {
+    std::vector<Eigen::Vector3f> src, tgt;
+    std::vector<Eigen::Matrix3f> src_cov, tgt_cov;
+    std::vector<std::uint32_t> src_index;  // into `src` of the fragment
+    std::vector<std::uint32_t> tgt_index;  // into the crop (`tgt`)
+    std::unique_ptr<KdTree> tree;
+    GicpTarget target() const { return {&tgt, tree.get(), &tgt_cov}; }
+  } sel;
+  auto build = [&](const PlanarVoxelResult* voxels) {
+    sel.tree.reset();
+    sel.src.clear();
+    sel.tgt.clear();
+    sel.src_cov.clear();
+    if (voxels) {
+      sel.src_index = voxels->source_indices;
+      sel.tgt_index = voxels->target_indices;
+    } else {
+      sel.src_index.resize(src.size());
+      for (std::size_t i = 0; i < src.size(); ++i) sel.src_index[i] = static_cast<std::uint32_t>(i);
+      sel.tgt_index.resize(tgt.size());
+      for (std::size_t i = 0; i < tgt.size(); ++i) sel.tgt_index[i] = static_cast<std::uint32_t>(i);
     }
-  }
+    for (auto i : sel.src_index) {
+      sel.src.push_back(src[i]);
+      sel.src_cov.push_back(src_covs[i]);
+    }
+    for (auto i : sel.tgt_index) sel.tgt.push_back(tgt[i]);
+    if (sel.src.size() < 6 || sel.tgt.size() < 6) return false;
+    sel.tree = std::make_unique<KdTree>(sel.tgt);
+    sel.tgt_cov.clear();
+    if (target_covariances) {  // prebuilt on the whole reference: reuse
+      sel.tgt_cov.reserve(sel.tgt_index.size());
+      for (auto i : sel.tgt_index) sel.tgt_cov.push_back((*target_covariances)[crop[i]]);
+    } else {
+      sel.tgt_cov = estimate_covariances(sel.tgt, *sel.tree, opts.covariance);
+    }
+    return true;
+  };
+  if (opts.planar_only) res.voxels = choose(initial);
+  const bool selected = build(opts.planar_only ? &res.voxels : nullptr);
+  res.initial_selection_points = sel.src.size();
   res.seconds_selection = since(t0);
-  const auto t1 = std::chrono::steady_clock::now();
-  res.source_points = src_sel.size();
-  res.target_points = tgt_sel.size();
-  if (src_sel.size() < 6 || tgt_sel.size() < 6) {
+  res.source_points = sel.src.size();
+  res.target_points = sel.tgt.size();
+  if (!selected) {
     res.gicp.T_target_source = initial;
     res.gicp.reason = "too few planar points";
-    res.seconds_gicp = since(t1);
     return res;
   }
-  KdTree tt(tgt_sel);
-  std::vector<Eigen::Matrix3f> ct;
-  if (target_covariances) {  // prebuilt on the whole reference: reuse
-    ct.reserve(tgt_sel_index.size());
-    for (auto i : tgt_sel_index) ct.push_back((*target_covariances)[i]);
-  } else {
-    ct = estimate_covariances(tgt_sel, tt, opts.covariance);
-  }
-  const GicpTarget gt{&tgt_sel, &tt, &ct};
+  double gicp_s = 0.0;
+  auto fit = [&](const Eigen::Matrix4d& from, const GicpOptions& o, std::vector<std::uint32_t>* hints) {
+    const auto t = std::chrono::steady_clock::now();
+    GicpResult g = gicp(sel.src, sel.src_cov, sel.target(), from, o, hints);
+    gicp_s += since(t);
+    return g;
+  };
+  // The voxels again where a fit put the fragment (true when that changed the selection, and
+  // GICP then works on the new one): selected at the initial pose, a start some centimetres
+  // off moves points across voxel boundaries and flips voxels, and the fit settles on a fixed
+  // point of that selection (the coarse preset's fragments ended millimetres from where the
+  // same points started from the georeference did).
+  std::vector<std::uint32_t> hints;  // each selected point's nearest reference point, carried from fit to fit
+  auto reselect = [&](const Eigen::Matrix4d& pose) {
+    if (!opts.planar_only || !opts.reselect_at_fit || !pose.allFinite()) return false;
+    const auto t = std::chrono::steady_clock::now();
+    PlanarVoxelResult again = choose(pose);
+    const auto& a = res.voxels.source_indices;
+    const auto& b = again.source_indices;
+    std::vector<std::uint32_t> common;
+    std::set_intersection(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(common));
+    res.reselection_changed_points = (a.size() - common.size()) + (b.size() - common.size());
+    bool changed = res.reselection_changed_points > 0 || again.target_indices != res.voxels.target_indices;
+    if (changed) {
+      PlanarVoxelResult kept = std::move(res.voxels);
+      res.voxels = std::move(again);
+      if (!build(&res.voxels)) {  // too few planar points there: the first selection stays
+        res.voxels = std::move(kept);
+        build(&res.voxels);
+        res.reselection_changed_points = 0;
+        changed = false;
+      }
+      hints.clear();
+      res.source_points = sel.src.size();
+      res.target_points = sel.tgt.size();
+    }
+    res.seconds_selection += since(t);
+    return changed;
+  };
   if (!drifting) {
-    res.gicp = gicp(src_sel, cs, gt, initial, opts.gicp);
-    res.seconds_gicp = since(t1);
+    res.gicp = fit(initial, opts.gicp, &hints);
+    if (reselect(res.gicp.T_target_source)) {
+      const int before = res.gicp.iterations;
+      res.gicp = fit(res.gicp.T_target_source, opts.gicp, &hints);
+      res.gicp.iterations += before;
+    }
+    res.seconds_gicp = gicp_s;
     return res;
   }
   // From the rigid fit: the drifting one then only refines (started from `initial` its first
@@ -203,24 +268,27 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   // stays rigid, the fit goes on to them.
   GicpOptions start = opts.gicp;
   start.relative_cost_stop = 1e-4;
-  // Each selected point's nearest reference point, carried from fit to fit (bounds the searches).
-  std::vector<std::uint32_t> hints;
-  GicpResult rigid = gicp(src_sel, cs, gt, initial, start, &hints);
+  GicpResult rigid = fit(initial, start, &hints);
+  if (reselect(rigid.T_target_source)) {
+    const int before = rigid.iterations;
+    rigid = fit(rigid.T_target_source, start, &hints);
+    rigid.iterations += before;
+  }
   auto stay_rigid = [&](std::string why) {
     const int started = rigid.iterations;
-    rigid = gicp(src_sel, cs, gt, rigid.T_target_source, opts.gicp, &hints);
+    rigid = fit(rigid.T_target_source, opts.gicp, &hints);
     rigid.iterations += started;
     res.gicp = rigid;
     res.motion_note = std::move(why);
-    res.seconds_gicp = since(t1);
+    res.seconds_gicp = gicp_s;
     return res;
   };
   const auto [tmin, tmax] = std::minmax_element(times.begin(), times.end());
   res.t_mid = 0.5 * (*tmin + *tmax);
   res.half_duration_s = std::max(1e-3, 0.5 * (*tmax - *tmin));
   Eigen::Vector3d placed_centre = Eigen::Vector3d::Zero();
-  for (const auto& p : src_sel) placed_centre += (rigid.T_target_source * p.cast<double>().homogeneous()).head<3>();
-  placed_centre /= static_cast<double>(src_sel.size());
+  for (const auto& p : sel.src) placed_centre += (rigid.T_target_source * p.cast<double>().homogeneous()).head<3>();
+  placed_centre /= static_cast<double>(sel.src.size());
   res.translation_information_ratio = translation_information_ratio(rigid.hessian, placed_centre);
   if (res.translation_information_ratio < opts.min_information_for_drift)
     return stay_rigid(fmt::format("translation information ratio {:.4f} below {:.4f}: the shift is barely constrained",
@@ -234,7 +302,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   // its recorded points) closest to where the drifting pose puts them: the transform for the
   // recorded points as a whole.
   std::vector<int> sel_pos(src.size(), -1);
-  for (std::size_t k = 0; k < src_sel.size(); ++k) sel_pos[opts.planar_only ? src_sel_index[k] : k] = static_cast<int>(k);
+  for (std::size_t k = 0; k < sel.src.size(); ++k) sel_pos[sel.src_index[k]] = static_cast<int>(k);
   const bool slicing = slice_s > 0;
   const WorkingPoints& fit_points = slicing ? sliced : work;
   std::vector<Eigen::Vector3f> dp;
@@ -244,15 +312,19 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     const int k = sel_pos[slicing ? slice_voxel[q] : q];
     if (k < 0) continue;
     dp.push_back(fit_points.xyz[q]);
-    dc.push_back(cs[static_cast<std::size_t>(k)]);
+    dc.push_back(sel.src_cov[static_cast<std::size_t>(k)]);
     tau.push_back(static_cast<float>((fit_points.times[q] - res.t_mid) / res.half_duration_s));
   }
-  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, gt, rigid.T_target_source, opts.gicp, opts.rate_prior);
+  const auto td = std::chrono::steady_clock::now();
+  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel.target(), rigid.T_target_source, opts.gicp, opts.rate_prior);
+  gicp_s += since(td);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
   const Eigen::Matrix4d T = rigid_summary(fit_points, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
   // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
-  res.gicp = gicp_evaluate(src_sel, cs, gt, T, opts.gicp, &hints);
+  const auto te = std::chrono::steady_clock::now();
+  res.gicp = gicp_evaluate(sel.src, sel.src_cov, sel.target(), T, opts.gicp, &hints);
+  gicp_s += since(te);
   res.gicp.iterations = rigid.iterations + d.iterations;
   res.gicp.converged = d.converged;
   res.gicp.reason = d.reason;
@@ -260,7 +332,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   res.drift = d.pose;
   res.drift_iterations = d.iterations;
   res.rate_information_ratio = d.rate_information_ratio;
-  res.seconds_gicp = since(t1);
+  res.seconds_gicp = gicp_s;
   return res;
 }
 

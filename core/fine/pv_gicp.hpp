@@ -37,6 +37,11 @@ struct PvGicpOptions {
   /// voxel is scanned for many seconds, and merging those points into one at their mean time
   /// would hide the drift over the stop.
   double drift_time_slice_s = 2.0;
+  /// The planar voxels are chosen where the initial pose puts the fragment; with this, once the
+  /// rigid fit has settled they are chosen again where it put it, and the fit resumes on them
+  /// (a start some centimetres off moves points across voxel boundaries, flips voxels, and the
+  /// fit then settles millimetres away along weakly constrained directions).
+  bool reselect_at_fit = true;
   PlanarVoxelOptions voxels;
   CovarianceOptions covariance;
   GicpOptions gicp;
@@ -44,7 +49,11 @@ struct PvGicpOptions {
 
 struct PvGicpResult {
   GicpResult gicp;                ///< T_target_source in the shared local frame
-  PlanarVoxelResult voxels;
+  PlanarVoxelResult voxels;        ///< the selection GICP ended on
+  /// The selection at the initial pose (source points), and with reselect_at_fit how many
+  /// source points the selection at the fitted pose added or dropped (0: the same voxels).
+  std::size_t initial_selection_points = 0;
+  std::size_t reselection_changed_points = 0;
   std::size_t source_points = 0;  ///< used by GICP
   std::size_t target_points = 0;
   double seconds_selection = 0.0;

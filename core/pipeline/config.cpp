@@ -60,6 +60,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"planar_voxels", "min_points", &f.voxels.min_points},
       {"planar_voxels", "max_angle_deg", &f.voxels.max_angle_deg, 0, 90, true},
       {"planar_voxels", "min_consistency", &f.voxels.min_consistency, 0, 1},
+      {"planar_voxels", "reselect_at_fit", &f.reselect_at_fit},
       {"gicp", "max_iterations", &f.gicp.max_iterations, 1, 10000},
       {"gicp", "max_correspondence_distance_m", &f.gicp.max_correspondence_distance_m, 0, kInf, true},
       {"gicp", "rotation_eps_rad", &f.gicp.rotation_eps_rad, 0, kInf, true},

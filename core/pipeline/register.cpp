@@ -600,6 +600,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"planar_voxels", r.voxels.voxels_planar},
            {"considered_voxels", r.voxels.voxels_considered},
            {"planar_share", r.voxels.planar_share()},
+           {"initial_selection_points", r.initial_selection_points},
+           {"reselection_changed_points", r.reselection_changed_points},
            {"hessian_eigenvalues", std::vector<double>(ev.data(), ev.data() + 6)},
            {"translation_information_ratio", t_ratio},
            {"weak_translation", t_ratio < opts.weak_translation_ratio},

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <iterator>
 #include <random>
 
 #include <Eigen/Geometry>
@@ -141,6 +143,41 @@ TEST(PvGicp, TimeSlicesLetTheDriftingFitFollowTheDriftAcrossAStop) {
   ASSERT_TRUE(neg.drifting);
   EXPECT_NEAR(neg.t_mid, sliced.t_mid - 1e6, 1e-6);
   EXPECT_LT((neg.gicp.T_target_source - sliced.gicp.T_target_source).norm(), 1e-9);
+}
+
+
+// Started from two poses some centimetres apart (as from the georeference and from a
+// drive-level coarse prior), the planar voxels are chosen where each start puts the fragment:
+// points cross voxel boundaries and voxels flip. Chosen again where the rigid fit put it, the
+// two fits work on (nearly) the same voxels and end at the same pose.
+TEST(PvGicp, VoxelsChosenAgainAtTheFittedPoseMakeTheResultIndependentOfTheStart) {
+  const test::SimFragment sim = test::sim_fragment("street", 1, 5.0, 10.0);
+  KdTree tree(sim.target);
+  const auto tn = estimate_normals(sim.target, tree);
+  auto start = [](double deg, const Eigen::Vector3d& t) {
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+    T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(deg * M_PI / 180.0, Eigen::Vector3d(0.1, -0.2, 1.0).normalized()).toRotationMatrix();
+    T.topRightCorner<3, 1>() = t;
+    return T;
+  };
+  const Eigen::Matrix4d a = start(0.1, {0.06, -0.04, 0.02}), b = start(-0.12, {-0.05, 0.07, -0.03});
+  auto off_truth = [](const PvGicpResult& r) { return r.gicp.T_target_source.topRightCorner<3, 1>().norm(); };  // truth: identity
+  const PvGicpResult ra = pv_gicp(sim.truth, sim.target, tn, a, {}, nullptr, &sim.times);
+  const PvGicpResult rb = pv_gicp(sim.truth, sim.target, tn, b, {}, nullptr, &sim.times);
+  PvGicpOptions once;
+  once.reselect_at_fit = false;
+  const PvGicpResult rb_once = pv_gicp(sim.truth, sim.target, tn, b, once, nullptr, &sim.times);
+  std::printf("off the truth: chosen again %.2f / %.2f mm (%zu / %zu points changed), chosen once %.2f mm\n", 1e3 * off_truth(ra),
+              1e3 * off_truth(rb), ra.reselection_changed_points, rb.reselection_changed_points, 1e3 * off_truth(rb_once));
+  EXPECT_GT(ra.reselection_changed_points, 1000u);
+  EXPECT_GT(rb.reselection_changed_points, 1000u);
+  EXPECT_EQ(rb_once.reselection_changed_points, 0u);
+  EXPECT_EQ(rb_once.initial_selection_points, rb_once.source_points);
+  EXPECT_LT((ra.gicp.T_target_source.topRightCorner<3, 1>() - rb.gicp.T_target_source.topRightCorner<3, 1>()).norm(), 0.0005);
+  EXPECT_LT(off_truth(ra), 0.001);
+  EXPECT_LT(off_truth(rb), 0.001);
+  // The scene is one where the start matters: chosen once, start b settles millimetres away.
+  EXPECT_GT(off_truth(rb_once), 0.002);
 }
 
 }  // namespace
