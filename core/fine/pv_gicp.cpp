@@ -213,18 +213,15 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     return res;
   }
   double gicp_s = 0.0;
-  auto fit = [&](const Eigen::Matrix4d& from, const GicpOptions& o, std::vector<std::uint32_t>* hints) {
+  std::vector<std::uint32_t> hints;  // each selected point's nearest reference point, carried from fit to fit
+  auto fit = [&](const Eigen::Matrix4d& from, const GicpOptions& o) {
     const auto t = std::chrono::steady_clock::now();
-    GicpResult g = gicp(sel.src, sel.src_cov, sel.target(), from, o, hints);
+    GicpResult g = gicp(sel.src, sel.src_cov, sel.target(), from, o, &hints);
     gicp_s += since(t);
     return g;
   };
-  // The voxels again where a fit put the fragment (true when that changed the selection, and
-  // GICP then works on the new one): selected at the initial pose, a start some centimetres
-  // off moves points across voxel boundaries and flips voxels, and the fit settles on a fixed
-  // point of that selection (the coarse preset's fragments ended millimetres from where the
-  // same points started from the georeference did).
-  std::vector<std::uint32_t> hints;  // each selected point's nearest reference point, carried from fit to fit
+  // The voxels again where a fit put the fragment (reselect_at_fit); true when that changed the
+  // selection, and GICP then works on the new one.
   auto reselect = [&](const Eigen::Matrix4d& pose) {
     if (!opts.planar_only || !opts.reselect_at_fit || !pose.allFinite()) return false;
     const auto t = std::chrono::steady_clock::now();
@@ -251,13 +248,18 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     res.seconds_selection += since(t);
     return changed;
   };
-  if (!drifting) {
-    res.gicp = fit(initial, opts.gicp, &hints);
-    if (reselect(res.gicp.T_target_source)) {
-      const int before = res.gicp.iterations;
-      res.gicp = fit(res.gicp.T_target_source, opts.gicp, &hints);
-      res.gicp.iterations += before;
+  // A fit on the voxels chosen at the initial pose, resumed on those chosen where it ended.
+  auto fit_chosen = [&](const GicpOptions& o) {
+    GicpResult g = fit(initial, o);
+    if (reselect(g.T_target_source)) {
+      const int before = g.iterations;
+      g = fit(g.T_target_source, o);
+      g.iterations += before;
     }
+    return g;
+  };
+  if (!drifting) {
+    res.gicp = fit_chosen(opts.gicp);
     res.seconds_gicp = gicp_s;
     return res;
   }
@@ -268,15 +270,10 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   // stays rigid, the fit goes on to them.
   GicpOptions start = opts.gicp;
   start.relative_cost_stop = 1e-4;
-  GicpResult rigid = fit(initial, start, &hints);
-  if (reselect(rigid.T_target_source)) {
-    const int before = rigid.iterations;
-    rigid = fit(rigid.T_target_source, start, &hints);
-    rigid.iterations += before;
-  }
+  GicpResult rigid = fit_chosen(start);
   auto stay_rigid = [&](std::string why) {
     const int started = rigid.iterations;
-    rigid = fit(rigid.T_target_source, opts.gicp, &hints);
+    rigid = fit(rigid.T_target_source, opts.gicp);
     rigid.iterations += started;
     res.gicp = rigid;
     res.motion_note = std::move(why);
