@@ -80,7 +80,7 @@ bool nearest_target(const GicpTarget& tgt, const Eigen::Vector3f& q, float max_s
     const float dh = ((*tgt.points)[*hint] - q).squaredNorm();
     if (dh < max_sq) bound = std::min(max_sq, dh * (1.0f + 1e-5f) + 1e-12f);  // float rounding of either distance
   }
-  const bool found = tgt.tree->nearest(q, bound, j, d2) && d2 <= max_sq;
+  const bool found = tgt.tree->nearest(q, bound, tgt.allowed, j, d2) && d2 <= max_sq;
   if (hint) *hint = found ? j : kNoHint;
   return found;
 }

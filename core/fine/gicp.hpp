@@ -42,6 +42,9 @@ struct GicpTarget {
   const std::vector<Eigen::Vector3f>* points = nullptr;
   const KdTree* tree = nullptr;
   const std::vector<Eigen::Matrix3f>* covariances = nullptr;
+  /// When set (one entry per point, non-zero: may correspond): only these points are matched,
+  /// searched in `tree` over all of them.
+  const std::uint8_t* allowed = nullptr;
 };
 
 struct GicpOptions {

@@ -162,6 +162,20 @@ struct Nearest {
     }
   }
 };
+// The same among the allowed points.
+struct NearestAllowed {
+  float best;
+  const std::uint32_t* ids;
+  const std::uint8_t* allowed;
+  std::uint32_t at = UINT32_MAX;
+  float worst() const { return best; }
+  void take(float d, std::uint32_t i) {
+    if (d < best && allowed[ids[i]]) {
+      best = d;
+      at = i;
+    }
+  }
+};
 struct Within {
   float r2;
   std::vector<std::uint32_t>* out;
@@ -189,6 +203,18 @@ bool KdTree::nearest(const Eigen::Vector3f& q, float max_sq_dist, std::uint32_t&
   // Only points strictly closer than `best` are taken and branches no nearer are pruned:
   // start it just above the limit so a point exactly on it counts.
   Nearest v{std::nextafter(max_sq_dist, std::numeric_limits<float>::infinity())};
+  impl_->run(q, v);
+  if (v.at == UINT32_MAX || v.best > max_sq_dist) return false;
+  index = impl_->ids[v.at];
+  sq_dist = v.best;
+  return true;
+}
+
+bool KdTree::nearest(const Eigen::Vector3f& q, float max_sq_dist, const std::uint8_t* allowed, std::uint32_t& index,
+                     float& sq_dist) const {
+  if (!allowed) return nearest(q, max_sq_dist, index, sq_dist);
+  if (size() == 0) return false;
+  NearestAllowed v{std::nextafter(max_sq_dist, std::numeric_limits<float>::infinity()), impl_->ids.data(), allowed};
   impl_->run(q, v);
   if (v.at == UINT32_MAX || v.best > max_sq_dist) return false;
   index = impl_->ids[v.at];

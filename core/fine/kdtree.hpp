@@ -27,6 +27,10 @@ class KdTree {
   std::size_t knn(const Eigen::Vector3f& q, std::size_t k, float max_sq_dist, std::uint32_t* indices, float* sq_dists) const;
   /// The nearest point within sqrt(max_sq_dist), or false.
   bool nearest(const Eigen::Vector3f& q, float max_sq_dist, std::uint32_t& index, float& sq_dist) const;
+  /// The same among the points `allowed` marks (non-zero, by original index; size() entries):
+  /// a subset searched in the whole cloud's tree, no tree of its own to build.
+  bool nearest(const Eigen::Vector3f& q, float max_sq_dist, const std::uint8_t* allowed, std::uint32_t& index,
+               float& sq_dist) const;
 
   /// Every point within `radius` of q (unsorted), appended to `indices` after clearing it;
   /// returns how many.

@@ -107,7 +107,7 @@ Eigen::Matrix4d rigid_summary(const WorkingPoints& w, const DriftingPose& pose, 
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
                      const PvGicpOptions& opts, const std::vector<Eigen::Matrix3f>* target_covariances,
-                     const std::vector<double>* source_times) {
+                     const std::vector<double>* source_times, const KdTree* target_tree) {
   PvGicpResult res;
   const auto t0 = std::chrono::steady_clock::now();
   // The fragment at its working resolution (mean time and recorded points per centroid).
@@ -162,20 +162,32 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     return select_planar_voxels(at, at_normals, tgt, tgt_n, opts.voxels);
   };
   // What GICP works on: the chosen voxels' points (all of them without planar_only), the
-  // target's search tree and covariances.
+  // target's search tree and covariances. With the target's tree and covariances prebuilt (the
+  // reference index), the chosen target points are marked in it rather than copied into a
+  // tree of their own: the same nearest points, no tree to build per selection.
+  const bool prebuilt = target_tree && target_covariances && target_tree->size() == target.size() &&
+                        target_covariances->size() == target.size();
   struct Selection {
     std::vector<Eigen::Vector3f> src, tgt;
     std::vector<Eigen::Matrix3f> src_cov, tgt_cov;
     std::vector<std::uint32_t> src_index;  // into `src` of the fragment
     std::vector<std::uint32_t> tgt_index;  // into the crop (`tgt`)
     std::unique_ptr<KdTree> tree;
-    GicpTarget target() const { return {&tgt, tree.get(), &tgt_cov}; }
+    std::vector<std::uint8_t> allowed;     // prebuilt: the chosen target points, by target index
+    GicpTarget in_prebuilt;                // prebuilt: what target() gives
+    GicpTarget target() const {
+      return in_prebuilt.tree ? in_prebuilt : GicpTarget{&tgt, tree.get(), &tgt_cov};
+    }
   } sel;
+  if (prebuilt) sel.allowed.assign(target.size(), 0);
   auto build = [&](const PlanarVoxelResult* voxels) {
     sel.tree.reset();
+    sel.in_prebuilt = {};
     sel.src.clear();
     sel.tgt.clear();
     sel.src_cov.clear();
+    if (prebuilt)
+      for (auto i : sel.tgt_index) sel.allowed[crop[i]] = 0;
     if (voxels) {
       sel.src_index = voxels->source_indices;
       sel.tgt_index = voxels->target_indices;
@@ -189,8 +201,13 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
       sel.src.push_back(src[i]);
       sel.src_cov.push_back(src_covs[i]);
     }
+    if (sel.src.size() < 6 || sel.tgt_index.size() < 6) return false;
+    if (prebuilt) {
+      for (auto i : sel.tgt_index) sel.allowed[crop[i]] = 1;
+      sel.in_prebuilt = {&target, target_tree, target_covariances, sel.allowed.data()};
+      return true;
+    }
     for (auto i : sel.tgt_index) sel.tgt.push_back(tgt[i]);
-    if (sel.src.size() < 6 || sel.tgt.size() < 6) return false;
     sel.tree = std::make_unique<KdTree>(sel.tgt);
     sel.tgt_cov.clear();
     if (target_covariances) {  // prebuilt on the whole reference: reuse
@@ -206,7 +223,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   res.initial_selection_points = sel.src.size();
   res.seconds_selection = since(t0);
   res.source_points = sel.src.size();
-  res.target_points = sel.tgt.size();
+  res.target_points = sel.tgt_index.size();
   if (!selected) {
     res.gicp.T_target_source = initial;
     res.gicp.reason = "too few planar points";
@@ -243,7 +260,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
       }
       hints.clear();
       res.source_points = sel.src.size();
-      res.target_points = sel.tgt.size();
+      res.target_points = sel.tgt_index.size();
     }
     res.seconds_selection += since(t);
     return changed;

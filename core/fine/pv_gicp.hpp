@@ -72,9 +72,11 @@ struct PvGicpResult {
 /// Registers `source` to `target` (same local frame; target normals precomputed, e.g. by
 /// the reference index, and its covariances too when `target_covariances` is given) from
 /// `initial`. `source_times` (GPS time per source point) enable the linear motion model.
+/// `target_tree` (over `target`, with `target_covariances`): the reference index's own tree,
+/// searched for the chosen target points instead of a tree built for them.
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
                      const PvGicpOptions& opts = {}, const std::vector<Eigen::Matrix3f>* target_covariances = nullptr,
-                     const std::vector<double>* source_times = nullptr);
+                     const std::vector<double>* source_times = nullptr, const KdTree* target_tree = nullptr);
 
 }  // namespace sscreg::fine

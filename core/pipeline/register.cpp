@@ -390,7 +390,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       }
     }
     cj["initial_transform"] = cloud::to_row_major(cloud::local_to_absolute(initial, work.origin));
-    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, opts.fine, &ref->covariances(), &times);
+    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, opts.fine, &ref->covariances(), &times, &ref->tree());
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);
   });

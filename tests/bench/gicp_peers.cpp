@@ -88,7 +88,8 @@ int main(int argc, char** argv) {
       const double t_b = since(t0);
       residual(r2.T_target_source, T_err, deg, mm);
       std::printf("%d thread(s) ours GICP, reference prebuilt: %.3f s, residual %.4f deg %.2f mm\n", n, t_b, deg, mm);
-      // (c) PV-GICP (selection + GICP), reference normals and covariances prebuilt.
+      // (c) PV-GICP (selection + GICP), reference tree, normals and covariances prebuilt (the
+      // chosen reference points searched in the prebuilt tree, as the service runs it).
       std::vector<Eigen::Vector3f> tn;
       std::vector<Eigen::Matrix3f> tc;
       fine::estimate_normals_and_covariances(tgt, tt, co, tn, tc);
@@ -100,7 +101,7 @@ int main(int argc, char** argv) {
       for (bool again : {false, true}) {
         po.reselect_at_fit = again;
         t0 = Clock::now();
-        const auto pv = fine::pv_gicp(src, tgt, tn, Eigen::Matrix4d::Identity(), po, &tc);
+        const auto pv = fine::pv_gicp(src, tgt, tn, Eigen::Matrix4d::Identity(), po, &tc, nullptr, &tt);
         const double t_c = since(t0);
         residual(pv.gicp.T_target_source, T_err, deg, mm);
         std::printf("%d thread(s) ours PV-GICP%s, reference prebuilt: %.3f s (selection %.3f, GICP %.3f; %zu of %zu source points), residual %.4f deg %.2f mm\n",

@@ -116,5 +116,50 @@ TEST(KdTree, KnnAndRadiusAreTheBruteForceOnesOnDuplicatesPlanesAndTinyClouds) {
   EXPECT_FALSE(te.nearest({0, 0, 0}, 1e9f, j, dd));
 }
 
+// The nearest among marked points, searched in the whole cloud's tree (PV-GICP's planar
+// subset in the reference index's tree): the brute-force nearest among the marked ones, also
+// where the nearest of all is unmarked; none when nothing marked lies within the limit.
+TEST(KdTree, NearestAmongMarkedPointsIsTheBruteForceOneAmongThem) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 10.0f);
+  std::vector<Eigen::Vector3f> pts(8000);
+  for (auto& p : pts) p = {u(rng), u(rng), u(rng)};
+  std::vector<std::uint8_t> allowed(pts.size(), 0);
+  for (std::size_t i = 0; i < pts.size(); ++i) allowed[i] = (pts[i].x() < 5.0f) ? (i % 3 != 0) : (i % 10 == 0);
+  const KdTree tree(pts);
+  std::size_t differs_from_all = 0, none = 0;
+  for (const float limit : {1e6f, 0.3f}) {
+    for (int q = 0; q < 600; ++q) {
+      const Eigen::Vector3f x(u(rng), u(rng), u(rng));
+      float best = std::numeric_limits<float>::infinity(), best_all = best;
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        const float d = (pts[i] - x).squaredNorm();
+        best_all = std::min(best_all, d);
+        if (allowed[i]) best = std::min(best, d);
+      }
+      std::uint32_t j = 0;
+      float d2 = 0.0f;
+      const bool found = tree.nearest(x, limit, allowed.data(), j, d2);
+      ASSERT_EQ(found, best <= limit) << "limit " << limit << " query " << q;
+      if (!found) {
+        ++none;
+        continue;
+      }
+      EXPECT_TRUE(allowed[j]);
+      EXPECT_NEAR(d2, best, 1e-6f * std::max(1.0f, best));
+      EXPECT_NEAR((pts[j] - x).squaredNorm(), best, 1e-6f * std::max(1.0f, best));
+      if (best > best_all) ++differs_from_all;
+    }
+  }
+  EXPECT_GT(differs_from_all, 200u) << "the nearest of all is often unmarked";
+  EXPECT_GT(none, 20u);
+  // No mask: every point.
+  std::uint32_t j = 0, k = 0;
+  float a = 0.0f, b = 0.0f;
+  ASSERT_TRUE(tree.nearest({7, 7, 7}, 1e6f, nullptr, j, a));
+  ASSERT_TRUE(tree.nearest({7, 7, 7}, 1e6f, k, b));
+  EXPECT_EQ(j, k);
+}
+
 }  // namespace
 }  // namespace sscreg::fine

@@ -50,6 +50,37 @@ TEST(PvGicp, RecoversAKnownTransformWithFewerPointsThanPlainGicp) {
   EXPECT_LT(pv.target_points, plain.target_points);
 }
 
+// With the reference's tree and covariances prebuilt (the reference index), PV-GICP marks the
+// chosen target points in that tree instead of building one for them: the same fit, from the
+// same selection, rigid and drifting.
+TEST(PvGicp, SearchingTheChosenPointsInThePrebuiltTreeGivesTheSameFit) {
+  const test::SimFragment sim = test::sim_fragment("street", 1, 40.0, 10.0);
+  const KdTree tree(sim.target);
+  const auto tn = estimate_normals(sim.target, tree);
+  const auto tc = estimate_covariances(sim.target, tree);
+  Eigen::Matrix4d start = Eigen::Matrix4d::Identity();
+  start.topRightCorner<3, 1>() = Eigen::Vector3d(0.06, -0.04, 0.02);
+  PvGicpOptions rigid;
+  rigid.motion = PvGicpOptions::Motion::kRigid;
+  for (const PvGicpOptions& o : {rigid, PvGicpOptions{}}) {
+    const PvGicpResult own = pv_gicp(sim.recorded, sim.target, tn, start, o, &tc, &sim.times);
+    const PvGicpResult shared = pv_gicp(sim.recorded, sim.target, tn, start, o, &tc, &sim.times, &tree);
+    ASSERT_TRUE(own.gicp.T_target_source.allFinite());
+    EXPECT_EQ(own.drifting, o.motion == PvGicpOptions::Motion::kLinear);
+    EXPECT_EQ(shared.drifting, own.drifting);
+    EXPECT_EQ(shared.target_points, own.target_points);
+    EXPECT_EQ(shared.source_points, own.source_points);
+    EXPECT_EQ(shared.voxels.voxels_planar, own.voxels.voxels_planar);
+    EXPECT_LT(shared.target_points, sim.target.size() / 2) << "a subset of the tree's points is searched";
+    const Eigen::Matrix4d D = shared.gicp.T_target_source.inverse() * own.gicp.T_target_source;
+    const Eigen::Vector3d shift = D.topRightCorner<3, 1>();
+    const double angle = Eigen::AngleAxisd(Eigen::Matrix3d(D.topLeftCorner<3, 3>())).angle();
+    EXPECT_LT(shift.norm(), 1e-5);
+    EXPECT_LT(angle, 1e-6);
+    EXPECT_EQ(shared.gicp.correspondences, own.gicp.correspondences);
+  }
+}
+
 // The simulator's drift over 20 s of street: the fragment's best rigid transform (from the
 // truth) leaves a floor; the drifting fit's rigid summary comes closer to it than a rigid fit.
 TEST(PvGicp, TheLinearMotionModelComesCloserToTheFloorThanARigidFit) {
