@@ -265,20 +265,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     keep_working(preprocess::outlier_mask(work.xyz, outlier_opts, &outlier_stats));
   }
 
-  // Without classes, the geometric filter (not in the reference; foliage scatter).
-  preprocess::StaticFilterStats filter_stats;
-  if (!classified && opts.geometric_filter)
-    keep_working(preprocess::geometric_static_mask(work.xyz, ref->tree(), opts.static_filter, &filter_stats));
-
-  // 3. Fragments.
-  t = Clock::now();
-  report("fragment", 0, 1);
-  SSCREG_ASSIGN_OR_RETURN(std::vector<fragment::Fragment> frags,
-                          fragment::fragment_drive(work, traj ? &*traj : nullptr, opts.fragmenter));
-  const double fragment_s = since(t);
-  if (stop.stop_requested()) return cancelled;
-
-  // 4. Initial poses. The drive prior first, when the drive as a whole is off the reference.
+  // The drive prior, when the drive as a whole is off the reference (before the geometric
+  // filter, whose test "near the reference" needs the drive where the reference is).
   t = Clock::now();
   const auto& cs = opts.coarse;
   const Eigen::Matrix4d I = Eigen::Matrix4d::Identity();
@@ -321,7 +309,31 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   }
   const double drive_coarse_s = since(t);
 
-  // Per fragment: check the prior; coarse where it fails; then PV-GICP from the winner.
+  // Without classes, the geometric filter (not in the reference; foliage scatter), on the drive
+  // where the prior puts it.
+  preprocess::StaticFilterStats filter_stats;
+  if (!classified && opts.geometric_filter) {
+    if (has_prior) {
+      const Eigen::Matrix3f R = prior.topLeftCorner<3, 3>().cast<float>();
+      const Eigen::Vector3f tp = prior.topRightCorner<3, 1>().cast<float>();
+      std::vector<Eigen::Vector3f> placed(work.xyz.size());
+      for (std::size_t i = 0; i < placed.size(); ++i) placed[i] = R * work.xyz[i] + tp;
+      keep_working(preprocess::geometric_static_mask(placed, ref->tree(), opts.static_filter, &filter_stats));
+    } else {
+      keep_working(preprocess::geometric_static_mask(work.xyz, ref->tree(), opts.static_filter, &filter_stats));
+    }
+  }
+
+  // 3. Fragments.
+  t = Clock::now();
+  report("fragment", 0, 1);
+  SSCREG_ASSIGN_OR_RETURN(std::vector<fragment::Fragment> frags,
+                          fragment::fragment_drive(work, traj ? &*traj : nullptr, opts.fragmenter));
+  const double fragment_s = since(t);
+  if (stop.stop_requested()) return cancelled;
+
+
+  // 4. Per fragment: check the prior; coarse where it fails; then PV-GICP from the winner.
   t = Clock::now();
   std::once_flag ref_thin_once;
   coarse::Thinned ref_thin;

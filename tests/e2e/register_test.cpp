@@ -156,6 +156,24 @@ TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
   auto ev_off = sim::evaluate_report(sim_dir, *off);
   ASSERT_TRUE(ev_off.ok());
   EXPECT_GT((*ev_off)["summary"]["error_mean_m"].get<double>(), 1.0) << "without coarse the drive cannot be registered";
+
+  // The geometric static-structure filter tests "near the reference" where the drive prior
+  // puts the drive: run before it, it would drop nearly every point as not in the reference.
+  in.out_dir = tmp.path("filtered");
+  opts.coarse.mode = pipeline::CoarseStageOptions::Mode::kAuto;
+  opts.geometric_filter = true;
+  auto filtered = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(filtered.ok()) << filtered.status().to_string();
+  const auto& sum = (*filtered)["summary"];
+  ASSERT_TRUE(sum["geometric_filter"]["applied"].get<bool>()) << sum.dump();
+  EXPECT_LT(sum["geometric_filter"]["removed_far_from_reference"].get<double>(), 0.2 * sum["source_points"].get<double>())
+      << sum.dump();
+  auto ev_f = sim::evaluate_report(sim_dir, *filtered);
+  ASSERT_TRUE(ev_f.ok()) << ev_f.status().to_string();
+  for (const auto& r : (*ev_f)["fragments"]) {
+    EXPECT_EQ(r["status"], "ok");
+    EXPECT_LT(r["error_m"].get<double>(), 0.05) << ev_f->dump(2);
+  }
 }
 
 TEST(Register, QualityAgreesWithTheTruthAndFlagsAnUnregisteredFragment) {
