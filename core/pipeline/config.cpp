@@ -87,6 +87,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"static_filter", "enabled", &o.geometric_filter},
       {"static_filter", "max_reference_distance_m", &o.static_filter.max_reference_distance_m, 0, kInf, true},
       {"static_filter", "max_scattering", &o.static_filter.max_scattering, 0, 1},
+      {"static_filter", "thinning_voxel_m", &o.static_filter.thinning_voxel_m, 0, kInf, true},
       {"failure", "min_fitness", &o.min_fitness, 0, 1},
       {"failure", "min_planar_voxels", &o.min_planar_voxels},
       {"failure", "max_translation_std_m", &o.max_translation_std_m, 0, kInf, true},

@@ -22,7 +22,11 @@ struct StaticFilterOptions {
   /// Scattering lambda_min / lambda_max of the k-neighbourhood above this is foliage.
   double max_scattering = 0.15;
   int neighbors = 20;
-  double thinning_voxel_m = 0.1;  ///< eigen-features on a thinned copy (speed), mapped back
+  /// Eigen-features on a copy thinned to this voxel, mapped back: at 20 cm (k = 20: about
+  /// 0.5 m across) a window reveal or a facade's corner stays a surface while a crown does not;
+  /// at 10 cm the filter took 31 % of a street's building points
+  /// (docs/BENCHMARKS.md "The static-structure filter against the truth").
+  double thinning_voxel_m = 0.2;
 };
 
 struct StaticFilterStats {
