@@ -198,16 +198,24 @@ std::size_t KdTree::knn(const Eigen::Vector3f& q, std::size_t k, float max_sq_di
   return v.count;
 }
 
+namespace {
+// Runs a nearest-point visitor and reports its point within the limit, if any.
+template <typename Visitor, typename Impl>
+bool report_nearest(const Impl& t, const Eigen::Vector3f& q, float max_sq_dist, Visitor& v, std::uint32_t& index, float& sq_dist) {
+  t.run(q, v);
+  if (v.at == UINT32_MAX || v.best > max_sq_dist) return false;
+  index = t.ids[v.at];
+  sq_dist = v.best;
+  return true;
+}
+}  // namespace
+
 bool KdTree::nearest(const Eigen::Vector3f& q, float max_sq_dist, std::uint32_t& index, float& sq_dist) const {
   if (size() == 0) return false;
   // Only points strictly closer than `best` are taken and branches no nearer are pruned:
   // start it just above the limit so a point exactly on it counts.
   Nearest v{std::nextafter(max_sq_dist, std::numeric_limits<float>::infinity())};
-  impl_->run(q, v);
-  if (v.at == UINT32_MAX || v.best > max_sq_dist) return false;
-  index = impl_->ids[v.at];
-  sq_dist = v.best;
-  return true;
+  return report_nearest(*impl_, q, max_sq_dist, v, index, sq_dist);
 }
 
 bool KdTree::nearest(const Eigen::Vector3f& q, float max_sq_dist, const std::uint8_t* allowed, std::uint32_t& index,
@@ -215,11 +223,7 @@ bool KdTree::nearest(const Eigen::Vector3f& q, float max_sq_dist, const std::uin
   if (!allowed) return nearest(q, max_sq_dist, index, sq_dist);
   if (size() == 0) return false;
   NearestAllowed v{std::nextafter(max_sq_dist, std::numeric_limits<float>::infinity()), impl_->ids.data(), allowed};
-  impl_->run(q, v);
-  if (v.at == UINT32_MAX || v.best > max_sq_dist) return false;
-  index = impl_->ids[v.at];
-  sq_dist = v.best;
-  return true;
+  return report_nearest(*impl_, q, max_sq_dist, v, index, sq_dist);
 }
 
 std::size_t KdTree::radius(const Eigen::Vector3f& q, float radius, std::vector<std::uint32_t>& indices) const {

@@ -174,15 +174,14 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     std::vector<std::uint32_t> tgt_index;  // into the crop (`tgt`)
     std::unique_ptr<KdTree> tree;
     std::vector<std::uint8_t> allowed;     // prebuilt: the chosen target points, by target index
-    GicpTarget in_prebuilt;                // prebuilt: what target() gives
-    GicpTarget target() const {
-      return in_prebuilt.tree ? in_prebuilt : GicpTarget{&tgt, tree.get(), &tgt_cov};
-    }
   } sel;
+  auto sel_target = [&] {
+    return prebuilt ? GicpTarget{&target, target_tree, target_covariances, sel.allowed.data()}
+                    : GicpTarget{&sel.tgt, sel.tree.get(), &sel.tgt_cov};
+  };
   if (prebuilt) sel.allowed.assign(target.size(), 0);
   auto build = [&](const PlanarVoxelResult* voxels) {
     sel.tree.reset();
-    sel.in_prebuilt = {};
     sel.src.clear();
     sel.tgt.clear();
     sel.src_cov.clear();
@@ -204,7 +203,6 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     if (sel.src.size() < 6 || sel.tgt_index.size() < 6) return false;
     if (prebuilt) {
       for (auto i : sel.tgt_index) sel.allowed[crop[i]] = 1;
-      sel.in_prebuilt = {&target, target_tree, target_covariances, sel.allowed.data()};
       return true;
     }
     for (auto i : sel.tgt_index) sel.tgt.push_back(tgt[i]);
@@ -233,7 +231,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   std::vector<std::uint32_t> hints;  // each selected point's nearest reference point, carried from fit to fit
   auto fit = [&](const Eigen::Matrix4d& from, const GicpOptions& o) {
     const auto t = std::chrono::steady_clock::now();
-    GicpResult g = gicp(sel.src, sel.src_cov, sel.target(), from, o, &hints);
+    GicpResult g = gicp(sel.src, sel.src_cov, sel_target(), from, o, &hints);
     gicp_s += since(t);
     return g;
   };
@@ -330,14 +328,14 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     tau.push_back(static_cast<float>((fit_points.times[q] - res.t_mid) / res.half_duration_s));
   }
   const auto td = std::chrono::steady_clock::now();
-  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel.target(), rigid.T_target_source, opts.gicp, opts.rate_prior);
+  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior);
   gicp_s += since(td);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
   const Eigen::Matrix4d T = rigid_summary(fit_points, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
   // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
   const auto te = std::chrono::steady_clock::now();
-  res.gicp = gicp_evaluate(sel.src, sel.src_cov, sel.target(), T, opts.gicp, &hints);
+  res.gicp = gicp_evaluate(sel.src, sel.src_cov, sel_target(), T, opts.gicp, &hints);
   gicp_s += since(te);
   res.gicp.iterations = rigid.iterations + d.iterations;
   res.gicp.converged = d.converged;

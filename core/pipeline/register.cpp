@@ -313,15 +313,14 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // where the prior puts it.
   preprocess::StaticFilterStats filter_stats;
   if (!classified && opts.geometric_filter) {
+    std::vector<Eigen::Vector3f> placed;  // only when the prior moves the drive
     if (has_prior) {
       const Eigen::Matrix3f R = prior.topLeftCorner<3, 3>().cast<float>();
       const Eigen::Vector3f tp = prior.topRightCorner<3, 1>().cast<float>();
-      std::vector<Eigen::Vector3f> placed(work.xyz.size());
-      for (std::size_t i = 0; i < placed.size(); ++i) placed[i] = R * work.xyz[i] + tp;
-      keep_working(preprocess::geometric_static_mask(placed, ref->tree(), opts.static_filter, &filter_stats));
-    } else {
-      keep_working(preprocess::geometric_static_mask(work.xyz, ref->tree(), opts.static_filter, &filter_stats));
+      placed.reserve(work.xyz.size());
+      for (const auto& p : work.xyz) placed.push_back(R * p + tp);
     }
+    keep_working(preprocess::geometric_static_mask(has_prior ? placed : work.xyz, ref->tree(), opts.static_filter, &filter_stats));
   }
 
   // 3. Fragments.
@@ -331,7 +330,6 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           fragment::fragment_drive(work, traj ? &*traj : nullptr, opts.fragmenter));
   const double fragment_s = since(t);
   if (stop.stop_requested()) return cancelled;
-
 
   // 4. Per fragment: check the prior; coarse where it fails; then PV-GICP from the winner.
   t = Clock::now();
