@@ -171,6 +171,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   constexpr int kStall = 5;
   double best_mean = std::numeric_limits<double>::infinity();
   Eigen::Matrix4d best_T = res.T_target_source;
+  Linearisation best_lin;  // the sums at best_T: what a stalled fit reports, without another pass
   int stall = 0;
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
     lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, hint.data());
@@ -183,6 +184,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       const bool settled = best_mean - mean < opts.relative_cost_stop * best_mean;
       best_mean = mean;
       best_T = res.T_target_source;
+      best_lin = lin;
       stall = 0;
       if (settled) {
         res.converged = true;
@@ -193,7 +195,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       res.T_target_source = best_T;
       res.converged = true;
       res.reason = "cost stalled: no decrease in 5 iterations (best pose kept)";
-      lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, hint.data());
+      lin = best_lin;
       break;
     }
     const Eigen::Matrix<double, 6, 1> delta = lin.H.ldlt().solve(-lin.g);
