@@ -3,6 +3,7 @@
 #include "core/fine/local_pca.hpp"
 
 #include <cmath>
+#include <initializer_list>
 #include <limits>
 
 #include <Eigen/Eigenvalues>
@@ -29,6 +30,41 @@ Eigen::Matrix4d exp_se3(const Eigen::Matrix<double, 6, 1>& x) {
   U.topRightCorner<3, 1>() = x.tail<3>();
   return U;
 }
+
+// Gauss-Newton with the correspondences chosen again at every iteration converges only
+// linearly along a weakly constrained direction (sliding along a street: each re-association
+// takes back part of the step). Its steps then keep their direction and shrink by a steady
+// ratio rho, and the way left is their geometric sum, the step over (1 - rho): Aitken's
+// extrapolation. Steps are compared with rotations weighted by kLeverM (their motion at that
+// distance); the step after an extrapolated one is taken plain, so a ratio is always that of
+// two plain steps.
+template <int N>
+class StepExtrapolation {
+ public:
+  static constexpr double kLeverM = 10.0;
+  static constexpr double kMinCos = 0.9;    // the same direction (within 25 degrees)
+  static constexpr double kMinRatio = 0.3;  // converging faster, plain steps get there soon
+  static constexpr double kMaxRatio = 0.9;  // at most ten steps' worth at once
+  /// The factor for this Gauss-Newton step (1: as it is). `rotations`: the offsets of the
+  /// step's rotation vectors.
+  double factor(const Eigen::Matrix<double, N, 1>& step, std::initializer_list<int> rotations) {
+    Eigen::Matrix<double, N, 1> s = step;
+    for (int b : rotations) s.template segment<3>(b) *= kLeverM;
+    double f = 1.0;
+    const double pn = prev_.norm(), sn = s.norm();
+    if (have_prev_ && pn > 0 && sn > 0) {
+      const double cos = prev_.dot(s) / (pn * sn), rho = sn / pn;
+      if (cos >= kMinCos && rho >= kMinRatio && rho <= kMaxRatio) f = 1.0 / (1.0 - rho);
+    }
+    have_prev_ = f == 1.0;
+    prev_ = s;
+    return f;
+  }
+
+ private:
+  Eigen::Matrix<double, N, 1> prev_ = Eigen::Matrix<double, N, 1>::Zero();
+  bool have_prev_ = false;
+};
 
 // Sums over the source points of f(i, acc), serially or in parallel with the same result:
 // fixed chunks, fixed join order, whatever the thread count.
@@ -173,6 +209,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   Eigen::Matrix4d best_T = res.T_target_source;
   Linearisation best_lin;  // the sums at best_T: what a stalled fit reports, without another pass
   int stall = 0;
+  StepExtrapolation<6> extrapolation;  // to_fixed_point
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
     lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, hint.data());
     if (lin.count < 6) {
@@ -180,7 +217,10 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       break;
     }
     const double mean = lin.error / static_cast<double>(lin.count);
-    if (mean < best_mean * (1.0 - 1e-9)) {
+    if (opts.to_fixed_point) {  // only the step ends the fit
+      best_T = res.T_target_source;
+      best_lin = lin;
+    } else if (mean < best_mean * (1.0 - 1e-9)) {
       const bool settled = best_mean - mean < opts.relative_cost_stop * best_mean;
       best_mean = mean;
       best_T = res.T_target_source;
@@ -204,7 +244,8 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       break;
     }
     const Eigen::Vector3d w = delta.head<3>(), v = delta.tail<3>();
-    res.T_target_source = exp_se3(delta) * res.T_target_source;
+    const double f = opts.to_fixed_point ? extrapolation.factor(delta, {0}) : 1.0;
+    res.T_target_source = exp_se3(f * delta) * res.T_target_source;
     if (w.norm() < opts.rotation_eps_rad && v.norm() < opts.translation_eps_m) {
       res.converged = true;
       res.reason = "update below tolerance";
@@ -391,6 +432,7 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   int stall = 0;
   Linearisation12 lin;
   std::vector<std::uint32_t> hint(source.size(), kNoHint);
+  StepExtrapolation<12> extrapolation;  // to_fixed_point
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
     lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, hint.data());
     if (lin.count < 12) {
@@ -399,7 +441,9 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
     }
     const double lambda = rate_prior * lin.H.topLeftCorner<6, 6>().trace() / 6.0;
     const double mean = (lin.error + lambda * res.pose.rate.squaredNorm()) / static_cast<double>(lin.count);
-    if (mean < best_mean * (1.0 - 1e-9)) {
+    if (opts.to_fixed_point) {  // only the step ends the fit
+      best = res.pose;
+    } else if (mean < best_mean * (1.0 - 1e-9)) {
       const bool settled = best_mean - mean < kRelative * best_mean;
       best_mean = mean;
       best = res.pose;
@@ -424,8 +468,9 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
       res.reason = "singular system";
       break;
     }
-    res.pose.mid = C * exp_se3(delta.head<6>()) * Ci * res.pose.mid;
-    res.pose.rate += delta.tail<6>();
+    const double f = opts.to_fixed_point ? extrapolation.factor(delta, {0, 6}) : 1.0;
+    res.pose.mid = C * exp_se3(f * delta.head<6>()) * Ci * res.pose.mid;
+    res.pose.rate += f * delta.tail<6>();
     const bool small = delta.segment<3>(0).norm() < opts.rotation_eps_rad && delta.segment<3>(3).norm() < opts.translation_eps_m &&
                        delta.segment<3>(6).norm() < opts.rotation_eps_rad && delta.segment<3>(9).norm() < opts.translation_eps_m;
     if (small) {

@@ -55,6 +55,12 @@ struct GicpOptions {
   /// Also converged when an iteration lowers the mean cost by less than this share of it
   /// (0: off): for a fit that only starts another.
   double relative_cost_stop = 0.0;
+  /// Run every fit (rigid and drifting) until its Gauss-Newton step is below the tolerances,
+  /// ignoring the stops on the cost, with creeping steps extrapolated: the fit's fixed point,
+  /// the same from any start that leads there, at about 1.5x the iterations. Off: the stops on
+  /// the cost end a creep along a weak direction where chance puts it (docs/BENCHMARKS.md "The
+  /// fits creep").
+  bool to_fixed_point = false;
   bool parallel = true;                        ///< false: the serial twin (same result)
 };
 

@@ -65,6 +65,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"gicp", "max_correspondence_distance_m", &f.gicp.max_correspondence_distance_m, 0, kInf, true},
       {"gicp", "rotation_eps_rad", &f.gicp.rotation_eps_rad, 0, kInf, true},
       {"gicp", "translation_eps_m", &f.gicp.translation_eps_m, 0, kInf, true},
+      {"gicp", "to_fixed_point", &f.gicp.to_fixed_point},
       {"gicp", "covariance_neighbors", &f.covariance.num_neighbors, 3, 1000},
       {"gicp", "plane_epsilon", &f.covariance.plane_epsilon, 0, 1, true},
       {"coarse_stage", "accept_overlap", &cs.accept_overlap, 0, 1},

@@ -211,5 +211,42 @@ TEST(PvGicp, VoxelsChosenAgainAtTheFittedPoseMakeTheResultIndependentOfTheStart)
   EXPECT_GT(off_truth(rb_once), 0.002);
 }
 
+// Run to its fixed point (gicp.to_fixed_point), a fit no longer stops on the cost: each one
+// ends where its Gauss-Newton steps lead, below the step tolerances, so two starts centimetres
+// apart end at the same pose to a small fraction of a millimetre, the first fit, the one
+// resumed on the voxels chosen again and the drifting one each on their step. (On this fragment
+// the stops on the cost also end the two starts within 0.02 mm; on whole drives they leave a
+// street fragment and its coarse-preset twin up to 3 mm apart, docs/BENCHMARKS.md "The fits creep".)
+TEST(PvGicp, RunToItsFixedPointTheFitEndsAtTheSamePoseFromEitherStart) {
+  const test::SimFragment sim = test::sim_fragment("street", 1, 5.0, 10.0);
+  KdTree tree(sim.target);
+  const auto tn = estimate_normals(sim.target, tree);
+  auto start = [](double deg, const Eigen::Vector3d& t) {
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+    T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(deg * M_PI / 180.0, Eigen::Vector3d(0.1, -0.2, 1.0).normalized()).toRotationMatrix();
+    T.topRightCorner<3, 1>() = t;
+    return T;
+  };
+  const Eigen::Matrix4d a = start(0.1, {0.06, -0.04, 0.02}), b = start(-0.12, {-0.05, 0.07, -0.03});
+  auto apart = [](const PvGicpResult& x, const PvGicpResult& y) {
+    return (x.gicp.T_target_source.topRightCorner<3, 1>() - y.gicp.T_target_source.topRightCorner<3, 1>()).norm();
+  };
+  PvGicpOptions fixed;
+  fixed.gicp.to_fixed_point = true;
+  const PvGicpResult fa = pv_gicp(sim.truth, sim.target, tn, a, fixed, nullptr, &sim.times);
+  const PvGicpResult fb = pv_gicp(sim.truth, sim.target, tn, b, fixed, nullptr, &sim.times);
+  const PvGicpResult ca = pv_gicp(sim.truth, sim.target, tn, a, {}, nullptr, &sim.times);
+  std::printf("the two starts end %.4f mm apart at the fixed point (%d / %d iterations; start a with the stops on the cost: %d)\n",
+              1e3 * apart(fa, fb), fa.gicp.iterations, fb.gicp.iterations, ca.gicp.iterations);
+  ASSERT_TRUE(fa.drifting && fb.drifting) << fa.motion_note << fb.motion_note;
+  EXPECT_EQ(fa.gicp.reason, "update below tolerance");
+  EXPECT_EQ(fb.gicp.reason, "update below tolerance");
+  EXPECT_LT(apart(fa, fb), 5e-5);
+  EXPECT_GT(fa.gicp.iterations, ca.gicp.iterations);  // the stops on the cost end earlier
+  // The fixed point is not the truth (identity): the reference's sampling biases it, here by
+  // about 2 mm, while the stops on the cost end this fragment's creep 0.24 mm from the truth.
+  EXPECT_LT((fa.gicp.T_target_source.topRightCorner<3, 1>().norm()), 0.003);
+}
+
 }  // namespace
 }  // namespace sscreg::fine
