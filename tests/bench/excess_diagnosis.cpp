@@ -2,13 +2,18 @@
 // target). For each fragment of a registration report on a simulated drive:
 //   floor      RMS of the best rigid transform for its static points (sscreg evaluate's);
 //   report     the excess of the report's transform;
-//   perfect    PV-GICP (rigid) from identity against a perfect reference: the true positions of the
+//   perfect    PV-GICP from identity against a perfect reference: the true positions of the
 //              fragment's own points (same sampling, no noise, no occlusion difference);
-//   static     PV-GICP (rigid) from identity against the real reference with the fragment reduced
-//              to its truly static points (cars, pedestrians, vegetation removed by the truth).
+//   static     PV-GICP from identity against the real reference with the fragment reduced
+//              to its truly static points (cars, pedestrians, vegetation removed by the truth);
+//   all        PV-GICP from identity against the real reference on all its points (the report's
+//              fit from another start: with gicp.to_fixed_point the two agree).
+// Each PV-GICP with a pose that drifts in time, as the pipeline fits it. With --fixed-point every
+// fit runs to its fixed point (gicp.to_fixed_point; pass a report made with it): the columns then
+// differ by their cause, not by where a creep was stopped.
 // Each with the pose difference to the floor's transform at the points' centroid, split
 // along the fragment's main horizontal axis (along), across it and vertically, and the
-// rotation difference. Usage: bench_excess_diagnosis SIMDIR REPORT.json
+// rotation difference. Usage: bench_excess_diagnosis SIMDIR REPORT.json [--fixed-point]
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -29,10 +34,13 @@ bool static_label(std::uint8_t asprs) { return asprs == 2 || asprs == 6 || asprs
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 3) {
-    std::fprintf(stderr, "usage: bench_excess_diagnosis SIMDIR REPORT.json\n");
+  const bool fixed_point = argc == 4 && std::string(argv[3]) == "--fixed-point";
+  if (argc != 3 && !fixed_point) {
+    std::fprintf(stderr, "usage: bench_excess_diagnosis SIMDIR REPORT.json [--fixed-point]\n");
     return 2;
   }
+  fine::PvGicpOptions fit;
+  fit.gicp.to_fixed_point = fixed_point;
   const std::string sim = argv[1];
   const nlohmann::json rep = nlohmann::json::parse(std::ifstream(argv[2]));
   auto origin = reference::ReferenceIndex::origin_for_files({sim + "/reference.las"});
@@ -44,21 +52,24 @@ int main(int argc, char** argv) {
     return 1;
   }
   const Eigen::Vector3d o = (*ref)->origin();
-  std::printf("%5s %6s %7s | %-34s | %-34s | %-34s\n", "frag", "secs", "floor", "report: excess (along/across/up, deg)",
-              "perfect reference", "real reference, static points only");
-  double sums[3] = {0, 0, 0};
+  std::printf("%5s %6s %7s | %-34s | %-34s | %-34s | %-34s\n", "frag", "secs", "floor", "report: excess (along/across/up, deg)",
+              "perfect reference", "real reference, static points only", "real reference, all points");
+  double sums[4] = {0, 0, 0, 0};
   int n = 0;
   for (const auto& f : rep["fragments"]) {
     const double t0 = f["gps_time"][0], t1 = f["gps_time"][1];
     std::vector<Eigen::Vector3f> all, all_true, stat;
+    std::vector<double> all_t, stat_t;
     std::vector<Eigen::Vector3d> a, b;  // static points: recorded, true (for the floor)
     for (std::size_t i = 0; i < rec->size(); ++i) {
       if (rec->gps_time[i] < t0 || rec->gps_time[i] >= t1) continue;
       const Eigen::Vector3d p = rec->absolute(i) - o, q = tru->absolute(i) - o;
       all.push_back(p.cast<float>());
+      all_t.push_back(rec->gps_time[i]);
       all_true.push_back(q.cast<float>());
       if (!static_label(tru->classification[i])) continue;
       stat.push_back(p.cast<float>());
+      stat_t.push_back(rec->gps_time[i]);
       a.push_back(p);
       b.push_back(q);
     }
@@ -99,17 +110,19 @@ int main(int argc, char** argv) {
     std::vector<Eigen::Matrix3f> pc;
     fine::estimate_normals_and_covariances(perfect, pt, {}, pn, pc);
     const Eigen::Matrix4d I = Eigen::Matrix4d::Identity();
-    const auto rp = fine::pv_gicp(all, perfect, pn, I, {}, &pc);
-    const auto rs = fine::pv_gicp(stat, (*ref)->points(), (*ref)->normals(), I, {}, &(*ref)->covariances());
-    double e[3];
-    const std::string s0 = describe(ours, e[0]), s1 = describe(rp.gicp.T_target_source, e[1]), s2 = describe(rs.gicp.T_target_source, e[2]);
-    std::printf("%5d %6.1f %5.1fmm | %-34s | %-34s | %-34s\n", f["index"].get<int>(), t1 - t0, 1e3 * fl, s0.c_str(), s1.c_str(),
-                s2.c_str());
-    for (int k = 0; k < 3; ++k) sums[k] += e[k];
+    const auto rp = fine::pv_gicp(all, perfect, pn, I, fit, &pc, &all_t);
+    const auto rs = fine::pv_gicp(stat, (*ref)->points(), (*ref)->normals(), I, fit, &(*ref)->covariances(), &stat_t, &(*ref)->tree());
+    const auto ra = fine::pv_gicp(all, (*ref)->points(), (*ref)->normals(), I, fit, &(*ref)->covariances(), &all_t, &(*ref)->tree());
+    double e[4];
+    const std::string s0 = describe(ours, e[0]), s1 = describe(rp.gicp.T_target_source, e[1]), s2 = describe(rs.gicp.T_target_source, e[2]),
+                      s3 = describe(ra.gicp.T_target_source, e[3]);
+    std::printf("%5d %6.1f %5.1fmm | %-34s | %-34s | %-34s | %-34s\n", f["index"].get<int>(), t1 - t0, 1e3 * fl, s0.c_str(), s1.c_str(),
+                s2.c_str(), s3.c_str());
+    for (int k = 0; k < 4; ++k) sums[k] += e[k];
     ++n;
   }
   if (n)
-    std::printf("mean excess: report %.1f mm, perfect reference %.1f mm, static points only %.1f mm (%d fragments)\n",
-                1e3 * sums[0] / n, 1e3 * sums[1] / n, 1e3 * sums[2] / n, n);
+    std::printf("mean excess: report %.1f mm, perfect reference %.1f mm, static points only %.1f mm, all points %.1f mm (%d fragments)\n",
+                1e3 * sums[0] / n, 1e3 * sums[1] / n, 1e3 * sums[2] / n, 1e3 * sums[3] / n, n);
   return 0;
 }
