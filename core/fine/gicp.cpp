@@ -217,10 +217,8 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       break;
     }
     const double mean = lin.error / static_cast<double>(lin.count);
-    if (opts.to_fixed_point) {  // only the step ends the fit
-      best_T = res.T_target_source;
-      best_lin = lin;
-    } else if (mean < best_mean * (1.0 - 1e-9)) {
+    // to_fixed_point: no stop on the cost, only the step ends the fit.
+    if (!opts.to_fixed_point && mean < best_mean * (1.0 - 1e-9)) {
       const bool settled = best_mean - mean < opts.relative_cost_stop * best_mean;
       best_mean = mean;
       best_T = res.T_target_source;
@@ -231,7 +229,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
         res.reason = "cost decrease below the relative stop";
         break;
       }
-    } else if (++stall >= kStall) {
+    } else if (!opts.to_fixed_point && ++stall >= kStall) {
       res.T_target_source = best_T;
       res.converged = true;
       res.reason = "cost stalled: no decrease in 5 iterations (best pose kept)";
@@ -441,9 +439,8 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
     }
     const double lambda = rate_prior * lin.H.topLeftCorner<6, 6>().trace() / 6.0;
     const double mean = (lin.error + lambda * res.pose.rate.squaredNorm()) / static_cast<double>(lin.count);
-    if (opts.to_fixed_point) {  // only the step ends the fit
-      best = res.pose;
-    } else if (mean < best_mean * (1.0 - 1e-9)) {
+    // to_fixed_point: no stop on the cost, only the step ends the fit.
+    if (!opts.to_fixed_point && mean < best_mean * (1.0 - 1e-9)) {
       const bool settled = best_mean - mean < kRelative * best_mean;
       best_mean = mean;
       best = res.pose;
@@ -453,7 +450,7 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
         res.reason = "cost decrease below 1e-4 of the cost";
         break;
       }
-    } else if (++stall >= kStall) {
+    } else if (!opts.to_fixed_point && ++stall >= kStall) {
       res.pose = best;
       res.converged = true;
       res.reason = "cost stalled: no decrease in 3 iterations (best pose kept)";

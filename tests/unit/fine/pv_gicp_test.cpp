@@ -177,21 +177,37 @@ TEST(PvGicp, TimeSlicesLetTheDriftingFitFollowTheDriftAcrossAStop) {
 }
 
 
-// Started from two poses some centimetres apart (as from the georeference and from a
-// drive-level coarse prior), the planar voxels are chosen where each start puts the fragment:
-// points cross voxel boundaries and voxels flip. Chosen again where the rigid fit put it, the
-// two fits work on (nearly) the same voxels and end at the same pose.
-TEST(PvGicp, VoxelsChosenAgainAtTheFittedPoseMakeTheResultIndependentOfTheStart) {
-  const test::SimFragment sim = test::sim_fragment("street", 1, 5.0, 10.0);
-  KdTree tree(sim.target);
-  const auto tn = estimate_normals(sim.target, tree);
+// A 10 s street fragment (its true positions as the source, so the truth is identity), its
+// target's normals, and two starts 7-9 cm and about 0.1 degrees off, on either side.
+struct TwoStarts {
+  test::SimFragment sim;
+  std::vector<Eigen::Vector3f> target_normals;
+  Eigen::Matrix4d a, b;
+};
+TwoStarts two_starts() {
+  TwoStarts s{test::sim_fragment("street", 1, 5.0, 10.0), {}, {}, {}};
+  KdTree tree(s.sim.target);
+  s.target_normals = estimate_normals(s.sim.target, tree);
   auto start = [](double deg, const Eigen::Vector3d& t) {
     Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
     T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(deg * M_PI / 180.0, Eigen::Vector3d(0.1, -0.2, 1.0).normalized()).toRotationMatrix();
     T.topRightCorner<3, 1>() = t;
     return T;
   };
-  const Eigen::Matrix4d a = start(0.1, {0.06, -0.04, 0.02}), b = start(-0.12, {-0.05, 0.07, -0.03});
+  s.a = start(0.1, {0.06, -0.04, 0.02});
+  s.b = start(-0.12, {-0.05, 0.07, -0.03});
+  return s;
+}
+
+// Started from two poses some centimetres apart (as from the georeference and from a
+// drive-level coarse prior), the planar voxels are chosen where each start puts the fragment:
+// points cross voxel boundaries and voxels flip. Chosen again where the rigid fit put it, the
+// two fits work on (nearly) the same voxels and end at the same pose.
+TEST(PvGicp, VoxelsChosenAgainAtTheFittedPoseMakeTheResultIndependentOfTheStart) {
+  const TwoStarts setup = two_starts();
+  const test::SimFragment& sim = setup.sim;
+  const auto& tn = setup.target_normals;
+  const Eigen::Matrix4d &a = setup.a, &b = setup.b;
   auto off_truth = [](const PvGicpResult& r) { return r.gicp.T_target_source.topRightCorner<3, 1>().norm(); };  // truth: identity
   const PvGicpResult ra = pv_gicp(sim.truth, sim.target, tn, a, {}, nullptr, &sim.times);
   const PvGicpResult rb = pv_gicp(sim.truth, sim.target, tn, b, {}, nullptr, &sim.times);
@@ -218,16 +234,10 @@ TEST(PvGicp, VoxelsChosenAgainAtTheFittedPoseMakeTheResultIndependentOfTheStart)
 // the stops on the cost also end the two starts within 0.02 mm; on whole drives they leave a
 // street fragment and its coarse-preset twin up to 3 mm apart, docs/BENCHMARKS.md "The fits creep".)
 TEST(PvGicp, RunToItsFixedPointTheFitEndsAtTheSamePoseFromEitherStart) {
-  const test::SimFragment sim = test::sim_fragment("street", 1, 5.0, 10.0);
-  KdTree tree(sim.target);
-  const auto tn = estimate_normals(sim.target, tree);
-  auto start = [](double deg, const Eigen::Vector3d& t) {
-    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-    T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(deg * M_PI / 180.0, Eigen::Vector3d(0.1, -0.2, 1.0).normalized()).toRotationMatrix();
-    T.topRightCorner<3, 1>() = t;
-    return T;
-  };
-  const Eigen::Matrix4d a = start(0.1, {0.06, -0.04, 0.02}), b = start(-0.12, {-0.05, 0.07, -0.03});
+  const TwoStarts setup = two_starts();
+  const test::SimFragment& sim = setup.sim;
+  const auto& tn = setup.target_normals;
+  const Eigen::Matrix4d &a = setup.a, &b = setup.b;
   auto apart = [](const PvGicpResult& x, const PvGicpResult& y) {
     return (x.gicp.T_target_source.topRightCorner<3, 1>() - y.gicp.T_target_source.topRightCorner<3, 1>()).norm();
   };
