@@ -14,8 +14,26 @@ struct SimArgs {
   std::uint64_t seed = 1;
   bool classify = false;
   double noise_returns = 0.0;
+  std::vector<double> initial_error;  // along, across, up (m)
+  double als_noise_m = -1.0;         // < 0: the preset's
+  std::string reference_parts = "airborne,mobile";
   int threads = 0;
 };
+
+// "airborne,mobile" (either or both) onto the configuration.
+Status parse_reference_parts(const std::string& list, sim::DriveConfig& cfg) {
+  cfg.reference_airborne = cfg.reference_mobile = false;
+  std::size_t a = 0;
+  while (a <= list.size()) {
+    const std::size_t b = std::min(list.find(',', a), list.size());
+    const std::string part = list.substr(a, b - a);
+    if (part == "airborne") cfg.reference_airborne = true;
+    else if (part == "mobile") cfg.reference_mobile = true;
+    else return invalid_argument("--reference-parts: unknown part '{}', expected airborne and/or mobile, comma-separated", part);
+    a = b + 1;
+  }
+  return {};
+}
 }  // namespace
 
 Command add_simulate(CLI::App& app) {
@@ -29,6 +47,16 @@ Command add_simulate(CLI::App& app) {
                   "Share of the drive's returns from the air (dust, rain, birds; label noise, ASPRS 7), 0 to 0.5")
       ->check(CLI::Range(0.0, 0.5))
       ->capture_default_str();
+  sub->add_option("--initial-error", a->initial_error,
+                  "A constant error of the recorded drive from its start on, ALONG,ACROSS,UP the street in m (a GNSS "
+                  "bias; the simulated drift grows from zero on top of it)")
+      ->delimiter(',')
+      ->expected(3);
+  sub->add_option("--als-noise-m", a->als_noise_m, "Range noise of the airborne reference scan, m (default: the preset's, 0.02)")
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--reference-parts", a->reference_parts,
+                  "What the reference holds: airborne, mobile or both (point_source_id 1 and 2)")
+      ->capture_default_str();
   sub->add_option("--threads", a->threads, "Worker threads (default: all cores)");
   return {sub, [a] {
             auto cfg = sim::preset(a->preset, a->seed);
@@ -38,6 +66,12 @@ Command add_simulate(CLI::App& app) {
             }
             cfg->classify_source = a->classify;
             cfg->noise_returns = a->noise_returns;
+            if (a->initial_error.size() == 3) cfg->initial_error_m = {a->initial_error[0], a->initial_error[1], a->initial_error[2]};
+            if (a->als_noise_m >= 0) cfg->als_noise_m = a->als_noise_m;
+            if (Status st = parse_reference_parts(a->reference_parts, *cfg); !st.ok()) {
+              print_error(st.message());
+              return static_cast<int>(kUsage);
+            }
             const bool tty = stderr_is_tty();
             auto progress = [tty](const std::string& stage, double f) {
               if (tty) std::fprintf(stderr, "\r%-24s %5.1f%%", stage.c_str(), 100.0 * std::min(1.0, f));

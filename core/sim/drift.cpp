@@ -54,6 +54,7 @@ Eigen::Matrix<double, 6, 1> DriftModel::at(double t) const {
       const double smooth = u * u * (3 - 2 * u);
       x -= reset_ratio * raw(k, tau_reset) * smooth;
     }
+    if (k < 3) x += offset[k];
     v[static_cast<Eigen::Index>(k)] = x;
   }
   return v;
@@ -83,8 +84,8 @@ nlohmann::json DriftModel::to_json() const {
   return {{"t_start", t_start},   {"duration", duration}, {"grow_s", grow_s},   {"t_reset", t_reset},
           {"reset_ratio", reset_ratio}, {"reset_blend_s", reset_blend_s}, {"amp", amp}, {"w_sin1", w_sin1},
           {"w_sin2", w_sin2},     {"w_lin", w_lin},       {"period1", period1}, {"period2", period2},
-          {"phase1", phase1},     {"phase2", phase2},
-          {"formula", "component_k(t) = amp_k (1 - exp(-tau/grow_s)) (w_sin1_k sin(2 pi tau/period1_k + phase1_k) + "
+          {"phase1", phase1},     {"phase2", phase2},     {"offset", offset},
+          {"formula", "component_k(t) = offset_k (translations only) + amp_k (1 - exp(-tau/grow_s)) (w_sin1_k sin(2 pi tau/period1_k + phase1_k) + "
                       "w_sin2_k sin(2 pi tau/period2_k + phase2_k) + w_lin_k tau/duration), tau = t - t_start; for "
                       "t > t_reset subtract reset_ratio component_k(t_reset) s(u), s = 3u^2 - 2u^3, u = min(1, "
                       "(t - t_reset)/reset_blend_s). Components tx,ty,tz (m), rx,ry,rz (rad); R = Rz Ry Rx; recorded = "
@@ -107,6 +108,7 @@ DriftModel DriftModel::from_json(const nlohmann::json& j) {
   m.period2 = j.at("period2");
   m.phase1 = j.at("phase1");
   m.phase2 = j.at("phase2");
+  m.offset = j.value("offset", std::array<double, 3>{});  // truth written before the offset existed: none
   return m;
 }
 

@@ -26,6 +26,9 @@ struct DriftModel {
   std::array<double, 6> amp{};
   std::array<double, 6> w_sin1{}, w_sin2{}, w_lin{};
   std::array<double, 6> period1{}, period2{}, phase1{}, phase2{};
+  /// A constant error of the translation from the start on (tx, ty, tz, m), e.g. a GNSS bias;
+  /// the drift grows on top of it and the reset leaves it.
+  std::array<double, 3> offset{};
 
   /// Random smooth drift for [t_start, t_start + duration]: translations up to about
   /// `max_translation_m` per axis, rotations up to about `max_rotation_deg`.

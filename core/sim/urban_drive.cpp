@@ -100,9 +100,12 @@ nlohmann::json DriveConfig::to_json() const {
           {"max_translation_m", max_translation_m},
           {"max_rotation_deg", max_rotation_deg},
           {"reset_ratio", reset_ratio},
+          {"initial_error_m", {initial_error_m.x(), initial_error_m.y(), initial_error_m.z()}},
           {"global_offset", global_offset},
           {"als_points_per_m2", als_points_per_m2},
           {"als_noise_m", als_noise_m},
+          {"reference_airborne", reference_airborne},
+          {"reference_mobile", reference_mobile},
           {"ref_mls_profile_hz", ref_mls_profile_hz},
           {"ref_mls_points_per_profile", ref_mls_points_per_profile},
           {"utm_origin", {utm_origin.x(), utm_origin.y(), utm_origin.z()}},
@@ -171,6 +174,7 @@ UrbanDrive::UrbanDrive(DriveConfig config) : config_(std::move(config)) {
   }
   drift_ = DriftModel::random(config_.seed, t_begin(), t_end() - t_begin(), config_.max_translation_m,
                               config_.max_rotation_deg, t_uturn_end_, config_.reset_ratio);
+  drift_.offset = {config_.initial_error_m.x(), config_.initial_error_m.y(), config_.initial_error_m.z()};
 }
 
 Eigen::Vector3d UrbanDrive::to_abs(const Eigen::Vector3d& local) const {
@@ -646,7 +650,7 @@ Result<SimulateSummary> write_drive(const DriveConfig& config, const std::string
   SSCREG_TRY(truth->close());
 
   SSCREG_ASSIGN_OR_RETURN(auto reference, io::las::open_writer(dir + "reference.las", sim_layout(offset, "reference")));
-  for (std::size_t s = 0; s < drive.als_strip_count(); ++s) {
+  for (std::size_t s = 0; config.reference_airborne && s < drive.als_strip_count(); ++s) {
     pts.clear();
     drive.scan_als(s, pts);
     to_cloud(pts, false, true, 1, origin, batch);
@@ -656,7 +660,7 @@ Result<SimulateSummary> write_drive(const DriveConfig& config, const std::string
   }
   const std::size_t ref_profiles = drive.ref_mls_profile_count();
   const std::size_t ref_chunk = static_cast<std::size_t>(std::max(1.0, config.ref_mls_profile_hz));
-  for (std::size_t j = 0; j < ref_profiles; j += ref_chunk) {
+  for (std::size_t j = 0; config.reference_mobile && j < ref_profiles; j += ref_chunk) {
     pts.clear();
     drive.scan_ref_mls(j, std::min(ref_profiles, j + ref_chunk), pts);
     to_cloud(pts, false, true, 2, origin, batch);

@@ -48,6 +48,10 @@ struct DriveConfig {
   double max_translation_m = 0.15;
   double max_rotation_deg = 0.15;
   double reset_ratio = 0.6;
+  /// A constant error of the recorded positions from the drive's start on, along the street,
+  /// across it and up (m): the drift above grows from zero, so without it the recorded drive is
+  /// exact at its start.
+  Eigen::Vector3d initial_error_m = Eigen::Vector3d::Zero();
   // Large initial error (coarse preset): applied to the whole recorded drive.
   bool global_offset = false;
   Eigen::Vector3d global_translation_m = Eigen::Vector3d(35.0, -22.0, 4.0);
@@ -55,6 +59,9 @@ struct DriveConfig {
   // Reference.
   double als_points_per_m2 = 30.0;
   double als_noise_m = 0.02;
+  /// Which parts the reference holds (point_source_id 1 and 2): the airborne scan, the mobile run.
+  bool reference_airborne = true;
+  bool reference_mobile = true;
   double ref_mls_speed_mps = 7.0;
   double ref_mls_profile_hz = 100.0;     ///< dense, like a Z+F profiler: 7 cm between profiles
   int ref_mls_points_per_profile = 1000;

@@ -119,6 +119,19 @@ TEST(Cli, SimulateWritesADriveAndRefusesUnknownPresets) {
   const CliRun bad = run("simulate --preset nowhere --out " + tmp.path("e"));
   EXPECT_EQ(bad.code, 2);
   EXPECT_THAT(bad.err, ::testing::HasSubstr("unknown simulator preset 'nowhere'"));
+  // The experiment switches reach the truth, and a wrong part is named.
+  const CliRun biased = run("simulate --preset tiny --seed 2 --initial-error 0.02,-0.01,0 --als-noise-m 0 --reference-parts mobile --out " +
+                            tmp.path("f"));
+  ASSERT_EQ(biased.code, 0) << biased.err;
+  EXPECT_EQ(nlohmann::json::parse(biased.out)["als_points"], 0);
+  std::ifstream truth(tmp.path("f/truth.json"));
+  const auto t = nlohmann::json::parse(truth);
+  EXPECT_EQ(t["drift"]["offset"], nlohmann::json::array({0.02, -0.01, 0.0}));
+  EXPECT_EQ(t["config"]["als_noise_m"], 0.0);
+  EXPECT_EQ(t["config"]["reference_airborne"], false);
+  const CliRun part = run("simulate --preset tiny --reference-parts airborne,cars --out " + tmp.path("g"));
+  EXPECT_EQ(part.code, 2);
+  EXPECT_THAT(part.err, ::testing::HasSubstr("unknown part 'cars'"));
 }
 
 // Simulates a tiny drive into tmp/d; returns register's --source, --reference and --trajectory for it.

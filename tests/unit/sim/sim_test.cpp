@@ -242,6 +242,53 @@ TEST(Simulator, EvaluationSaysHowFarAndWhichWayAFragmentIsOffItsBestTransform) {
   EXPECT_GE(moved["excess_m"].get<double>(), 0.0);
 }
 
+TEST(Simulator, AnInitialErrorOffsetsTheRecordedDriveFromItsStartAlongTheStreetsAxes) {
+  DriveConfig biased = tiny(3);
+  biased.initial_error_m = {0.02, -0.01, 0.005};  // along, across, up
+  const UrbanDrive exact(tiny(3)), off(biased);
+  // At the start the drift is zero: what remains is the bias, along the street's azimuth.
+  std::vector<SimPoint> a, b;
+  exact.scan_source(0, 5, a);
+  off.scan_source(0, 5, b);
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_GT(a.size(), 100u);
+  const double az = biased.street_azimuth_deg * M_PI / 180.0;
+  const Eigen::Vector3d along(std::cos(az), std::sin(az), 0.0), across(-std::sin(az), std::cos(az), 0.0);
+  for (std::size_t i = 0; i < a.size(); i += 7) {
+    ASSERT_EQ(a[i].true_abs, b[i].true_abs) << "the same scene and rays";
+    const Eigen::Vector3d d = (b[i].recorded_abs - b[i].true_abs) - (a[i].recorded_abs - a[i].true_abs);
+    EXPECT_NEAR(d.dot(along), 0.02, 1e-6);
+    EXPECT_NEAR(d.dot(across), -0.01, 1e-6);
+    EXPECT_NEAR(d.z(), 0.005, 1e-6);
+  }
+  // Later the drift adds on top; the truth still inverts it exactly, also from the truth file.
+  const double t = 0.5 * (off.t_begin() + off.t_end());
+  EXPECT_NEAR((off.drift().at(t) - exact.drift().at(t)).head<3>().norm(), std::sqrt(0.02 * 0.02 + 0.01 * 0.01 + 0.005 * 0.005), 1e-12);
+  EXPECT_EQ(DriftModel::from_json(off.drift().to_json()).at(t), off.drift().at(t));
+  nlohmann::json old = exact.drift().to_json();
+  old.erase("offset");
+  EXPECT_EQ(DriftModel::from_json(old).at(t), exact.drift().at(t)) << "truth files written before the option";
+}
+
+TEST(Simulator, TheReferenceHoldsThePartsAskedFor) {
+  for (const auto& [airborne, mobile] : {std::pair{true, false}, std::pair{false, true}}) {
+    test::TempDir tmp;
+    DriveConfig cfg = tiny(4);
+    cfg.reference_airborne = airborne;
+    cfg.reference_mobile = mobile;
+    auto sum = write_drive(cfg, tmp.dir().string());
+    ASSERT_TRUE(sum.ok()) << sum.status().to_string();
+    EXPECT_EQ(sum->als_points > 0, airborne);
+    EXPECT_EQ(sum->ref_mls_points > 0, mobile);
+    auto ref = io::read_cloud(tmp.path("reference.las"));
+    ASSERT_TRUE(ref.ok()) << ref.status().to_string();
+    ASSERT_GT(ref->size(), 1000u);
+    ASSERT_EQ(ref->size(), sum->reference_points);
+    const std::uint16_t want = airborne ? 1 : 2;
+    EXPECT_TRUE(std::all_of(ref->point_source_id.begin(), ref->point_source_id.end(), [&](std::uint16_t id) { return id == want; }));
+  }
+}
+
 TEST(Simulator, CoarsePresetHasALargeInitialOffset) {
   const UrbanDrive d(*preset("coarse", 1));
   const Eigen::Matrix4d& G = d.T_offset();
