@@ -26,7 +26,9 @@ Status parse_reference_parts(const std::string& list, sim::DriveConfig& cfg) {
   std::size_t a = 0;
   while (a <= list.size()) {
     const std::size_t b = std::min(list.find(',', a), list.size());
-    const std::string part = list.substr(a, b - a);
+    std::string part = list.substr(a, b - a);
+    part.erase(0, part.find_first_not_of(' '));
+    part.erase(part.find_last_not_of(' ') + 1);
     if (part == "airborne") cfg.reference_airborne = true;
     else if (part == "mobile") cfg.reference_mobile = true;
     else return invalid_argument("--reference-parts: unknown part '{}', expected airborne and/or mobile, comma-separated", part);
