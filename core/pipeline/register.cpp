@@ -35,7 +35,11 @@ bool static_class(std::uint8_t c) { return c == 0 || c == 1 || c == 2 || c == 6 
 nlohmann::json motion_json(const fine::PvGicpResult& r) {
   if (!r.drifting) return r.motion_note.empty() ? nlohmann::json{{"model", "rigid"}} : nlohmann::json{{"model", "rigid"}, {"why", r.motion_note}};
   const Eigen::Vector3d w = r.drift.rate.head<3>(), v = r.drift.rate.tail<3>();
-  const Eigen::Vector3d at_centre = w.cross(r.drift_centre - r.drift.centre) + v;  // displacement per unit tau
+  // The rate is about the pose's centre in the reference's frame; the fragment's centroid is a
+  // source point: placed first (a drive that arrives metres and degrees off its georeference
+  // would otherwise take the turn rate times that offset as a shift rate).
+  const Eigen::Vector3d placed = (r.gicp.T_target_source * r.drift_centre.homogeneous()).head<3>();
+  const Eigen::Vector3d at_centre = w.cross(placed - r.drift.centre) + v;  // displacement per unit tau
   const double h = r.half_duration_s;
   return {{"model", "linear"},
           {"iterations", r.drift_iterations},

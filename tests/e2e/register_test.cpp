@@ -149,6 +149,35 @@ TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
     EXPECT_LT(r["error_m"].get<double>(), 0.05) << ev->dump(2);
   }
 
+  // The drift the report states does not depend on how far off the drive arrived: the same
+  // drive georeferenced drifts at the same rate (the shift rate is taken at the fragment's
+  // centroid placed in the reference's frame, not at the delivered one, 42 m away).
+  {
+    const std::string twin_dir = tmp.path("twin");
+    ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 5), twin_dir).ok());
+    pipeline::RegisterInput tin{twin_dir + "/source.las", {twin_dir + "/reference.las"}, twin_dir + "/trajectory.csv",
+                                tmp.path("twin-out"), {}};
+    auto twin = pipeline::register_drive(tin, opts);
+    ASSERT_TRUE(twin.ok()) << twin.status().to_string();
+    int compared = 0;
+    for (const auto& f : (*rep)["fragments"])
+      for (const auto& g : (*twin)["fragments"]) {
+        const auto& mf = f["fine"]["motion"];
+        const auto& mg = g["fine"]["motion"];
+        if (std::abs(f["gps_time"][0].get<double>() - g["gps_time"][0].get<double>()) > 0.1 ||
+            std::abs(f["gps_time"][1].get<double>() - g["gps_time"][1].get<double>()) > 0.1 || mf["model"] != "linear" ||
+            mg["model"] != "linear")
+          continue;
+        ++compared;
+        Eigen::Vector3d d;
+        for (int a = 0; a < 3; ++a) d[a] = mf["shift_rate_m_per_s"][a].get<double>() - mg["shift_rate_m_per_s"][a].get<double>();
+        // The twins' fits differ by up to 1.1 mm/s (other lattices); taken at the delivered
+        // centroid the rates differed by up to 3.6 mm/s.
+        EXPECT_LT(d.norm(), 1.5e-3) << "fragment " << f["index"];
+      }
+    EXPECT_GE(compared, 1) << "the twin cuts at least one fragment alike";
+  }
+
   in.out_dir = tmp.path("off");
   opts.coarse.mode = pipeline::CoarseStageOptions::Mode::kOff;
   auto off = pipeline::register_drive(in, opts);
