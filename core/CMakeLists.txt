@@ -12,6 +12,7 @@ add_library(sscreg_core
   fragment/ssc.cpp
   fine/kdtree.cpp
   fine/planar_voxels.cpp
+  fine/poles.cpp
   fine/pv_gicp.cpp
   io/atomic_file.cpp
   io/byte_source.cpp

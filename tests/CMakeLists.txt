@@ -34,7 +34,7 @@ sscreg_add_test(io
 sscreg_add_test(preprocess unit/preprocess/voxel_grid_test.cpp unit/preprocess/static_filter_test.cpp unit/preprocess/outliers_test.cpp)
 sscreg_add_test(coarse unit/coarse/coarse_test.cpp)
 sscreg_add_test(drift unit/drift/correction_test.cpp)
-sscreg_add_test(fine unit/fine/gicp_test.cpp unit/fine/kdtree_test.cpp unit/fine/planar_voxels_test.cpp unit/fine/pv_gicp_test.cpp)
+sscreg_add_test(fine unit/fine/gicp_test.cpp unit/fine/kdtree_test.cpp unit/fine/planar_voxels_test.cpp unit/fine/poles_test.cpp unit/fine/pv_gicp_test.cpp)
 sscreg_add_test(fragment unit/fragment/ssc_test.cpp unit/fragment/fragmenter_test.cpp)
 sscreg_add_test(quality unit/quality/m3c2_test.cpp)
 sscreg_add_test(sim unit/sim/sim_test.cpp)

@@ -150,6 +150,54 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     cov.num_neighbors = opts.normal_neighbors;
     estimate_normals_and_covariances(src, src_tree, cov, src_normals, src_covs);
   }
+  // The pole correction at the end of the fit (opts.poles): the working points placed where the
+  // fit puts them (at their own times when the pose drifts), the poles both clouds see, and
+  // the fit's weakest horizontal direction moved by the median of the poles' offsets along it.
+  auto finish = [&](PvGicpResult& r) -> PvGicpResult& {
+    if (!opts.poles || !r.gicp.T_target_source.allFinite()) return r;
+    const Eigen::Matrix4d& T = r.gicp.T_target_source;
+    std::vector<Eigen::Vector3f> at(src.size()), at_normals(src.size());
+    for (std::size_t i = 0; i < src.size(); ++i) {
+      const Eigen::Matrix4d P = r.drifting ? r.drift.at((times[i] - r.t_mid) / r.half_duration_s) : T;
+      at[i] = (P * src[i].cast<double>().homogeneous()).head<3>().cast<float>();
+      at_normals[i] = (P.topLeftCorner<3, 3>() * src_normals[i].cast<double>()).cast<float>();
+    }
+    r.poles = find_poles(at, at_normals, tgt, tgt_n, opts.pole);
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    for (const auto& p : at) centre += p.cast<double>();
+    centre /= static_cast<double>(std::max<std::size_t>(1, at.size()));
+    Eigen::Vector3d weakest;
+    translation_information_ratio(r.gicp.hessian, centre, &weakest);
+    Eigen::Vector3d u(weakest.x(), weakest.y(), 0.0);
+    if (u.norm() < 0.5) {
+      r.pole_note = "the weakest direction is not horizontal";
+      return r;
+    }
+    u.normalize();
+    r.pole_direction = u;
+    for (const auto& p : r.poles) r.pole_offsets_m.push_back((p.target_centre - p.source_centre).dot(u.head<2>()));
+    if (r.poles.size() < opts.min_poles) {
+      r.pole_note = fmt::format("{} poles seen by both clouds, {} needed", r.poles.size(), opts.min_poles);
+      return r;
+    }
+    std::vector<double> o = r.pole_offsets_m;
+    std::nth_element(o.begin(), o.begin() + static_cast<std::ptrdiff_t>(o.size() / 2), o.end());
+    const double median = o[o.size() / 2];
+    for (auto& x : o) x = std::abs(x - median);
+    std::nth_element(o.begin(), o.begin() + static_cast<std::ptrdiff_t>(o.size() / 2), o.end());
+    const double mad = o[o.size() / 2];
+    if (mad > opts.max_pole_spread_m) {
+      r.pole_note = fmt::format("the poles disagree: median absolute deviation {:.1f} mm above {:.1f} mm", 1e3 * mad,
+                                1e3 * opts.max_pole_spread_m);
+      return r;
+    }
+    r.pole_shift_m = median;
+    r.gicp.T_target_source.topRightCorner<3, 1>() += median * u;
+    if (r.drifting) r.drift.mid.topRightCorner<3, 1>() += median * u;
+    r.pole_note = fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}): the median of {} poles", 1e3 * median, u.x(), u.y(),
+                              r.poles.size());
+    return r;
+  };
   // The planar voxels where `pose` puts the fragment.
   auto choose = [&](const Eigen::Matrix4d& pose) {
     const Eigen::Matrix3f R = pose.topLeftCorner<3, 3>().cast<float>();
@@ -276,7 +324,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   if (!drifting) {
     res.gicp = fit_chosen(opts.gicp);
     res.seconds_gicp = gicp_s;
-    return res;
+    return finish(res);
   }
   // From the rigid fit: the drifting one then only refines (started from `initial` its first
   // steps, far from the surfaces, can put the error into the rate). As a start it stops once
@@ -293,7 +341,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     res.gicp = rigid;
     res.motion_note = std::move(why);
     res.seconds_gicp = gicp_s;
-    return res;
+    return finish(res);
   };
   const auto [tmin, tmax] = std::minmax_element(times.begin(), times.end());
   res.t_mid = 0.5 * (*tmin + *tmax);
@@ -345,7 +393,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   res.drift_iterations = d.iterations;
   res.rate_information_ratio = d.rate_information_ratio;
   res.seconds_gicp = gicp_s;
-  return res;
+  return finish(res);
 }
 
 }  // namespace sscreg::fine

@@ -10,6 +10,7 @@
 
 #include "core/fine/gicp.hpp"
 #include "core/fine/planar_voxels.hpp"
+#include "core/fine/poles.hpp"
 
 namespace sscreg::fine {
 
@@ -43,6 +44,13 @@ struct PvGicpOptions {
   /// fit then settles millimetres away along weakly constrained directions).
   bool reselect_at_fit = true;
   PlanarVoxelOptions voxels;
+  /// After the fit, the poles both clouds see (find_poles, at the fitted pose, each working
+  /// point placed at its own time when the pose drifts) correct the fit's weakest horizontal
+  /// direction by the median of their axes' offsets along it, when at least `min_poles` agree.
+  bool poles = true;
+  PoleOptions pole;
+  std::size_t min_poles = 3;
+  double max_pole_spread_m = 0.01;  ///< the offsets' median absolute deviation above this: no correction
   CovarianceOptions covariance;
   GicpOptions gicp;
 };
@@ -67,6 +75,13 @@ struct PvGicpResult {
   double rate_information_ratio = 0.0;
   double translation_information_ratio = 0.0;  ///< of the rigid fit, at the selection's centroid
   std::string motion_note;  ///< why a fragment with times stayed rigid
+  /// The pole correction (PvGicpOptions::poles): the poles found, each one's axis offset
+  /// (reference minus fragment) along `pole_direction`, and the shift applied (0: none, see note).
+  std::vector<Pole> poles;
+  std::vector<double> pole_offsets_m;
+  Eigen::Vector3d pole_direction = Eigen::Vector3d::Zero();
+  double pole_shift_m = 0.0;
+  std::string pole_note;
 };
 
 /// Registers `source` to `target` (same local frame; target normals precomputed, e.g. by

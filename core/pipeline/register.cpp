@@ -52,6 +52,24 @@ nlohmann::json motion_json(const fine::PvGicpResult& r) {
           {"start_to_end_shift_m", 2.0 * at_centre.norm()}};
 }
 
+// The pole correction: what was found and what it did.
+nlohmann::json poles_json(const fine::PvGicpResult& r, bool enabled) {
+  if (!enabled) return {{"applied", false}, {"why", "fine.poles is off"}};
+  nlohmann::json found = nlohmann::json::array();
+  for (std::size_t i = 0; i < r.poles.size(); ++i) {
+    const auto& p = r.poles[i];
+    found.push_back({{"radius_m", p.radius},
+                     {"rms_m", p.rms_m},
+                     {"points", {p.source_points, p.target_points}},
+                     {"offset_m", i < r.pole_offsets_m.size() ? r.pole_offsets_m[i] : 0.0}});
+  }
+  return {{"applied", r.pole_shift_m != 0.0},
+          {"shift_m", r.pole_shift_m},
+          {"direction", {r.pole_direction.x(), r.pole_direction.y(), r.pole_direction.z()}},
+          {"poles", found},
+          {"why", r.pole_note}};
+}
+
 // The fragment's pose uncertainty: Cov = s^2 H^-1 with the a-posteriori variance factor
 // s^2 = cost / (N - 6) (our covariances are shape-only), moved from the job origin to the
 // fragment centroid (the translation then means "at the fragment"). Neighbouring residuals are
@@ -603,6 +621,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"fine",
           {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
            {"motion", motion_json(r)},
+           {"poles", poles_json(r, opts.fine.poles)},
            {"iterations", r.gicp.iterations},
            {"converged", r.gicp.converged},
            {"stop_reason", r.gicp.reason},
