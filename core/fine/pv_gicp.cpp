@@ -8,6 +8,7 @@
 
 #include <Eigen/SVD>
 #include <fmt/format.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
 #include "core/cloud/cloud.hpp"
@@ -156,12 +157,21 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   auto finish = [&](PvGicpResult& r) -> PvGicpResult& {
     if (!opts.poles || !r.gicp.T_target_source.allFinite()) return r;
     const Eigen::Matrix4d& T = r.gicp.T_target_source;
+    // The drifting pose at 512 steps of its time span (the pose moves some micrometres from one
+    // to the next) rather than an exponential per point.
+    constexpr int kSteps = 512;
+    std::vector<Eigen::Matrix4d> steps;
+    if (r.drifting)
+      for (int k = 0; k <= kSteps; ++k) steps.push_back(r.drift.at(-1.0 + 2.0 * k / kSteps));
     std::vector<Eigen::Vector3f> at(src.size()), at_normals(src.size());
-    for (std::size_t i = 0; i < src.size(); ++i) {
-      const Eigen::Matrix4d P = r.drifting ? r.drift.at((times[i] - r.t_mid) / r.half_duration_s) : T;
+    tbb::parallel_for(std::size_t(0), src.size(), [&](std::size_t i) {
+      const Eigen::Matrix4d& P =
+          r.drifting ? steps[static_cast<std::size_t>(std::clamp(
+                           std::lround(0.5 * ((times[i] - r.t_mid) / r.half_duration_s + 1.0) * kSteps), 0L, static_cast<long>(kSteps)))]
+                     : T;
       at[i] = (P * src[i].cast<double>().homogeneous()).head<3>().cast<float>();
       at_normals[i] = (P.topLeftCorner<3, 3>() * src_normals[i].cast<double>()).cast<float>();
-    }
+    });
     r.poles = find_poles(at, at_normals, tgt, tgt_n, opts.pole);
     Eigen::Vector3d centre = Eigen::Vector3d::Zero();
     for (const auto& p : at) centre += p.cast<double>();
