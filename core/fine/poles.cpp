@@ -12,6 +12,7 @@ namespace sscreg::fine {
 namespace {
 
 struct Voxel {
+  Eigen::Vector3i cell;
   std::vector<std::uint32_t> src, tgt;
 };
 
@@ -95,12 +96,11 @@ std::vector<Pole> find_poles(const std::vector<Eigen::Vector3f>& source, const s
                            static_cast<int>(std::floor(p.z() * inv)));
   };
   std::unordered_map<std::uint64_t, Voxel> voxels;
-  std::unordered_map<std::uint64_t, Eigen::Vector3i> where;
   for (std::size_t i = 0; i < source.size(); ++i) {
     const Eigen::Vector3i c = cell(source[i]);
-    const std::uint64_t k = key_of(c.x(), c.y(), c.z());
-    voxels[k].src.push_back(static_cast<std::uint32_t>(i));
-    where.emplace(k, c);
+    Voxel& v = voxels[key_of(c.x(), c.y(), c.z())];
+    v.cell = c;
+    v.src.push_back(static_cast<std::uint32_t>(i));
   }
   for (std::size_t i = 0; i < target.size(); ++i) {
     const Eigen::Vector3i c = cell(target[i]);
@@ -109,7 +109,7 @@ std::vector<Pole> find_poles(const std::vector<Eigen::Vector3f>& source, const s
   }
   // Pole voxels, by column.
   std::map<std::pair<int, int>, std::vector<int>> columns;  // (x, y) -> z of the pole voxels
-  for (const auto& [k, v] : voxels) {
+  for (const auto& [key, v] : voxels) {
     if (v.tgt.empty() || v.src.size() + v.tgt.size() < opts.min_points) continue;
     Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
     std::size_t m = 0;
@@ -129,8 +129,7 @@ std::vector<Pole> find_poles(const std::vector<Eigen::Vector3f>& source, const s
     eig.computeDirect(S / static_cast<double>(m));
     const Eigen::Vector3d ev = eig.eigenvalues();
     if (ev(0) < 0.05 && std::abs(eig.eigenvectors().col(0).z()) > 0.95 && ev(1) > 0.1) {
-      const Eigen::Vector3i& c = where.at(k);
-      columns[{c.x(), c.y()}].push_back(c.z());
+      columns[{v.cell.x(), v.cell.y()}].push_back(v.cell.z());
     }
   }
   for (auto& [xy, zs] : columns) {
