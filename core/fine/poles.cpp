@@ -4,24 +4,35 @@
 #include <cmath>
 #include <map>
 #include <unordered_map>
+#include <unordered_set>
 
 #include <Eigen/Dense>
+#include <tbb/parallel_sort.h>
 
 namespace sscreg::fine {
 
 namespace {
 
-struct Voxel {
-  Eigen::Vector3i cell;
-  std::vector<std::uint32_t> src, tgt;
+// A cell of the horizontal slices: (slice, x, y) in 21 bits each, offset so negatives fit; the
+// slice in the high bits keeps each slice's cells together.
+std::uint64_t key_of(std::int64_t slice, std::int64_t x, std::int64_t y) {
+  constexpr std::int64_t kOff = 1 << 20;
+  return (static_cast<std::uint64_t>(slice + kOff) << 42) | (static_cast<std::uint64_t>(x + kOff) << 21) |
+         static_cast<std::uint64_t>(y + kOff);
+}
+constexpr std::uint32_t kTarget = 0x80000000u;  // a target point's index in Entry::idx
+
+struct Entry {
+  std::uint64_t key;
+  std::uint32_t idx;  // source index, or target index | kTarget
 };
 
-// Joint voxel key from integer cell coordinates (21 bits each, offset so negatives fit).
-std::uint64_t key_of(std::int64_t x, std::int64_t y, std::int64_t z) {
-  constexpr std::int64_t kOff = 1 << 20;
-  return (static_cast<std::uint64_t>(x + kOff) << 42) | (static_cast<std::uint64_t>(y + kOff) << 21) |
-         static_cast<std::uint64_t>(z + kOff);
-}
+// A small isolated cluster of one slice: the cells it covers, its centre and its points.
+struct Blob {
+  int slice = 0;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  std::vector<std::uint32_t> cells;  // indices into the cell table
+};
 
 // The algebraic circle through the points (x^2 + y^2 + D x + E y + F = 0 by least squares):
 // biased on a short arc, but on the arc's concave side, where the geometric fit starts.
@@ -88,80 +99,206 @@ bool fit_pair(const std::vector<Eigen::Vector2d>& s, const std::vector<Eigen::Ve
 
 std::vector<Pole> find_poles(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& source_normals,
                              const std::vector<Eigen::Vector3f>& target, const std::vector<Eigen::Vector3f>& target_normals,
-                             const PoleOptions& opts) {
+                             const PoleOptions& opts, const std::vector<double>* source_times) {
   std::vector<Pole> poles;
-  const double inv = 1.0 / opts.voxel_size_m;
-  auto cell = [&](const Eigen::Vector3f& p) {
-    return Eigen::Vector3i(static_cast<int>(std::floor(p.x() * inv)), static_cast<int>(std::floor(p.y() * inv)),
-                           static_cast<int>(std::floor(p.z() * inv)));
+  const double inv_cell = 1.0 / opts.cell_m, inv_slice = 1.0 / opts.slice_m;
+  // The points that can lie on an upright: not facing up or down (ground, roofs); unknown
+  // normals kept. A pole's own normals may point anywhere round it (on a thin arc they all
+  // follow the line of sight), so they only exclude, they do not find.
+  std::vector<Entry> entries;
+  entries.reserve(source.size() + target.size());
+  auto add = [&](const std::vector<Eigen::Vector3f>& pts, const std::vector<Eigen::Vector3f>& normals, std::uint32_t tag) {
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      if (std::abs(normals[i].z()) > opts.max_normal_z) continue;
+      const Eigen::Vector3f& p = pts[i];
+      entries.push_back({key_of(static_cast<std::int64_t>(std::floor(p.z() * inv_slice)), static_cast<std::int64_t>(std::floor(p.x() * inv_cell)),
+                                static_cast<std::int64_t>(std::floor(p.y() * inv_cell))),
+                         static_cast<std::uint32_t>(i) | tag});
+    }
   };
-  std::unordered_map<std::uint64_t, Voxel> voxels;
-  for (std::size_t i = 0; i < source.size(); ++i) {
-    const Eigen::Vector3i c = cell(source[i]);
-    Voxel& v = voxels[key_of(c.x(), c.y(), c.z())];
-    v.cell = c;
-    v.src.push_back(static_cast<std::uint32_t>(i));
-  }
-  for (std::size_t i = 0; i < target.size(); ++i) {
-    const Eigen::Vector3i c = cell(target[i]);
-    const auto it = voxels.find(key_of(c.x(), c.y(), c.z()));
-    if (it != voxels.end()) it->second.tgt.push_back(static_cast<std::uint32_t>(i));
-  }
-  // Pole voxels, by column.
-  std::map<std::pair<int, int>, std::vector<int>> columns;  // (x, y) -> z of the pole voxels
-  for (const auto& [key, v] : voxels) {
-    if (v.tgt.empty() || v.src.size() + v.tgt.size() < opts.min_points) continue;
-    Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
-    std::size_t m = 0;
-    Eigen::Vector2f lo = Eigen::Vector2f::Constant(1e30f), hi = -lo;
-    auto take = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& nf) {
-      lo = lo.cwiseMin(p.head<2>());
-      hi = hi.cwiseMax(p.head<2>());
-      if (nf.squaredNorm() < 0.5f) return;
-      const Eigen::Vector3d n = nf.cast<double>();
-      S.noalias() += n * n.transpose();
-      ++m;
-    };
-    for (auto i : v.src) take(source[i], source_normals[i]);
-    for (auto i : v.tgt) take(target[i], target_normals[i]);
-    if (m < 10 || ((hi - lo).array() > static_cast<float>(opts.max_footprint_m)).any()) continue;
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-    eig.computeDirect(S / static_cast<double>(m));
-    const Eigen::Vector3d ev = eig.eigenvalues();
-    if (ev(0) < 0.05 && std::abs(eig.eigenvectors().col(0).z()) > 0.95 && ev(1) > 0.1) {
-      columns[{v.cell.x(), v.cell.y()}].push_back(v.cell.z());
+  add(source, source_normals, 0);
+  // The target only where the source is (1 m columns and their neighbours): a pole needs both.
+  auto column_of = [](const Eigen::Vector3f& p) {
+    return std::pair<std::int64_t, std::int64_t>(static_cast<std::int64_t>(std::floor(p.x())), static_cast<std::int64_t>(std::floor(p.y())));
+  };
+  std::vector<std::pair<std::int64_t, std::int64_t>> source_columns;
+  for (const Entry& e : entries) source_columns.push_back(column_of(source[e.idx]));
+  std::sort(source_columns.begin(), source_columns.end());
+  source_columns.erase(std::unique(source_columns.begin(), source_columns.end()), source_columns.end());
+  std::unordered_set<std::uint64_t> columns_seen;
+  for (const auto& [x, y] : source_columns)
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy) columns_seen.insert(key_of(0, x + dx, y + dy));
+  const std::size_t n_source = entries.size();
+  add(target, target_normals, kTarget);
+  entries.erase(std::remove_if(entries.begin() + static_cast<std::ptrdiff_t>(n_source), entries.end(),
+                               [&](const Entry& e) {
+                                 const auto [x, y] = column_of(target[e.idx & ~kTarget]);
+                                 return !columns_seen.count(key_of(0, x, y));
+                               }),
+                entries.end());
+  tbb::parallel_sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return a.key < b.key || (a.key == b.key && a.idx < b.idx); });
+  // The occupied cells: key and range of entries.
+  std::vector<std::uint64_t> cell_key;
+  std::vector<std::uint32_t> cell_begin;
+  for (std::size_t i = 0; i < entries.size(); ++i)
+    if (i == 0 || entries[i].key != entries[i - 1].key) {
+      cell_key.push_back(entries[i].key);
+      cell_begin.push_back(static_cast<std::uint32_t>(i));
     }
-  }
-  for (auto& [xy, zs] : columns) {
-    std::sort(zs.begin(), zs.end());
-    // The longest run of consecutive pole voxels.
-    std::size_t best_b = 0, best_n = 0;
-    for (std::size_t b = 0; b < zs.size();) {
-      std::size_t e = b + 1;
-      while (e < zs.size() && zs[e] == zs[e - 1] + 1) ++e;
-      if (e - b > best_n) {
-        best_n = e - b;
-        best_b = b;
+  cell_begin.push_back(static_cast<std::uint32_t>(entries.size()));
+  std::unordered_map<std::uint64_t, std::uint32_t> cell_of;
+  cell_of.reserve(cell_key.size());
+  for (std::size_t c = 0; c < cell_key.size(); ++c) cell_of.emplace(cell_key[c], static_cast<std::uint32_t>(c));
+  constexpr std::int64_t kOff = 1 << 20, kMask = (1 << 21) - 1;
+  auto slice_of = [&](std::uint64_t k) { return static_cast<std::int64_t>(k >> 42) - kOff; };
+  auto x_of = [&](std::uint64_t k) { return static_cast<std::int64_t>((k >> 21) & kMask) - kOff; };
+  auto y_of = [&](std::uint64_t k) { return static_cast<std::int64_t>(k & kMask) - kOff; };
+  // Per slice, the clusters of cells touching each other (8-neighbours); a blob is one no wider
+  // than the footprint with nothing else within the clearance round it.
+  const int max_cells = static_cast<int>(std::ceil(opts.max_footprint_m * inv_cell));
+  const int clear = static_cast<int>(std::ceil(opts.clearance_m * inv_cell));
+  std::vector<std::int32_t> cluster(cell_key.size(), -1);
+  std::vector<Blob> blobs;
+  std::vector<std::uint32_t> stack, members;
+  for (std::size_t c0 = 0; c0 < cell_key.size(); ++c0) {
+    if (cluster[c0] >= 0) continue;
+    const auto id = static_cast<std::int32_t>(c0);
+    members.clear();
+    stack.assign(1, static_cast<std::uint32_t>(c0));
+    cluster[c0] = id;
+    std::int64_t lx = x_of(cell_key[c0]), hx = lx, ly = y_of(cell_key[c0]), hy = ly;
+    const std::int64_t sl = slice_of(cell_key[c0]);
+    bool wide = false;
+    while (!stack.empty()) {
+      const std::uint32_t c = stack.back();
+      stack.pop_back();
+      members.push_back(c);
+      const std::int64_t x = x_of(cell_key[c]), y = y_of(cell_key[c]);
+      lx = std::min(lx, x), hx = std::max(hx, x), ly = std::min(ly, y), hy = std::max(hy, y);
+      if (hx - lx >= max_cells || hy - ly >= max_cells) wide = true;  // keep flooding: its cells are taken
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy) {
+          const auto it = cell_of.find(key_of(sl, x + dx, y + dy));
+          if (it == cell_of.end() || cluster[it->second] >= 0) continue;
+          cluster[it->second] = id;
+          stack.push_back(it->second);
+        }
+    }
+    if (wide) continue;
+    std::size_t n_points = 0;
+    for (auto c : members) n_points += cell_begin[c + 1] - cell_begin[c];
+    if (n_points < opts.min_slice_points) continue;
+    bool crowded = false;
+    for (std::int64_t x = lx - clear; x <= hx + clear && !crowded; ++x)
+      for (std::int64_t y = ly - clear; y <= hy + clear; ++y) {
+        const auto it = cell_of.find(key_of(sl, x, y));
+        if (it != cell_of.end() && cluster[it->second] != id) {
+          crowded = true;
+          break;
+        }
       }
-      b = e;
+    if (crowded) continue;
+    Blob b;
+    b.slice = static_cast<int>(sl);
+    b.centre = Eigen::Vector2d(0.5 * static_cast<double>(lx + hx + 1), 0.5 * static_cast<double>(ly + hy + 1)) * opts.cell_m;
+    b.cells = members;
+    blobs.push_back(std::move(b));
+  }
+  // Blobs stacked slice on slice (centres within the footprint) make a column.
+  std::map<std::pair<int, std::int64_t>, std::vector<std::uint32_t>> by_slice;  // (slice, coarse x) -> blobs
+  auto coarse_x = [&](double x) { return static_cast<std::int64_t>(std::floor(x / opts.max_footprint_m)); };
+  for (std::size_t i = 0; i < blobs.size(); ++i) by_slice[{blobs[i].slice, coarse_x(blobs[i].centre.x())}].push_back(static_cast<std::uint32_t>(i));
+  std::vector<std::uint32_t> parent(blobs.size());
+  for (std::size_t i = 0; i < parent.size(); ++i) parent[i] = static_cast<std::uint32_t>(i);
+  auto root = [&](std::uint32_t i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  for (std::size_t i = 0; i < blobs.size(); ++i) {
+    const std::int64_t cx = coarse_x(blobs[i].centre.x());
+    for (std::int64_t gx = cx - 1; gx <= cx + 1; ++gx) {
+      const auto it = by_slice.find({blobs[i].slice + 1, gx});
+      if (it == by_slice.end()) continue;
+      for (auto j : it->second)
+        if ((blobs[j].centre - blobs[i].centre).norm() <= opts.max_footprint_m) parent[root(static_cast<std::uint32_t>(i))] = root(j);
     }
-    if (best_n < static_cast<std::size_t>(opts.min_voxels)) continue;
+  }
+  std::map<std::uint32_t, std::vector<std::uint32_t>> columns;
+  for (std::size_t i = 0; i < blobs.size(); ++i) columns[root(static_cast<std::uint32_t>(i))].push_back(static_cast<std::uint32_t>(i));
+  for (const auto& [r, members_of] : columns) {
+    if (members_of.size() < 2) continue;
     std::vector<Eigen::Vector2d> s, t;
-    for (std::size_t j = best_b; j < best_b + best_n; ++j) {
-      const auto& v = voxels.at(key_of(xy.first, xy.second, zs[j]));
-      for (auto i : v.src) s.push_back(source[i].head<2>().cast<double>());
-      for (auto i : v.tgt) t.push_back(target[i].head<2>().cast<double>());
-    }
+    double time_sum = 0.0;
+    float z_lo = 1e30f, z_hi = -1e30f;
+    for (auto b : members_of)
+      for (auto c : blobs[b].cells)
+        for (std::uint32_t e = cell_begin[c]; e < cell_begin[c + 1]; ++e) {
+          const std::uint32_t idx = entries[e].idx;
+          const Eigen::Vector3f& p = (idx & kTarget) ? target[idx & ~kTarget] : source[idx];
+          z_lo = std::min(z_lo, p.z()), z_hi = std::max(z_hi, p.z());
+          if (idx & kTarget) {
+            t.push_back(p.head<2>().cast<double>());
+          } else {
+            s.push_back(p.head<2>().cast<double>());
+            if (source_times) time_sum += (*source_times)[idx];
+          }
+        }
+    if (z_hi - z_lo < opts.min_height_m) continue;
     if (s.size() < opts.min_cloud_points || t.size() < opts.min_cloud_points) continue;
     Pole pole;
     pole.source_points = s.size();
     pole.target_points = t.size();
+    pole.time = time_sum / static_cast<double>(s.size());
+    pole.height_m = z_hi - z_lo;
     if (!fit_pair(s, t, pole)) continue;
     if (pole.radius < opts.min_radius_m || pole.radius > opts.max_radius_m || pole.rms_m > opts.max_rms_m) continue;
-    if ((pole.source_centre - pole.target_centre).norm() > opts.max_footprint_m) continue;
+    if ((pole.source_centre - pole.target_centre).norm() > opts.max_offset_m) continue;
     poles.push_back(pole);
   }
   return poles;
+}
+
+namespace {
+double median_of(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+}  // namespace
+
+OffsetLine fit_offset_line(const std::vector<double>& offsets, const std::vector<double>& times, double t_ref, bool with_slope,
+                           double min_gap_s) {
+  OffsetLine l;
+  const std::size_t n = offsets.size();
+  if (n == 0) return l;
+  if (with_slope) {
+    std::vector<double> slopes;
+    for (std::size_t a = 0; a < n; ++a)
+      for (std::size_t b = a + 1; b < n; ++b) {
+        const double dt = times[b] - times[a];
+        if (std::abs(dt) >= min_gap_s) slopes.push_back((offsets[b] - offsets[a]) / dt);
+      }
+    if (!slopes.empty() && slopes.size() >= n - 1) l.slope = median_of(slopes);
+  }
+  std::vector<double> level(n);
+  for (std::size_t i = 0; i < n; ++i) level[i] = offsets[i] - l.slope * (times[i] - t_ref);
+  l.level = median_of(level);
+  for (auto& x : level) x = std::abs(x - l.level);
+  l.mad = median_of(level);
+  return l;
+}
+
+double time_coverage(std::vector<double> pole_times, const std::vector<double>& times, const std::vector<std::uint32_t>& counts,
+                     double reach_s) {
+  std::sort(pole_times.begin(), pole_times.end());
+  double all = 0.0, near = 0.0;
+  for (std::size_t i = 0; i < times.size(); ++i) {
+    const double t = times[i], w = counts[i];
+    all += w;
+    const auto it = std::lower_bound(pole_times.begin(), pole_times.end(), t);
+    if ((it != pole_times.end() && *it - t <= reach_s) || (it != pole_times.begin() && t - *(it - 1) <= reach_s)) near += w;
+  }
+  return all > 0 ? near / all : 0.0;
 }
 
 }  // namespace sscreg::fine

@@ -153,7 +153,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   }
   // The pole correction at the end of the fit (opts.poles): the working points placed where the
   // fit puts them (at their own times when the pose drifts), the poles both clouds see, and
-  // the fit's weakest horizontal direction moved by the median of the poles' offsets along it.
+  // the fit moved along its weakest horizontal direction by the poles' offsets along it.
   auto finish = [&](PvGicpResult& r) -> PvGicpResult& {
     if (!opts.poles || !r.gicp.T_target_source.allFinite()) return r;
     const Eigen::Matrix4d& T = r.gicp.T_target_source;
@@ -172,7 +172,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
       at[i] = (P * src[i].cast<double>().homogeneous()).head<3>().cast<float>();
       at_normals[i] = (P.topLeftCorner<3, 3>() * src_normals[i].cast<double>()).cast<float>();
     });
-    r.poles = find_poles(at, at_normals, tgt, tgt_n, opts.pole);
+    r.poles = find_poles(at, at_normals, tgt, tgt_n, opts.pole, drifting ? &times : nullptr);
     Eigen::Vector3d centre = Eigen::Vector3d::Zero();
     for (const auto& p : at) centre += p.cast<double>();
     centre /= static_cast<double>(std::max<std::size_t>(1, at.size()));
@@ -190,22 +190,66 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
       r.pole_note = fmt::format("{} poles seen by both clouds, {} needed", r.poles.size(), opts.min_poles);
       return r;
     }
-    std::vector<double> o = r.pole_offsets_m;
-    std::nth_element(o.begin(), o.begin() + static_cast<std::ptrdiff_t>(o.size() / 2), o.end());
-    const double median = o[o.size() / 2];
-    for (auto& x : o) x = std::abs(x - median);
-    std::nth_element(o.begin(), o.begin() + static_cast<std::ptrdiff_t>(o.size() / 2), o.end());
-    const double mad = o[o.size() / 2];
-    if (mad > opts.max_pole_spread_m) {
-      r.pole_note = fmt::format("the poles disagree: median absolute deviation {:.1f} mm above {:.1f} mm", 1e3 * mad,
+    // The poles must have been seen when most of the fragment's points were recorded: a fit
+    // is a mean over its points, and the poles say nothing about the points of a stop between
+    // them (its 20 s of standing hold most of its points and move with the drift on their own).
+    const WorkingPoints& timed = slice_s > 0 && !sliced.xyz.empty() ? sliced : work;
+    if (drifting && !timed.times.empty()) {
+      std::vector<double> seen;
+      for (const auto& p : r.poles) seen.push_back(p.time);
+      r.pole_coverage = time_coverage(seen, timed.times, timed.counts, opts.pole_time_reach_s);
+      if (r.pole_coverage < opts.min_pole_coverage) {
+        r.pole_note = fmt::format("the poles were seen within {:.1f} s of {:.0f} % of the points, {:.0f} % needed", opts.pole_time_reach_s,
+                                  100.0 * r.pole_coverage, 100.0 * opts.min_pole_coverage);
+        return r;
+      }
+    }
+    // Per direction (u, and with pole_across the horizontal one across it), the offsets follow
+    // the drift rate's error: a line in time when the pose drifts and the poles were seen over
+    // most of its span (fit_offset_line), else their median. A drifting pose moves by the line (its middle and
+    // its rate), its rigid summary is taken again; a rigid fit moves by the median.
+    std::vector<double> seen_at;
+    double t_lo = 1e300, t_hi = -1e300;
+    for (const auto& p : r.poles) {
+      seen_at.push_back(p.time);
+      t_lo = std::min(t_lo, p.time), t_hi = std::max(t_hi, p.time);
+    }
+    // A line only where the poles cover the fragment's time: extrapolated over a stop they did
+    // not see, a slope moves the fit by centimetres.
+    const bool with_slope = r.drifting && t_hi - t_lo >= opts.min_pole_time_cover * 2.0 * r.half_duration_s;
+    auto fit_line = [&](const std::vector<double>& o) {
+      return fit_offset_line(o, seen_at, r.drifting ? r.t_mid : 0.0, with_slope, opts.min_pole_time_gap_s);
+    };
+    const Eigen::Vector3d w(-u.y(), u.x(), 0.0);
+    std::vector<double> across;
+    for (const auto& p : r.poles) across.push_back((p.target_centre - p.source_centre).dot(w.head<2>()));
+    const OffsetLine lu = fit_line(r.pole_offsets_m);
+    const OffsetLine lw = opts.pole_across ? fit_line(across) : OffsetLine{};
+    if (std::max(lu.mad, lw.mad) > opts.max_pole_spread_m) {
+      r.pole_note = fmt::format("the poles disagree: median absolute deviation {:.1f} mm above {:.1f} mm", 1e3 * std::max(lu.mad, lw.mad),
                                 1e3 * opts.max_pole_spread_m);
       return r;
     }
-    r.pole_shift_m = median;
-    r.gicp.T_target_source.topRightCorner<3, 1>() += median * u;
-    if (r.drifting) r.drift.mid.topRightCorner<3, 1>() += median * u;
-    r.pole_note = fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}): the median of {} poles", 1e3 * median, u.x(), u.y(),
-                              r.poles.size());
+    // How far the fragment's centre moves (a changed drift rate turns the rigid summary a little,
+    // so its translation alone would mislead).
+    const Eigen::Vector3d centre_source = (r.gicp.T_target_source.inverse() * centre.homogeneous()).head<3>();
+    if (r.drifting) {
+      r.drift.mid.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
+      r.drift.rate.tail<3>() += r.half_duration_s * (lu.slope * u + lw.slope * w);
+      r.gicp.T_target_source = rigid_summary(slice_s > 0 ? sliced : work, r.drift, r.t_mid, r.half_duration_s);
+    } else {
+      r.gicp.T_target_source.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
+    }
+    const Eigen::Vector3d moved = (r.gicp.T_target_source * centre_source.homogeneous()).head<3>() - centre;
+    r.pole_applied = true;
+    r.pole_shift_m = moved.dot(u);
+    r.pole_rate_m_per_s = lu.slope;
+    r.pole_across_shift_m = moved.dot(w);
+    r.pole_across_rate_m_per_s = lw.slope;
+    r.pole_note = r.drifting ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift rate {:.2f} mm/s ({:.2f} across): the lines through {} poles",
+                                           1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), 1e3 * lu.slope, 1e3 * lw.slope, r.poles.size())
+                             : fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across): the median of {} poles", 1e3 * r.pole_shift_m, u.x(),
+                                           u.y(), 1e3 * moved.dot(w), r.poles.size());
     return r;
   };
   // The planar voxels where `pose` puts the fragment.

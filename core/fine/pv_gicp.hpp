@@ -50,7 +50,18 @@ struct PvGicpOptions {
   bool poles = true;
   PoleOptions pole;
   std::size_t min_poles = 3;
-  double max_pole_spread_m = 0.01;  ///< the offsets' median absolute deviation above this: no correction
+  double max_pole_spread_m = 0.01;  ///< the offsets' median absolute deviation (about their line) above this: no correction
+  /// With a drifting pose the offsets are fitted by a line in time (the drift rate's error
+  /// along the direction) from the pairs of poles seen at least this far apart.
+  double min_pole_time_gap_s = 1.0;
+  /// ... and only when the poles were seen over at least this share of the fragment's time span.
+  double min_pole_time_cover = 0.5;
+  /// With times, the poles correct the fit only when at least min_pole_coverage of its recorded
+  /// points were recorded within pole_time_reach_s of a pole (not over a stop between them).
+  double pole_time_reach_s = 2.0;
+  double min_pole_coverage = 0.5;
+  /// The poles correct across the weakest direction as well (horizontal, perpendicular to it).
+  bool pole_across = true;
   CovarianceOptions covariance;
   GicpOptions gicp;
 };
@@ -76,11 +87,16 @@ struct PvGicpResult {
   double translation_information_ratio = 0.0;  ///< of the rigid fit, at the selection's centroid
   std::string motion_note;  ///< why a fragment with times stayed rigid
   /// The pole correction (PvGicpOptions::poles): the poles found, each one's axis offset
-  /// (reference minus fragment) along `pole_direction`, and the shift applied (0: none, see note).
+  /// (reference minus fragment) along `pole_direction`; whether it was applied, how far it moved
+  /// the fragment's centre along that direction and across it, and the drift rates it changed
+  /// (drifting only). Not applied: see the note.
   std::vector<Pole> poles;
   std::vector<double> pole_offsets_m;
   Eigen::Vector3d pole_direction = Eigen::Vector3d::Zero();
-  double pole_shift_m = 0.0;
+  bool pole_applied = false;
+  double pole_shift_m = 0.0, pole_across_shift_m = 0.0;
+  double pole_rate_m_per_s = 0.0, pole_across_rate_m_per_s = 0.0;
+  double pole_coverage = 0.0;  ///< share of the points recorded within pole_time_reach_s of a pole (with times)
   std::string pole_note;
 };
 

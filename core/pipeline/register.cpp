@@ -53,18 +53,27 @@ nlohmann::json motion_json(const fine::PvGicpResult& r) {
 }
 
 // The pole correction: what was found and what it did.
-nlohmann::json poles_json(const fine::PvGicpResult& r, bool enabled) {
+nlohmann::json poles_json(const fine::PvGicpResult& r, bool enabled, const Eigen::Vector3d& origin) {
   if (!enabled) return {{"applied", false}, {"why", "fine.poles is off"}};
   nlohmann::json found = nlohmann::json::array();
   for (std::size_t i = 0; i < r.poles.size(); ++i) {
     const auto& p = r.poles[i];
-    found.push_back({{"radius_m", p.radius},
+    const Eigen::Vector2d ref = p.target_centre + origin.head<2>(), frag = p.source_centre + origin.head<2>();
+    found.push_back({{"axis_xy", {ref.x(), ref.y()}},
+                     {"fragment_axis_xy", {frag.x(), frag.y()}},
+                     {"gps_time", p.time},
+                     {"height_m", p.height_m},
+                     {"radius_m", p.radius},
                      {"rms_m", p.rms_m},
                      {"points", {p.source_points, p.target_points}},
                      {"offset_m", i < r.pole_offsets_m.size() ? r.pole_offsets_m[i] : 0.0}});
   }
-  return {{"applied", r.pole_shift_m != 0.0},
+  return {{"applied", r.pole_applied},
           {"shift_m", r.pole_shift_m},
+          {"across_shift_m", r.pole_across_shift_m},
+          {"rate_m_per_s", r.pole_rate_m_per_s},
+          {"across_rate_m_per_s", r.pole_across_rate_m_per_s},
+          {"coverage", r.pole_coverage},
           {"direction", {r.pole_direction.x(), r.pole_direction.y(), r.pole_direction.z()}},
           {"poles", found},
           {"why", r.pole_note}};
@@ -621,7 +630,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"fine",
           {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
            {"motion", motion_json(r)},
-           {"poles", poles_json(r, opts.fine.poles)},
+           {"poles", poles_json(r, opts.fine.poles, work.origin)},
            {"iterations", r.gicp.iterations},
            {"converged", r.gicp.converged},
            {"stop_reason", r.gicp.reason},

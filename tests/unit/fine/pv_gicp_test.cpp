@@ -112,6 +112,42 @@ TEST(PvGicp, TheLinearMotionModelComesCloserToTheFloorThanARigidFit) {
   EXPECT_FALSE(pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity()).drifting);
 }
 
+// Held along the street only by window reveals and edges, a drifting fragment's fit is off along
+// it by millimetres (and its drift rate with it); the poles both clouds see say by how much, at
+// the times they were passed. With them the fit comes to its floor (the best rigid transform,
+// from the truth); the report says what they did.
+TEST(PvGicp, ThePolesBringADriftingFragmentToItsFloor) {
+  for (const double t_from : {0.0, 120.0}) {
+    const test::SimFragment sim = test::sim_fragment("street", 1, t_from, 10.0);
+    KdTree tree(sim.target);
+    const auto tn = estimate_normals(sim.target, tree);
+    Eigen::Matrix3Xd A(3, sim.recorded.size()), B(3, sim.truth.size());
+    for (std::size_t i = 0; i < sim.truth.size(); ++i) {
+      A.col(static_cast<Eigen::Index>(i)) = sim.recorded[i].cast<double>();
+      B.col(static_cast<Eigen::Index>(i)) = sim.truth[i].cast<double>();
+    }
+    auto rms = [&](const Eigen::Matrix4d& T) {
+      return std::sqrt(((T.topLeftCorner<3, 3>() * A).colwise() + T.topRightCorner<3, 1>() - B).colwise().squaredNorm().mean());
+    };
+    const double floor = rms(Eigen::umeyama(A, B, false));
+    PvGicpOptions without;
+    without.poles = false;
+    const PvGicpResult plain = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), without, nullptr, &sim.times);
+    const PvGicpResult poles = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), {}, nullptr, &sim.times);
+    const double e_plain = rms(plain.gicp.T_target_source) - floor, e_poles = rms(poles.gicp.T_target_source) - floor;
+    std::printf("[%.0f, %.0f) s: floor %.2f mm, above it: without poles %.2f mm, with %zu poles %.2f mm (%s)\n", t_from, t_from + 10.0,
+                1e3 * floor, 1e3 * e_plain, poles.poles.size(), 1e3 * e_poles, poles.pole_note.c_str());
+    ASSERT_TRUE(poles.drifting) << poles.motion_note;
+    EXPECT_TRUE(plain.poles.empty());
+    EXPECT_GE(poles.poles.size(), 3u);
+    EXPECT_TRUE(poles.pole_applied) << poles.pole_note;
+    EXPECT_GT(poles.pole_coverage, 0.5);
+    EXPECT_GT(e_plain, 0.0008) << "a fragment the poles have something to say about";
+    EXPECT_LT(e_poles, 0.5 * e_plain);
+    EXPECT_LT(e_poles, 0.0005);
+  }
+}
+
 // A scanner standing for 19 s in a street corner while its pose drifts: the same spots are
 // recorded once a second, each time displaced by the drift of that second. One point per voxel
 // merges a spot's recordings at their mean time and hides the drift; cut per 2 s slice, the
@@ -209,9 +245,13 @@ TEST(PvGicp, VoxelsChosenAgainAtTheFittedPoseMakeTheResultIndependentOfTheStart)
   const auto& tn = setup.target_normals;
   const Eigen::Matrix4d &a = setup.a, &b = setup.b;
   auto off_truth = [](const PvGicpResult& r) { return r.gicp.T_target_source.topRightCorner<3, 1>().norm(); };  // truth: identity
-  const PvGicpResult ra = pv_gicp(sim.truth, sim.target, tn, a, {}, nullptr, &sim.times);
-  const PvGicpResult rb = pv_gicp(sim.truth, sim.target, tn, b, {}, nullptr, &sim.times);
-  PvGicpOptions once;
+  // The fits themselves: the pole correction after them (which moves both to where the
+  // reference's poles are, about a millimetre from the truth here) is tested on its own.
+  PvGicpOptions again;
+  again.poles = false;
+  const PvGicpResult ra = pv_gicp(sim.truth, sim.target, tn, a, again, nullptr, &sim.times);
+  const PvGicpResult rb = pv_gicp(sim.truth, sim.target, tn, b, again, nullptr, &sim.times);
+  PvGicpOptions once = again;
   once.reselect_at_fit = false;
   const PvGicpResult rb_once = pv_gicp(sim.truth, sim.target, tn, b, once, nullptr, &sim.times);
   std::printf("off the truth: chosen again %.2f / %.2f mm (%zu / %zu points changed), chosen once %.2f mm\n", 1e3 * off_truth(ra),
