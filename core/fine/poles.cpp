@@ -34,6 +34,11 @@ struct Blob {
   std::vector<std::uint32_t> cells;  // indices into the cell table
 };
 
+double median_of(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
 // The algebraic circle through the points (x^2 + y^2 + D x + E y + F = 0 by least squares):
 // biased on a short arc, but on the arc's concave side, where the geometric fit starts.
 Eigen::Vector2d kasa_centre(const std::vector<Eigen::Vector2d>& pts) {
@@ -258,13 +263,6 @@ std::vector<Pole> find_poles(const std::vector<Eigen::Vector3f>& source, const s
   }
   return poles;
 }
-
-namespace {
-double median_of(std::vector<double> v) {
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
-}  // namespace
 
 OffsetLine fit_offset_line(const std::vector<double>& offsets, const std::vector<double>& times, double t_ref, bool with_slope,
                            double min_gap_s) {

@@ -193,11 +193,12 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     // The poles must have been seen when most of the fragment's points were recorded: a fit
     // is a mean over its points, and the poles say nothing about the points of a stop between
     // them (its 20 s of standing hold most of its points and move with the drift on their own).
-    const WorkingPoints& timed = slice_s > 0 && !sliced.xyz.empty() ? sliced : work;
+    // (The points the drifting fit and its rigid summary use.)
+    const WorkingPoints& timed = slice_s > 0 ? sliced : work;
+    std::vector<double> seen_at;
+    for (const auto& p : r.poles) seen_at.push_back(p.time);
     if (drifting && !timed.times.empty()) {
-      std::vector<double> seen;
-      for (const auto& p : r.poles) seen.push_back(p.time);
-      r.pole_coverage = time_coverage(seen, timed.times, timed.counts, opts.pole_time_reach_s);
+      r.pole_coverage = time_coverage(seen_at, timed.times, timed.counts, opts.pole_time_reach_s);
       if (r.pole_coverage < opts.min_pole_coverage) {
         r.pole_note = fmt::format("the poles were seen within {:.1f} s of {:.0f} % of the points, {:.0f} % needed", opts.pole_time_reach_s,
                                   100.0 * r.pole_coverage, 100.0 * opts.min_pole_coverage);
@@ -208,15 +209,10 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     // the drift rate's error: a line in time when the pose drifts and the poles were seen over
     // most of its span (fit_offset_line), else their median. A drifting pose moves by the line (its middle and
     // its rate), its rigid summary is taken again; a rigid fit moves by the median.
-    std::vector<double> seen_at;
-    double t_lo = 1e300, t_hi = -1e300;
-    for (const auto& p : r.poles) {
-      seen_at.push_back(p.time);
-      t_lo = std::min(t_lo, p.time), t_hi = std::max(t_hi, p.time);
-    }
     // A line only where the poles cover the fragment's time: extrapolated over a stop they did
     // not see, a slope moves the fit by centimetres.
-    const bool with_slope = r.drifting && t_hi - t_lo >= opts.min_pole_time_cover * 2.0 * r.half_duration_s;
+    const auto [t_lo, t_hi] = std::minmax_element(seen_at.begin(), seen_at.end());
+    const bool with_slope = r.drifting && *t_hi - *t_lo >= opts.min_pole_time_cover * 2.0 * r.half_duration_s;
     auto fit_line = [&](const std::vector<double>& o) {
       return fit_offset_line(o, seen_at, r.drifting ? r.t_mid : 0.0, with_slope, opts.min_pole_time_gap_s);
     };
@@ -236,7 +232,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     if (r.drifting) {
       r.drift.mid.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
       r.drift.rate.tail<3>() += r.half_duration_s * (lu.slope * u + lw.slope * w);
-      r.gicp.T_target_source = rigid_summary(slice_s > 0 ? sliced : work, r.drift, r.t_mid, r.half_duration_s);
+      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s);
     } else {
       r.gicp.T_target_source.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
     }

@@ -59,7 +59,7 @@ TEST(Poles, TheAxisOfAPoleSeenFromOppositeSidesGivesTheCloudsOffset) {
 TEST(Poles, AShortTrunkAndAPoleOnlyOneCloudSeesAreNotTaken) {
   std::mt19937 rng(4);
   std::vector<Eigen::Vector3f> src, tgt;
-  // 1.5 m of trunk: two voxels, fewer than a pole's three.
+  // 1.5 m of trunk: less than a pole's 2 m.
   add_pole_side(src, rng, {3.5, 3.5}, 0.15, 0.1, 1.6, {3.5, 0.0});
   add_pole_side(tgt, rng, {3.5, 3.5}, 0.15, 0.1, 1.6, {3.5, 9.0});
   // A pole in the drive only (the reference was scanned before it stood there).

@@ -81,21 +81,33 @@ TEST(PvGicp, SearchingTheChosenPointsInThePrebuiltTreeGivesTheSameFit) {
   }
 }
 
+// The RMS distance from the truth of a fragment's recorded points moved by T; its floor is that
+// of the best rigid transform (from the truth).
+class TruthRms {
+ public:
+  explicit TruthRms(const test::SimFragment& sim) : A_(3, sim.recorded.size()), B_(3, sim.truth.size()) {
+    for (std::size_t i = 0; i < sim.truth.size(); ++i) {
+      A_.col(static_cast<Eigen::Index>(i)) = sim.recorded[i].cast<double>();
+      B_.col(static_cast<Eigen::Index>(i)) = sim.truth[i].cast<double>();
+    }
+  }
+  double operator()(const Eigen::Matrix4d& T) const {
+    return std::sqrt(((T.topLeftCorner<3, 3>() * A_).colwise() + T.topRightCorner<3, 1>() - B_).colwise().squaredNorm().mean());
+  }
+  double floor() const { return (*this)(Eigen::umeyama(A_, B_, false)); }
+
+ private:
+  Eigen::Matrix3Xd A_, B_;
+};
+
 // The simulator's drift over 20 s of street: the fragment's best rigid transform (from the
 // truth) leaves a floor; the drifting fit's rigid summary comes closer to it than a rigid fit.
 TEST(PvGicp, TheLinearMotionModelComesCloserToTheFloorThanARigidFit) {
   const test::SimFragment sim = test::sim_fragment("street", 1, 60.0, 20.0);
   KdTree tree(sim.target);
   const auto tn = estimate_normals(sim.target, tree);
-  Eigen::Matrix3Xd A(3, sim.recorded.size()), B(3, sim.truth.size());
-  for (std::size_t i = 0; i < sim.truth.size(); ++i) {
-    A.col(static_cast<Eigen::Index>(i)) = sim.recorded[i].cast<double>();
-    B.col(static_cast<Eigen::Index>(i)) = sim.truth[i].cast<double>();
-  }
-  auto rms = [&](const Eigen::Matrix4d& T) {
-    return std::sqrt(((T.topLeftCorner<3, 3>() * A).colwise() + T.topRightCorner<3, 1>() - B).colwise().squaredNorm().mean());
-  };
-  const double floor = rms(Eigen::umeyama(A, B, false));
+  const TruthRms rms(sim);
+  const double floor = rms.floor();
   PvGicpOptions rigid_opts;
   rigid_opts.motion = PvGicpOptions::Motion::kRigid;
   const PvGicpResult rigid = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), rigid_opts, nullptr, &sim.times);
@@ -121,15 +133,8 @@ TEST(PvGicp, ThePolesBringADriftingFragmentToItsFloor) {
     const test::SimFragment sim = test::sim_fragment("street", 1, t_from, 10.0);
     KdTree tree(sim.target);
     const auto tn = estimate_normals(sim.target, tree);
-    Eigen::Matrix3Xd A(3, sim.recorded.size()), B(3, sim.truth.size());
-    for (std::size_t i = 0; i < sim.truth.size(); ++i) {
-      A.col(static_cast<Eigen::Index>(i)) = sim.recorded[i].cast<double>();
-      B.col(static_cast<Eigen::Index>(i)) = sim.truth[i].cast<double>();
-    }
-    auto rms = [&](const Eigen::Matrix4d& T) {
-      return std::sqrt(((T.topLeftCorner<3, 3>() * A).colwise() + T.topRightCorner<3, 1>() - B).colwise().squaredNorm().mean());
-    };
-    const double floor = rms(Eigen::umeyama(A, B, false));
+    const TruthRms rms(sim);
+    const double floor = rms.floor();
     PvGicpOptions without;
     without.poles = false;
     const PvGicpResult plain = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), without, nullptr, &sim.times);
