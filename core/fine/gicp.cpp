@@ -2,9 +2,13 @@
 
 #include "core/fine/local_pca.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <initializer_list>
 #include <limits>
+
+#include <fmt/format.h>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -45,11 +49,13 @@ class StepExtrapolation {
   static constexpr double kMinCos = 0.9;    // the same direction (within 25 degrees)
   static constexpr double kMinRatio = 0.3;  // converging faster, plain steps get there soon
   static constexpr double kMaxRatio = 0.9;  // at most ten steps' worth at once
+  explicit StepExtrapolation(int n = N) : prev_(Eigen::Matrix<double, N, 1>::Zero(n)) {}
   /// The factor for this Gauss-Newton step (1: as it is). `rotations`: the offsets of the
   /// step's rotation vectors.
   double factor(const Eigen::Matrix<double, N, 1>& step, std::initializer_list<int> rotations) {
     Eigen::Matrix<double, N, 1> s = step;
-    for (int b : rotations) s.template segment<3>(b) *= kLeverM;
+    for (int b : rotations)
+      if (b + 3 <= s.size()) s.template segment<3>(b) *= kLeverM;
     double f = 1.0;
     const double pn = prev_.norm(), sn = s.norm();
     if (have_prev_ && pn > 0 && sn > 0) {
@@ -62,21 +68,22 @@ class StepExtrapolation {
   }
 
  private:
-  Eigen::Matrix<double, N, 1> prev_ = Eigen::Matrix<double, N, 1>::Zero();
+  Eigen::Matrix<double, N, 1> prev_;
   bool have_prev_ = false;
 };
 
 // Sums over the source points of f(i, acc), serially or in parallel with the same result:
 // fixed chunks, fixed join order, whatever the thread count.
+// `zero`: the empty sum.
 template <typename Acc, typename F>
-Acc sum_over_points(std::size_t n, bool parallel, F&& f) {
+Acc sum_over_points(std::size_t n, bool parallel, F&& f, const Acc& zero = Acc()) {
   if (!parallel) {
-    Acc acc;
+    Acc acc = zero;
     for (std::size_t i = 0; i < n; ++i) f(i, acc);
     return acc;
   }
   return tbb::parallel_deterministic_reduce(
-      tbb::blocked_range<std::size_t>(0, n, 2048), Acc(),
+      tbb::blocked_range<std::size_t>(0, n, 2048), zero,
       [&](const tbb::blocked_range<std::size_t>& r, Acc acc) {
         for (std::size_t i = r.begin(); i < r.end(); ++i) f(i, acc);
         return acc;
@@ -263,53 +270,66 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
 
 namespace {
 
-struct Linearisation12 {
-  Eigen::Matrix<double, 12, 12> H = Eigen::Matrix<double, 12, 12>::Zero();
-  Eigen::Matrix<double, 12, 1> g = Eigen::Matrix<double, 12, 1>::Zero();
-  double error = 0.0;
-  std::size_t count = 0;
-};
-
-// The sums of one drifting pass. A point's Jacobian is [J, tau J] (J that of a rigid left
-// perturbation about the centre), so H = [[A0, A1], [A1, A2]] and g = [b0; b1] with A_k the sum
-// of tau^k J^T W J and b_k of tau^k J^T W r: three 6x6 sums instead of one 12x12.
+// The sums of one drifting pass. A point's Jacobian is [J, tau J, tau^2 J, ...] up to the
+// drift's order K (J that of a rigid left perturbation about the centre), so the Hessian's block
+// (i, j) is A_{i+j} and the gradient's block i is b_i, with A_k the sum of tau^k J^T W J and b_k
+// of tau^k J^T W r: 2K + 1 sums of 6x6 instead of one 6(K+1) square.
+constexpr int kMaxDriftOrder = 3;
 struct DriftingSums {
-  Eigen::Matrix<double, 6, 6> A0 = Eigen::Matrix<double, 6, 6>::Zero(), A1 = A0, A2 = A0;
-  Eigen::Matrix<double, 6, 1> b0 = Eigen::Matrix<double, 6, 1>::Zero(), b1 = b0;
+  int order = 1;
+  std::array<Eigen::Matrix<double, 6, 6>, 2 * kMaxDriftOrder + 1> A;
+  std::array<Eigen::Matrix<double, 6, 1>, kMaxDriftOrder + 1> b;
   double error = 0.0;
   std::size_t count = 0;
+  DriftingSums() {
+    for (auto& m : A) m.setZero();
+    for (auto& v : b) v.setZero();
+  }
   void join(const DriftingSums& o) {
-    A0 += o.A0;
-    A1 += o.A1;
-    A2 += o.A2;
-    b0 += o.b0;
-    b1 += o.b1;
+    for (int k = 0; k <= 2 * order; ++k) A[k] += o.A[k];
+    for (int k = 0; k <= order; ++k) b[k] += o.b[k];
     error += o.error;
     count += o.count;
   }
-  Linearisation12 assemble() const {
-    Linearisation12 l;
-    l.H << A0, A1, A1, A2;
-    l.g << b0, b1;
-    l.error = error;
-    l.count = count;
-    return l;
-  }
 };
 
-// The pose at tau, p -> c + Exp(tau w) (R_mid p + t_mid - c) + tau v (DriftingPose::at), with
-// the rotation by Rodrigues' formula: evaluated once per point and pass.
+struct DriftingLinearisation {
+  Eigen::MatrixXd H;
+  Eigen::VectorXd g;
+  double error = 0.0;
+  std::size_t count = 0;
+};
+
+DriftingLinearisation assemble(const DriftingSums& s) {
+  const int n = 6 * (s.order + 1);
+  DriftingLinearisation l;
+  l.H.resize(n, n);
+  l.g.resize(n);
+  for (int i = 0; i <= s.order; ++i) {
+    l.g.segment<6>(6 * i) = s.b[i];
+    for (int j = 0; j <= s.order; ++j) l.H.block<6, 6>(6 * i, 6 * j) = s.A[i + j];
+  }
+  l.error = s.error;
+  l.count = s.count;
+  return l;
+}
+
+// The pose's exponent at tau, sum over k of tau^k * term_k (rate, curve, cubic).
+Eigen::Matrix<double, 6, 1> drift_exponent(const DriftingPose& pose, double tau) {
+  return tau * pose.rate + (tau * tau) * pose.curve + (tau * tau * tau) * pose.cubic;
+}
+
+// The pose at tau, p -> c + Exp(a) (R_mid p + t_mid - c) + s with (a, s) = drift_exponent
+// (DriftingPose::at), with the rotation by Rodrigues' formula: evaluated once per point and pass.
 struct PoseAtTau {
+  const DriftingPose& pose;
   Eigen::Matrix3d R_mid;
-  Eigen::Vector3d t_mid_c, c, w, v;
-  explicit PoseAtTau(const DriftingPose& pose)
-      : R_mid(pose.mid.topLeftCorner<3, 3>()),
-        t_mid_c(pose.mid.topRightCorner<3, 1>() - pose.centre),
-        c(pose.centre),
-        w(pose.rate.head<3>()),
-        v(pose.rate.tail<3>()) {}
+  Eigen::Vector3d t_mid_c, c;
+  explicit PoseAtTau(const DriftingPose& p)
+      : pose(p), R_mid(p.mid.topLeftCorner<3, 3>()), t_mid_c(p.mid.topRightCorner<3, 1>() - p.centre), c(p.centre) {}
   void at(double tau, const Eigen::Vector3d& p, Eigen::Matrix3d& R, Eigen::Vector3d& q) const {
-    const Eigen::Vector3d a = tau * w;
+    const Eigen::Matrix<double, 6, 1> x = drift_exponent(pose, tau);
+    const Eigen::Vector3d a = x.head<3>();
     const double theta = a.norm();
     Eigen::Matrix3d E = Eigen::Matrix3d::Identity();
     if (theta > 0) {
@@ -317,12 +337,12 @@ struct PoseAtTau {
       E += std::sin(theta) * K + (1.0 - std::cos(theta)) * K * K;
     }
     R = E * R_mid;
-    q = c + E * (R_mid * p + t_mid_c) + tau * v;
+    q = c + E * (R_mid * p + t_mid_c) + x.tail<3>();
   }
 };
 
 // The factor of eq. 2 with the point's pose at its tau; the Jacobian of a left perturbation
-// (d_mid, d_rate) is [J, tau J] to first order.
+// (d_mid, d_rate, d_curve, ...) is [J, tau J, tau^2 J, ...] to first order.
 void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                               const std::vector<float>& tau, const GicpTarget& tgt, const PoseAtTau& pose, float max_sq,
                               std::uint32_t* hint, DriftingSums& acc) {
@@ -341,23 +361,28 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
   const Eigen::Matrix<double, 6, 3> JtW = J.transpose() * W;
   const Eigen::Matrix<double, 6, 6> A = JtW * J;
   const Eigen::Matrix<double, 6, 1> b = JtW * r;
-  acc.A0 += A;
-  acc.A1 += ti * A;
-  acc.A2 += (ti * ti) * A;
-  acc.b0 += b;
-  acc.b1 += ti * b;
+  acc.A[0] += A;
+  acc.b[0] += b;
+  double tk = 1.0;
+  for (int k = 1; k <= 2 * acc.order; ++k) {
+    tk *= ti;
+    acc.A[k] += tk * A;
+    if (k <= acc.order) acc.b[k] += tk * b;
+  }
   acc.error += r.dot(W * r);
   ++acc.count;
 }
 
-Linearisation12 linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
-                                   const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
-                                   bool parallel, std::uint32_t* hint) {
+DriftingLinearisation linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
+                                         const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
+                                         bool parallel, std::uint32_t* hint, int order) {
   const PoseAtTau at(pose);
-  return sum_over_points<DriftingSums>(src.size(), parallel, [&](std::size_t i, DriftingSums& acc) {
-                                          linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, hint, acc);
-                                        })
-      .assemble();
+  DriftingSums zero;
+  zero.order = order;
+  const auto sums = sum_over_points<DriftingSums>(
+      src.size(), parallel, [&](std::size_t i, DriftingSums& acc) { linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, hint, acc); },
+      zero);
+  return assemble(sums);
 }
 
 }  // namespace
@@ -401,18 +426,19 @@ Eigen::Matrix4d DriftingPose::at(double tau) const {
   Eigen::Matrix4d C = Eigen::Matrix4d::Identity(), Ci = Eigen::Matrix4d::Identity();
   C.topRightCorner<3, 1>() = centre;
   Ci.topRightCorner<3, 1>() = -centre;
-  return C * exp_se3(tau * rate) * Ci * mid;
+  return C * exp_se3(tau * rate + (tau * tau) * curve + (tau * tau * tau) * cubic) * Ci * mid;
 }
 
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
-                                 const GicpOptions& opts, double rate_prior) {
+                                 const GicpOptions& opts, double rate_prior, int order) {
   DriftingGicpResult res;
   res.pose.mid = initial;
   if (source.empty() || target.points == nullptr || target.points->empty() || tau.size() != source.size()) {
     res.reason = tau.size() != source.size() ? "one time per source point expected" : "empty source or target";
     return res;
   }
+  order = std::clamp(order, 1, kMaxDriftOrder);
   for (const auto& p : source) res.pose.centre += (initial * p.cast<double>().homogeneous()).head<3>();
   res.pose.centre /= static_cast<double>(source.size());
   Eigen::Matrix4d C = Eigen::Matrix4d::Identity(), Ci = Eigen::Matrix4d::Identity();
@@ -428,17 +454,22 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   double best_mean = std::numeric_limits<double>::infinity();
   DriftingPose best = res.pose;
   int stall = 0;
-  Linearisation12 lin;
+  const int n = 6 * (order + 1);  // parameters: the pose, then the rate, the curve, the cubic term
+  auto terms = [&](DriftingPose& p) -> std::array<Eigen::Matrix<double, 6, 1>*, kMaxDriftOrder> { return {&p.rate, &p.curve, &p.cubic}; };
+  DriftingLinearisation lin;
   std::vector<std::uint32_t> hint(source.size(), kNoHint);
-  StepExtrapolation<12> extrapolation;  // to_fixed_point
+  StepExtrapolation<12> extrapolation;      // to_fixed_point, linear
+  StepExtrapolation<Eigen::Dynamic> extrapolation_n(n);
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
-    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, hint.data());
-    if (lin.count < 12) {
-      res.reason = "fewer than 12 correspondences";
+    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, hint.data(), order);
+    if (lin.count < static_cast<std::size_t>(n)) {
+      res.reason = fmt::format("fewer than {} correspondences", n);
       break;
     }
     const double lambda = rate_prior * lin.H.topLeftCorner<6, 6>().trace() / 6.0;
-    const double mean = (lin.error + lambda * res.pose.rate.squaredNorm()) / static_cast<double>(lin.count);
+    double prior_cost = 0.0;
+    for (int k = 0; k < order; ++k) prior_cost += terms(res.pose)[k]->squaredNorm();
+    const double mean = (lin.error + lambda * prior_cost) / static_cast<double>(lin.count);
     // to_fixed_point: no stop on the cost, only the step ends the fit.
     if (!opts.to_fixed_point && mean < best_mean * (1.0 - 1e-9)) {
       const bool settled = best_mean - mean < kRelative * best_mean;
@@ -456,20 +487,35 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
       res.reason = "cost stalled: no decrease in 3 iterations (best pose kept)";
       break;
     }
-    Eigen::Matrix<double, 12, 12> H = lin.H;
-    Eigen::Matrix<double, 12, 1> g = lin.g;
-    H.bottomRightCorner<6, 6>().diagonal().array() += lambda;
-    g.tail<6>() += lambda * res.pose.rate;
-    const Eigen::Matrix<double, 12, 1> delta = H.ldlt().solve(-g);
+    Eigen::VectorXd delta;
+    double f = 1.0;
+    if (order == 1) {  // fixed size: the linear drift as it always was
+      Eigen::Matrix<double, 12, 12> H = lin.H;
+      Eigen::Matrix<double, 12, 1> g = lin.g;
+      H.bottomRightCorner<6, 6>().diagonal().array() += lambda;
+      g.tail<6>() += lambda * res.pose.rate;
+      const Eigen::Matrix<double, 12, 1> d = H.ldlt().solve(-g);
+      delta = d;
+      if (opts.to_fixed_point && d.allFinite()) f = extrapolation.factor(d, {0, 6});
+    } else {
+      Eigen::MatrixXd H = lin.H;
+      Eigen::VectorXd g = lin.g;
+      H.bottomRightCorner(n - 6, n - 6).diagonal().array() += lambda;
+      for (int k = 0; k < order; ++k) g.segment<6>(6 * (k + 1)) += lambda * *terms(res.pose)[k];
+      delta = H.ldlt().solve(-g);
+      if (opts.to_fixed_point && delta.allFinite()) f = extrapolation_n.factor(delta, {0, 6, 12, 18});
+    }
     if (!delta.allFinite()) {
       res.reason = "singular system";
       break;
     }
-    const double f = opts.to_fixed_point ? extrapolation.factor(delta, {0, 6}) : 1.0;
     res.pose.mid = C * exp_se3(f * delta.head<6>()) * Ci * res.pose.mid;
-    res.pose.rate += f * delta.tail<6>();
-    const bool small = delta.segment<3>(0).norm() < opts.rotation_eps_rad && delta.segment<3>(3).norm() < opts.translation_eps_m &&
-                       delta.segment<3>(6).norm() < opts.rotation_eps_rad && delta.segment<3>(9).norm() < opts.translation_eps_m;
+    bool small = delta.segment<3>(0).norm() < opts.rotation_eps_rad && delta.segment<3>(3).norm() < opts.translation_eps_m;
+    for (int k = 0; k < order; ++k) {
+      *terms(res.pose)[k] += f * delta.segment<6>(6 * (k + 1));
+      small = small && delta.segment<3>(6 * (k + 1)).norm() < opts.rotation_eps_rad &&
+              delta.segment<3>(6 * (k + 1) + 3).norm() < opts.translation_eps_m;
+    }
     if (small) {
       res.converged = true;
       res.reason = "update below tolerance";
@@ -481,12 +527,30 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   res.correspondences = lin.count;
   if (lin.count >= 12) {
     // Order (mid rotation, mid translation, rate rotation, rate translation): marginalise the
-    // first nine onto the last three.
+    // first nine onto the last three (the higher terms held: the rate's own information).
     const Eigen::Matrix<double, 9, 9> A = lin.H.topLeftCorner<9, 9>();
-    const Eigen::Matrix<double, 9, 3> B = lin.H.topRightCorner<9, 3>();
-    const Eigen::Matrix3d I = lin.H.bottomRightCorner<3, 3>() - B.transpose() * A.ldlt().solve(B);
+    const Eigen::Matrix<double, 9, 3> B = lin.H.block<9, 3>(0, 9);
+    const Eigen::Matrix3d I = lin.H.block<3, 3>(9, 9) - B.transpose() * A.ldlt().solve(B);
     const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(I).eigenvalues();
     res.rate_information_ratio = ev(2) > 0 ? std::max(0.0, ev(0)) / ev(2) : 0.0;
+  }
+  if (order >= 2 && lin.count > static_cast<std::size_t>(n)) {
+    // The curve's translation at the centre, everything else marginalised.
+    const int c = 15;  // its first row
+    Eigen::MatrixXd H = lin.H;
+    std::vector<int> keep, rest;
+    for (int k = 0; k < n; ++k) (k >= c && k < c + 3 ? keep : rest).push_back(k);
+    Eigen::MatrixXd A(rest.size(), rest.size()), B(rest.size(), 3);
+    Eigen::Matrix3d D;
+    for (std::size_t a = 0; a < rest.size(); ++a) {
+      for (std::size_t b = 0; b < rest.size(); ++b) A(a, b) = H(rest[a], rest[b]);
+      for (int b = 0; b < 3; ++b) B(a, b) = H(rest[a], keep[b]);
+    }
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) D(a, b) = H(keep[a], keep[b]);
+    const Eigen::Matrix3d I = D - B.transpose() * A.ldlt().solve(B);
+    const double s2 = lin.error / static_cast<double>(lin.count - n);
+    res.curve_covariance = s2 * I.inverse();
   }
   return res;
 }

@@ -102,11 +102,15 @@ GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::
 /// A pose that drifts linearly in time across a fragment: at normalised time tau in [-1, 1]
 /// (the fragment's middle at 0, its ends at -1 and 1) the pose is C Exp(tau * rate) C^-1 mid,
 /// with rate = (rotation, translation) in the target frame about `centre` (C the translation
-/// to it), so the rate does not depend on the frame's origin.
+/// to it), so the rate does not depend on the frame's origin. `curve` and `cubic` (rotation,
+/// translation, like the rate) bend the path: the pose is
+/// C Exp(tau * rate + tau^2 * curve + tau^3 * cubic) C^-1 mid (both zero: the linear drift).
 struct DriftingPose {
   Eigen::Matrix4d mid = Eigen::Matrix4d::Identity();
   Eigen::Matrix<double, 6, 1> rate = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  Eigen::Matrix<double, 6, 1> curve = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> cubic = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Matrix4d at(double tau) const;
 };
 
@@ -115,6 +119,9 @@ struct DriftingGicpResult {
   /// How well the rate's worst shift direction is constrained: min / max eigenvalue of the
   /// information on the rate's translation, the pose and the rate's rotation marginalised.
   double rate_information_ratio = 0.0;
+  /// Order 2 or 3: the curve's translation covariance (m^2), the other parameters marginalised, from the cost's
+  /// residual variance (a lower bound, as for the rigid fit: neighbouring residuals correlate).
+  Eigen::Matrix3d curve_covariance = Eigen::Matrix3d::Zero();
   int iterations = 0;
   bool converged = false;
   std::size_t correspondences = 0;
@@ -126,8 +133,11 @@ struct DriftingGicpResult {
 /// moved by the pose at its own normalised time `tau`. The rate has a ridge prior of
 /// rate_prior * (mean diagonal of the pose block of the Hessian), so that what the data do
 /// not constrain stays rigid. Same correspondences, covariances and stopping rules as gicp().
+/// `order` 2 fits the curve too, 3 the cubic term as well (18 or 24 parameters, the same ridge on
+/// them), for a span whose middle the data barely see (a stop): its drift there is then the
+/// curve through the moving parts on either side rather than the straight line.
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
-                                 const GicpOptions& opts = {}, double rate_prior = 1e-4);
+                                 const GicpOptions& opts = {}, double rate_prior = 1e-4, int order = 1);
 
 }  // namespace sscreg::fine

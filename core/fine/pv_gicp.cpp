@@ -426,9 +426,9 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     tau.push_back(static_cast<float>((fit_points.times[q] - res.t_mid) / res.half_duration_s));
   }
   const auto td = std::chrono::steady_clock::now();
-  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior);
+  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order);
   gicp_s += since(td);
-  if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || d.correspondences < 12)
+  if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || !d.pose.curve.allFinite() || !d.pose.cubic.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
   const Eigen::Matrix4d T = rigid_summary(fit_points, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
   // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
@@ -439,6 +439,8 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   res.gicp.converged = d.converged;
   res.gicp.reason = d.reason;
   res.drifting = true;
+  res.drift_order = std::clamp(opts.drift_order, 1, 3);
+  res.curve_covariance = d.curve_covariance;
   res.drift = d.pose;
   res.drift_iterations = d.iterations;
   res.rate_information_ratio = d.rate_information_ratio;

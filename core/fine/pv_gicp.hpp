@@ -29,6 +29,18 @@ struct PvGicpOptions {
   /// A single rate is a fair model of an INS drift over up to about 30 s (drift varies over
   /// periods of tens of seconds); a longer fragment stays rigid.
   double max_drift_span_s = 35.0;
+  /// A fragment that holds a stop between moving parts (fragment::Fragment::holds_stop) is
+  /// fitted twice when stop_drift_order > 1: as any other, and on its points without trees and
+  /// cars (the geometric static filter, on this fragment) with a drift of that order in time
+  /// (2 a curve, 3 a cubic: DriftingPose::curve, cubic). Standing, the scanner sees little
+  /// along the street but records trees and cars for many seconds; its drift there is
+  /// interpolated between the moving parts, and over a 20 s stop the drift bends. The second
+  /// fit is kept when the poles both fits see lie closer to the reference's: their offsets' RMS
+  /// lower by at least stop_pole_gain of the first's (the pipeline chooses; pv_gicp fits
+  /// `drift_order`). docs/BENCHMARKS.md "A stop's drift on a curve".
+  int stop_drift_order = 3;
+  double stop_pole_gain = 0.2;
+  int drift_order = 1;
   /// Nor does a fragment whose shift is barely constrained in some direction (translation
   /// information ratio at its centroid below this; the report's `weak_translation`): a rate
   /// there follows the reference's sampling rather than the drift.
@@ -79,6 +91,8 @@ struct PvGicpResult {
   double seconds_gicp = 0.0;
   /// With Motion::kLinear: the drifting pose (tau = -1 .. 1 over [t_mid - half, t_mid + half]).
   bool drifting = false;
+  int drift_order = 1;  ///< of the fitted drift (PvGicpOptions::drift_order)
+  Eigen::Matrix3d curve_covariance = Eigen::Matrix3d::Zero();  ///< DriftingGicpResult::curve_covariance
   DriftingPose drift;
   double t_mid = 0.0, half_duration_s = 0.0;
   Eigen::Vector3d drift_centre = Eigen::Vector3d::Zero();  ///< the working points' centroid (local)

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+#include <memory>
 #include <random>
 
 #include <Eigen/Eigenvalues>
@@ -173,23 +176,53 @@ TEST(Gicp, RegistersASimulatedFragmentToItsReferenceAtUtmMagnitudes) {
   EXPECT_LT(m, 0.005) << "translation error";
 }
 
-TEST(GicpDrifting, RecoversAPoseDriftingLinearlyInTime) {
-  const auto target = corner(1, 60000);
+// A corner scanned by a drifting pose: the source recorded at random normalised times tau,
+// each point moved off the target by the inverse of `drift` at its time.
+struct DriftScene {
+  std::vector<Eigen::Vector3f> target, source;
+  std::vector<float> tau;
+  std::unique_ptr<KdTree> target_tree, source_tree;
+  std::vector<Eigen::Matrix3f> target_cov, source_cov;
+  DriftingPose drift;
+  GicpTarget gicp_target() const { return GicpTarget{&target, target_tree.get(), &target_cov}; }
+  // The largest distance between where `pose(tau)` and the drift put a point (every 97th).
+  template <typename Pose>
+  double worst(Pose&& pose) const {
+    double w = 0;
+    for (std::size_t i = 0; i < source.size(); i += 97) {
+      const Eigen::Vector4d p = source[i].cast<double>().homogeneous();
+      const Eigen::Matrix4d P = pose(tau[i]);
+      w = std::max(w, ((P - drift.at(tau[i])) * p).head<3>().norm());
+    }
+    return w;
+  }
+};
+
+DriftScene drift_scene(const DriftingPose& drift, unsigned seed) {
+  DriftScene sc;
+  sc.drift = drift;
+  sc.target = corner(1, 60000);
   const auto truth = corner(2, 30000);
-  std::mt19937 rng(3);
+  std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-  std::vector<float> tau(truth.size());
-  for (auto& x : tau) x = u(rng);
+  sc.tau.resize(truth.size());
+  for (auto& x : sc.tau) x = u(rng);
+  sc.source.resize(truth.size());
+  for (std::size_t i = 0; i < truth.size(); ++i)
+    sc.source[i] = (drift.at(sc.tau[i]).inverse() * truth[i].cast<double>().homogeneous()).head<3>().cast<float>();
+  sc.target_tree = std::make_unique<KdTree>(sc.target);
+  sc.source_tree = std::make_unique<KdTree>(sc.source);
+  sc.target_cov = estimate_covariances(sc.target, *sc.target_tree);
+  sc.source_cov = estimate_covariances(sc.source, *sc.source_tree);
+  return sc;
+}
+
+TEST(GicpDrifting, RecoversAPoseDriftingLinearlyInTime) {
   DriftingPose drift;  // source -> target at each tau
   drift.mid = make_T(0.1, -0.05, 0.3, {0.10, -0.05, 0.02});
   drift.rate << 0.0005, -0.0003, 0.001, 0.02, -0.01, 0.005;
-  std::vector<Eigen::Vector3f> source(truth.size());
-  for (std::size_t i = 0; i < truth.size(); ++i)
-    source[i] = (drift.at(tau[i]).inverse() * truth[i].cast<double>().homogeneous()).head<3>().cast<float>();
-  KdTree tt(target), ts(source);
-  const auto ct = estimate_covariances(target, tt), cs = estimate_covariances(source, ts);
-  const GicpTarget tgt{&target, &tt, &ct};
-  const DriftingGicpResult d = gicp_drifting(source, cs, tau, tgt, Eigen::Matrix4d::Identity());
+  const DriftScene sc = drift_scene(drift, 3);
+  const DriftingGicpResult d = gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity());
   EXPECT_TRUE(d.converged) << d.reason;
   const auto [deg, m] = difference(d.pose.mid, drift.mid);
   EXPECT_LT(deg, 0.003);
@@ -199,15 +232,40 @@ TEST(GicpDrifting, RecoversAPoseDriftingLinearlyInTime) {
   EXPECT_LT((d.pose.rate - drift.rate).head<3>().norm(), 5e-5) << d.pose.rate.transpose();
   // Each point's pose: within a millimetre of the drift everywhere; a rigid fit cannot
   // follow it (centimetres off at the ends).
-  const GicpResult rigid = gicp(source, cs, tgt, Eigen::Matrix4d::Identity());
-  double worst = 0, worst_rigid = 0;
-  for (std::size_t i = 0; i < source.size(); i += 97) {
-    const Eigen::Vector4d p = source[i].cast<double>().homogeneous();
-    worst = std::max(worst, ((d.pose.at(tau[i]) - drift.at(tau[i])) * p).head<3>().norm());
-    worst_rigid = std::max(worst_rigid, ((rigid.T_target_source - drift.at(tau[i])) * p).head<3>().norm());
+  const GicpResult rigid = gicp(sc.source, sc.source_cov, sc.gicp_target(), Eigen::Matrix4d::Identity());
+  EXPECT_LT(sc.worst([&](double t) { return d.pose.at(t); }), 0.001);
+  EXPECT_GT(sc.worst([&](double) { return rigid.T_target_source; }), 0.01);
+}
+
+// A drift that bends (order 2) or bends and turns back (order 3): the fit of that order follows
+// it within 1.5 mm everywhere, one order lower cannot (centimetres off).
+TEST(GicpDrifting, FollowsACurvedOrCubicDriftOnlyAtThatOrder) {
+  for (int order : {2, 3}) {
+    DriftingPose drift;  // source -> target at each tau, bending by 15 mm and 0.03 degrees
+    drift.mid = make_T(0.05, -0.02, 0.1, {0.03, -0.02, 0.01});
+    drift.rate << 0.0003, -0.0002, 0.0008, 0.01, -0.006, 0.003;
+    drift.curve << 0.0002, 0.0001, -0.0005, -0.015, 0.010, 0.006;
+    if (order == 3) drift.cubic << -0.0003, 0.0, 0.0006, 0.025, -0.015, -0.008;
+    const DriftScene sc = drift_scene(drift, 5);
+    const DriftingGicpResult fit = gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), {}, 1e-8, order);
+    const DriftingGicpResult lower = gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), {}, 1e-8, order - 1);
+    EXPECT_TRUE(fit.converged) << fit.reason;
+    EXPECT_EQ(lower.pose.cubic, (Eigen::Matrix<double, 6, 1>::Zero())) << "a lower order leaves the higher terms alone";
+    if (order == 2) {
+      EXPECT_EQ(lower.pose.curve, (Eigen::Matrix<double, 6, 1>::Zero()));
+      EXPECT_EQ(lower.curve_covariance, Eigen::Matrix3d::Zero());
+    }
+    // The curve's translation at the centre is well constrained here: its standard deviation
+    // is far below the curve.
+    EXPECT_GT(fit.curve_covariance.trace(), 0.0);
+    EXPECT_LT(std::sqrt(fit.curve_covariance.trace()), 0.001);
+    const double worst = sc.worst([&](double t) { return fit.pose.at(t); });
+    const double worst_lower = sc.worst([&](double t) { return lower.pose.at(t); });
+    std::printf("order %d drift: worst %.2f mm at that order (%s, %d iterations), %.2f mm one lower\n", order, 1e3 * worst, fit.reason.c_str(),
+                fit.iterations, 1e3 * worst_lower);
+    EXPECT_LT(worst, 0.0015) << "order " << order << ": within 1.5 mm of the drift everywhere";
+    EXPECT_GT(worst_lower, 0.01) << "order " << order << ": one order lower cannot follow it";
   }
-  EXPECT_LT(worst, 0.001);
-  EXPECT_GT(worst_rigid, 0.01);
 }
 
 }  // namespace
