@@ -213,6 +213,18 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
     merge_into(out.back(), tail,
                fmt::format("tail [{:.1f}, {:.1f}) shorter than half an interval: merged here", tail.t_begin, tail.t_end));
   }
+  // A fragment holds a stop when a frame inside it is stationary and its first and last frames
+  // are not (however it came to hold it: joined by the rule above or grown by SSC).
+  if (!fixed && by_time && opts.stationary_frame_m > 0) {
+    std::size_t g0 = 0;
+    for (auto& fr : out) {
+      const std::size_t g1 = g0 + static_cast<std::size_t>(fr.frames);  // its frames [g0, g1)
+      if (fr.frames >= 3 && !stationary(g0) && !stationary(g1 - 1))
+        for (std::size_t g = g0 + 1; g + 1 < g1; ++g)
+          if (stationary(g)) fr.holds_stop = true;
+      g0 = g1;
+    }
+  }
   return out;
 }
 

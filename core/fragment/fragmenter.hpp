@@ -42,6 +42,9 @@ struct Fragment {
   int frames = 0;                     ///< initial frames merged
   bool ssc_accepted = false;          ///< kFixed: not checked (false)
   SscResult ssc;                      ///< the last check
+  /// Holds a stop with moving frames on both sides (the stop and the frame the platform moves
+  /// off in joined here): the drift over the stop can only be interpolated between them.
+  bool holds_stop = false;
   std::vector<std::string> log;       ///< why it grew ("distance 6.2 m < 10 m: +1 frame", ...)
 };
 

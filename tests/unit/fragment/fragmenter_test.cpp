@@ -174,9 +174,12 @@ TEST(Fragmenter, AStopJoinsTheFragmentBeforeItWithTheFrameThePlatformMovesOffIn)
       ASSERT_FALSE(x.log.empty());
       EXPECT_NE(x.log.back().find("stop:"), std::string::npos) << x.log.back();
     }
+    // It alone holds a stop between moving frames (fine.curve_over_stops curves its drift).
+    EXPECT_EQ(x.holds_stop, x.t_begin < s0 && x.t_end > s1) << "fragment " << i;
     EXPECT_GE(x.trajectory_length_m, o.min_length_m - 1e-9) << "distance validation still holds";
   }
   EXPECT_TRUE(joined);
+  for (const auto& x : *off) EXPECT_FALSE(x.holds_stop) << "stops are not looked for under the paper's rule";
   // A stop too long to join is split in half between the fragments around it.
   FragmenterOptions split = o;
   split.max_stop_join_s = 0.0;
@@ -184,8 +187,10 @@ TEST(Fragmenter, AStopJoinsTheFragmentBeforeItWithTheFrameThePlatformMovesOffIn)
   ASSERT_TRUE(halves.ok());
   expect_partition(*halves, dr.cloud.size());
   bool split_logged = false;
-  for (const auto& x : *halves)
+  for (const auto& x : *halves) {
     for (const auto& line : x.log) split_logged = split_logged || line.find("first half of the stop") != std::string::npos;
+    EXPECT_FALSE(x.holds_stop) << "each half ends or opens standing: no moving frames on both sides";
+  }
   EXPECT_TRUE(split_logged);
 }
 
