@@ -62,6 +62,8 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"fine", "pole_across", &f.pole_across},
       {"fine", "rate_prior", &f.rate_prior},
       {"fine", "max_drift_span_s", &f.max_drift_span_s},
+      {"fine", "stop_drift_order", &f.stop_drift_order, 1, 3},
+      {"fine", "stop_pole_gain", &f.stop_pole_gain, 0, 1},
       {"fine", "min_information_for_drift", &f.min_information_for_drift, 0, 1},
       {"fine", "drift_time_slice_s", &f.drift_time_slice_s},
       {"poles", "cell_m", &f.pole.cell_m, 0, kInf, true},

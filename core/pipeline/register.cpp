@@ -41,7 +41,8 @@ nlohmann::json motion_json(const fine::PvGicpResult& r) {
   const Eigen::Vector3d placed = (r.gicp.T_target_source * r.drift_centre.homogeneous()).head<3>();
   const Eigen::Vector3d at_centre = w.cross(placed - r.drift.centre) + v;  // displacement per unit tau
   const double h = r.half_duration_s;
-  return {{"model", "linear"},
+  static const char* models[4] = {"linear", "linear", "quadratic", "cubic"};
+  nlohmann::json j = {{"model", models[std::clamp(r.drift_order, 1, 3)]},
           {"iterations", r.drift_iterations},
           {"rate_information_ratio", r.rate_information_ratio},
           {"t_mid", r.t_mid},
@@ -50,6 +51,15 @@ nlohmann::json motion_json(const fine::PvGicpResult& r) {
           {"shift_rate_m_per_s", {at_centre.x() / h, at_centre.y() / h, at_centre.z() / h}},
           {"start_to_end_turn_deg", 2.0 * w.norm() * 180.0 / M_PI},
           {"start_to_end_shift_m", 2.0 * at_centre.norm()}};
+  // The curve: how far the middle of the span lies off the straight line between its ends.
+  if (r.drift_order >= 2) {
+    const Eigen::Vector3d w2 = r.drift.curve.head<3>(), bend = w2.cross(placed - r.drift.centre) + r.drift.curve.tail<3>();
+    j["curve_at_middle_m"] = {-bend.x(), -bend.y(), -bend.z()};
+    j["curve_turn_at_middle_deg"] = w2.norm() * 180.0 / M_PI;
+    const Eigen::Matrix3d& cc = r.curve_covariance;
+    j["curve_std_m"] = {std::sqrt(std::max(0.0, cc(0, 0))), std::sqrt(std::max(0.0, cc(1, 1))), std::sqrt(std::max(0.0, cc(2, 2)))};
+  }
+  return j;
 }
 
 // The pole correction: what was found and what it did.
@@ -122,7 +132,7 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
   return {{"accepted", f.ssc_accepted}, {"reason", f.ssc.reason},     {"normals", f.ssc.normals},
           {"seeds", seeds},             {"mean_displacement", f.ssc.mean_displacement},
           {"std_displacement", f.ssc.std_displacement}, {"frames", f.frames},
-          {"trajectory_length_m", f.trajectory_length_m}, {"log", f.log}};
+          {"trajectory_length_m", f.trajectory_length_m}, {"holds_stop", f.holds_stop}, {"log", f.log}};
 }
 
 }  // namespace
@@ -369,6 +379,59 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<fine::PvGicpResult> fine(frags.size());
   std::vector<nlohmann::json> coarse_json(frags.size());
   std::vector<std::string> coarse_failure(frags.size());
+  // A fragment holding a stop, fitted again without trees and cars and with a drift of
+  // fine.stop_drift_order; kept when its poles lie closer to the reference's (PvGicpOptions).
+  std::vector<nlohmann::json> stop_json(frags.size());
+  auto refit_stop = [&](fine::PvGicpResult& r, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
+                        const Eigen::Matrix4d& initial, bool filter) -> nlohmann::json {
+    std::vector<Eigen::Vector3f> kept = pts;
+    std::vector<double> kept_times = times;
+    preprocess::StaticFilterStats fs;
+    if (filter) {
+      const Eigen::Matrix3f R = initial.topLeftCorner<3, 3>().cast<float>();
+      const Eigen::Vector3f tp = initial.topRightCorner<3, 1>().cast<float>();
+      std::vector<Eigen::Vector3f> placed(pts.size());
+      for (std::size_t i = 0; i < pts.size(); ++i) placed[i] = R * pts[i] + tp;
+      const std::vector<bool> mask = preprocess::geometric_static_mask(placed, ref->tree(), opts.static_filter, &fs);
+      kept.clear();
+      kept_times.clear();
+      for (std::size_t i = 0; i < pts.size(); ++i)
+        if (mask[i]) {
+          kept.push_back(pts[i]);
+          kept_times.push_back(times[i]);
+        }
+    }
+    fine::PvGicpOptions fo = opts.fine;
+    fo.drift_order = opts.fine.stop_drift_order;
+    // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
+    // over max_drift_span_s).
+    fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s);
+    fine::PvGicpResult alt = fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree());
+    auto rms = [](const fine::PvGicpResult& x) {
+      double s2 = 0.0;
+      for (double o : x.pole_offsets_m) s2 += o * o;
+      return x.pole_offsets_m.empty() ? 0.0 : std::sqrt(s2 / static_cast<double>(x.pole_offsets_m.size()));
+    };
+    const double a = rms(r), b = rms(alt);
+    const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
+    const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
+    const bool better = usable && seen && b < (1.0 - opts.fine.stop_pole_gain) * a;
+    std::string why = !usable  ? "the refit did not drift on a curve (" + alt.motion_note + ")"
+                      : !seen  ? "fewer than 2 poles seen by a fit: nothing to choose by"
+                      : better ? fmt::format("kept: its poles lie {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm", 1e3 * b, 1e3 * a)
+                               : fmt::format("not kept: its poles lie {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm (at least {:.0f} % closer needed)",
+                                             1e3 * b, 1e3 * a, 100.0 * opts.fine.stop_pole_gain);
+    nlohmann::json j = {{"refit_order", opts.fine.stop_drift_order},
+                        {"filtered", filter},
+                        {"points", kept.size()},
+                        {"removed_far_from_reference", fs.far_from_reference},
+                        {"removed_scattered", fs.scattered},
+                        {"pole_rms_m", {a, b}},
+                        {"kept", better},
+                        {"why", why}};
+    if (better) r = std::move(alt);
+    return j;
+  };
   std::atomic<std::size_t> done{0}, fine_points{0};
   const std::string prior_name = has_prior ? "drive-prior" : "identity";
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
@@ -431,7 +494,11 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       }
     }
     cj["initial_transform"] = cloud::to_row_major(cloud::local_to_absolute(initial, work.origin));
-    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, opts.fine, &ref->covariances(), &times, &ref->tree());
+    fine::PvGicpOptions fo = opts.fine;
+    fo.drift_order = 1;
+    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &times, &ref->tree());
+    if (frags[k].holds_stop && opts.fine.stop_drift_order > 1 && fine[k].gicp.T_target_source.allFinite() && fine[k].source_points > 0)
+      stop_json[k] = refit_stop(fine[k], pts, times, initial, !classified && !opts.geometric_filter);
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);
   });
@@ -661,6 +728,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"seconds", r.seconds_selection + r.seconds_gicp},
            {"seconds_selection", r.seconds_selection},
            {"seconds_gicp", r.seconds_gicp}}}});
+    if (!stop_json[k].is_null()) fragments.back()["fine"]["stop_refit"] = stop_json[k];
   }
   nlohmann::json quality_summary = {{"computed", opts.quality}};
   if (opts.quality) {

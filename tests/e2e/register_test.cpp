@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
@@ -85,6 +86,58 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
     ident += r["identity_m"].get<double>();
   }
   EXPECT_LT(err, 0.6 * ident) << ev->dump(2);
+}
+
+TEST(Register, AFragmentHoldingAStopIsFittedAgainOnACurveAndKeptOnlyWhenItsPolesSaySo) {
+  // The tiny drive with a 25 s stop: the fragment that holds it is fitted a second time
+  // (without trees and cars, a cubic drift), the refit kept only when its poles lie at least
+  // fine.stop_pole_gain closer to the reference's; no other fragment is touched.
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("tiny", 6);  // seed 6: the refit drifts and both fits see poles
+  cfg.stop_s = 25.0;
+  ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
+  pipeline::RegisterOptions opts;
+  ASSERT_EQ(opts.fine.stop_drift_order, 3) << "on by default";
+  auto rep = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  pipeline::RegisterOptions off = opts;
+  off.fine.stop_drift_order = 1;
+  in.out_dir = tmp.path("off");
+  auto plain = pipeline::register_drive(in, off);
+  ASSERT_TRUE(plain.ok()) << plain.status().to_string();
+  const auto& frags = (*rep)["fragments"];
+  const auto& plain_frags = (*plain)["fragments"];
+  ASSERT_EQ(frags.size(), plain_frags.size());
+  int stops = 0;
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto& fr = frags[k];
+    EXPECT_FALSE(plain_frags[k]["fine"].contains("stop_refit")) << "stop_drift_order 1: no refit";
+    if (!fr["ssc"]["holds_stop"].get<bool>()) {
+      EXPECT_FALSE(fr["fine"].contains("stop_refit")) << "fragment " << k;
+      EXPECT_EQ(fr["transform"], plain_frags[k]["transform"]) << "fragment " << k << " is not a stop's";
+      continue;
+    }
+    ++stops;
+    ASSERT_TRUE(fr["fine"].contains("stop_refit")) << fr["fine"].dump(2);
+    const auto& st = fr["fine"]["stop_refit"];
+    EXPECT_EQ(st["refit_order"], 3);
+    EXPECT_TRUE(st["filtered"].get<bool>());
+    EXPECT_LT(st["points"].get<std::size_t>(), fr["static_points"].get<std::size_t>()) << "the tiny street's trees and cars go";
+    const double a = st["pole_rms_m"][0].get<double>(), b = st["pole_rms_m"][1].get<double>();
+    const bool kept = st["kept"].get<bool>();
+    std::printf("stop fragment %zu: %s\n", k, st["why"].get<std::string>().c_str());
+    EXPECT_EQ(st["why"].get<std::string>().find("did not drift"), std::string::npos) << "seed 6's refit drifts on its curve";
+    if (st["why"].get<std::string>().find("fewer than 2 poles") == std::string::npos) {
+      EXPECT_EQ(kept, b < (1.0 - opts.fine.stop_pole_gain) * a) << st.dump(2);
+    } else {
+      EXPECT_FALSE(kept);
+    }
+    EXPECT_EQ(fr["fine"]["motion"]["model"] == "cubic", kept) << "the kept fit is the one reported";
+    EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept);
+  }
+  EXPECT_GE(stops, 1) << "the tiny drive's stop lies inside a fragment";
 }
 
 TEST(Register, LazDriveAndReferenceGiveTheSameResultAndALazCloud) {
