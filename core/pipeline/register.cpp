@@ -415,13 +415,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     const double a = rms(r), b = rms(alt);
     const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
     const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
+    // (A first fit that stayed rigid is no exception: street seed 11's 40 s stop fragment would
+    // go 31 -> 13 mm by its refit, the tiny drive's 12 -> 25 mm; the poles refuse both.)
+    const bool rigid_first = !r.drifting;
     const bool better = usable && seen && b < (1.0 - opts.fine.stop_pole_gain) * a;
-    std::string why = !usable  ? "the refit did not drift on a curve (" + alt.motion_note + ")"
-                      : !seen  ? "fewer than 2 poles seen by a fit: nothing to choose by"
+    std::string why = !usable      ? "the refit did not drift on a curve (" + alt.motion_note + ")"
+                      : !seen      ? "fewer than 2 poles seen by a fit: nothing to choose by"
                       : better ? fmt::format("kept: its poles lie {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm", 1e3 * b, 1e3 * a)
                                : fmt::format("not kept: its poles lie {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm (at least {:.0f} % closer needed)",
                                              1e3 * b, 1e3 * a, 100.0 * opts.fine.stop_pole_gain);
     nlohmann::json j = {{"refit_order", opts.fine.stop_drift_order},
+                        {"first_model", rigid_first ? "rigid" : "linear"},
                         {"filtered", filter},
                         {"points", kept.size()},
                         {"removed_far_from_reference", fs.far_from_reference},

@@ -138,6 +138,12 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnACurveAndKeptOnlyWhenItsPoles
     EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept);
   }
   EXPECT_GE(stops, 1) << "the tiny drive's stop lies inside a fragment";
+  auto ev = sim::evaluate_report(sim_dir, *rep), ev_plain = sim::evaluate_report(sim_dir, *plain);
+  ASSERT_TRUE(ev.ok() && ev_plain.ok());
+  for (std::size_t k = 0; k < frags.size(); ++k)
+    if (frags[k]["ssc"]["holds_stop"].get<bool>())
+      std::printf("stop fragment %zu: %.2f mm above its floor, %.2f mm without the refit\n", k,
+                  1e3 * (*ev)["fragments"][k]["excess_m"].get<double>(), 1e3 * (*ev_plain)["fragments"][k]["excess_m"].get<double>());
 }
 
 TEST(Register, LazDriveAndReferenceGiveTheSameResultAndALazCloud) {
