@@ -536,19 +536,11 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   }
   if (order >= 2 && lin.count > static_cast<std::size_t>(n)) {
     // The curve's translation at the centre, everything else marginalised.
-    const int c = 15;  // its first row
-    Eigen::MatrixXd H = lin.H;
-    std::vector<int> keep, rest;
-    for (int k = 0; k < n; ++k) (k >= c && k < c + 3 ? keep : rest).push_back(k);
-    Eigen::MatrixXd A(rest.size(), rest.size()), B(rest.size(), 3);
-    Eigen::Matrix3d D;
-    for (std::size_t a = 0; a < rest.size(); ++a) {
-      for (std::size_t b = 0; b < rest.size(); ++b) A(a, b) = H(rest[a], rest[b]);
-      for (int b = 0; b < 3; ++b) B(a, b) = H(rest[a], keep[b]);
-    }
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) D(a, b) = H(keep[a], keep[b]);
-    const Eigen::Matrix3d I = D - B.transpose() * A.ldlt().solve(B);
+    std::vector<int> rest;  // every row but the curve's translation, rows 15-17
+    for (int k = 0; k < n; ++k)
+      if (k < 15 || k >= 18) rest.push_back(k);
+    const Eigen::MatrixXd B = lin.H(rest, Eigen::seqN(15, 3));
+    const Eigen::Matrix3d I = lin.H.block<3, 3>(15, 15) - B.transpose() * Eigen::MatrixXd(lin.H(rest, rest)).ldlt().solve(B);
     const double s2 = lin.error / static_cast<double>(lin.count - n);
     res.curve_covariance = s2 * I.inverse();
   }

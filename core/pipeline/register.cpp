@@ -30,6 +30,15 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 
 bool static_class(std::uint8_t c) { return c == 0 || c == 1 || c == 2 || c == 6 || c == 11; }
 
+// The points where T puts them.
+std::vector<Eigen::Vector3f> placed_by(const Eigen::Matrix4d& T, const std::vector<Eigen::Vector3f>& pts) {
+  const Eigen::Matrix3f R = T.topLeftCorner<3, 3>().cast<float>();
+  const Eigen::Vector3f t = T.topRightCorner<3, 1>().cast<float>();
+  std::vector<Eigen::Vector3f> out(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) out[i] = R * pts[i] + t;
+  return out;
+}
+
 // The fragment's motion model and, when it drifts, how much across the fragment: the pose
 // rate per second and the shift and turn between its start and end at its centroid.
 nlohmann::json motion_json(const fine::PvGicpResult& r) {
@@ -355,12 +364,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   preprocess::StaticFilterStats filter_stats;
   if (!classified && opts.geometric_filter) {
     std::vector<Eigen::Vector3f> placed;  // only when the prior moves the drive
-    if (has_prior) {
-      const Eigen::Matrix3f R = prior.topLeftCorner<3, 3>().cast<float>();
-      const Eigen::Vector3f tp = prior.topRightCorner<3, 1>().cast<float>();
-      placed.reserve(work.xyz.size());
-      for (const auto& p : work.xyz) placed.push_back(R * p + tp);
-    }
+    if (has_prior) placed = placed_by(prior, work.xyz);
     keep_working(preprocess::geometric_static_mask(has_prior ? placed : work.xyz, ref->tree(), opts.static_filter, &filter_stats));
   }
 
@@ -388,11 +392,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     std::vector<double> kept_times = times;
     preprocess::StaticFilterStats fs;
     if (filter) {
-      const Eigen::Matrix3f R = initial.topLeftCorner<3, 3>().cast<float>();
-      const Eigen::Vector3f tp = initial.topRightCorner<3, 1>().cast<float>();
-      std::vector<Eigen::Vector3f> placed(pts.size());
-      for (std::size_t i = 0; i < pts.size(); ++i) placed[i] = R * pts[i] + tp;
-      const std::vector<bool> mask = preprocess::geometric_static_mask(placed, ref->tree(), opts.static_filter, &fs);
+      const std::vector<bool> mask = preprocess::geometric_static_mask(placed_by(initial, pts), ref->tree(), opts.static_filter, &fs);
       kept.clear();
       kept_times.clear();
       for (std::size_t i = 0; i < pts.size(); ++i)
@@ -417,15 +417,14 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
     // (A first fit that stayed rigid is no exception: street seed 11's 40 s stop fragment would
     // go 31 -> 13 mm by its refit, the tiny drive's 12 -> 25 mm; the poles refuse both.)
-    const bool rigid_first = !r.drifting;
     const bool better = usable && seen && b < (1.0 - opts.fine.stop_pole_gain) * a;
-    std::string why = !usable      ? "the refit did not drift on a curve (" + alt.motion_note + ")"
-                      : !seen      ? "fewer than 2 poles seen by a fit: nothing to choose by"
+    std::string why = !usable  ? "the refit did not drift on a curve (" + alt.motion_note + ")"
+                      : !seen  ? "fewer than 2 poles seen by a fit: nothing to choose by"
                       : better ? fmt::format("kept: its poles lie {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm", 1e3 * b, 1e3 * a)
                                : fmt::format("not kept: its poles lie {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm (at least {:.0f} % closer needed)",
                                              1e3 * b, 1e3 * a, 100.0 * opts.fine.stop_pole_gain);
     nlohmann::json j = {{"refit_order", opts.fine.stop_drift_order},
-                        {"first_model", rigid_first ? "rigid" : "linear"},
+                        {"first_model", r.drifting ? "linear" : "rigid"},
                         {"filtered", filter},
                         {"points", kept.size()},
                         {"removed_far_from_reference", fs.far_from_reference},
