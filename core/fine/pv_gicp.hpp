@@ -35,10 +35,19 @@ struct PvGicpOptions {
   /// (2 a curve, 3 a cubic: DriftingPose::curve, cubic). Standing, the scanner sees little
   /// along the street but records trees and cars for many seconds; its drift there is
   /// interpolated between the moving parts, and over a 20 s stop the drift bends. The second
-  /// fit is kept when the poles both fits see lie closer to the reference's: their offsets' RMS
-  /// lower by at least stop_pole_gain of the first's (the pipeline chooses; pv_gicp fits
-  /// `drift_order`). docs/BENCHMARKS.md "A stop's drift on a curve".
+  /// fit is kept when it drifts on its curve and a check says it is the better one (the pipeline
+  /// chooses; pv_gicp fits `drift_order`):
+  /// - stop_poles_choose: the poles both fits see lie closer to the reference's, their offsets'
+  ///   RMS lower by at least stop_pole_gain of the first's;
+  /// - stop_ends_choose: it meets its neighbours' fits more closely where their times join (the
+  ///   drift is continuous; RMS over the points recorded within 1 s of each join).
+  /// Either check suffices; with both off, a refit that drifts is always kept. Over the 19 stop
+  /// fragments of street and coarse seeds 1-11 the refit was the better fit 15 times; the poles
+  /// chose right 11 times, the ends 13, either of them 14, and always keeping the refit would
+  /// put coarse seed 7 57 mm off instead of 17 (docs/BENCHMARKS.md "Which fit a stop keeps").
   int stop_drift_order = 3;
+  bool stop_poles_choose = true;
+  bool stop_ends_choose = true;
   double stop_pole_gain = 0.2;
   int drift_order = 1;
   /// Nor does a fragment whose shift is barely constrained in some direction (translation

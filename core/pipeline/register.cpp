@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <mutex>
+#include <optional>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -37,6 +39,34 @@ std::vector<Eigen::Vector3f> placed_by(const Eigen::Matrix4d& T, const std::vect
   std::vector<Eigen::Vector3f> out(pts.size());
   for (std::size_t i = 0; i < pts.size(); ++i) out[i] = R * pts[i] + t;
   return out;
+}
+
+// The pose a fit gives a point recorded at time t: a drifting fit's pose at t, held at the
+// ends of its span; a rigid fit's transform.
+Eigen::Matrix4d pose_at_time(const fine::PvGicpResult& r, double t) {
+  if (!r.drifting || !(r.half_duration_s > 0)) return r.gicp.T_target_source;
+  return r.drift.at(std::clamp((t - r.t_mid) / r.half_duration_s, -1.0, 1.0));
+}
+
+// How far apart fits a and b put the points of `a_points` and `b_points` (drive indices)
+// recorded within window_s of time t (RMS, m; NaN without such points): where a fragment meets
+// its neighbour the drift is continuous, so the two fits should agree there.
+double disagreement_at(const fine::PvGicpResult& a, const fine::PvGicpResult& b, const std::vector<std::uint32_t>& a_points,
+                       const std::vector<std::uint32_t>& b_points, const std::vector<Eigen::Vector3f>& xyz,
+                       const std::vector<double>& time, double t, double window_s) {
+  std::vector<std::uint32_t> near;
+  for (const auto* list : {&a_points, &b_points})
+    for (auto i : *list)
+      if (std::abs(time[i] - t) <= window_s) near.push_back(i);
+  if (near.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const std::size_t step = std::max<std::size_t>(1, near.size() / 4000);  // a few thousand do
+  double s2 = 0.0;
+  std::size_t n = 0;
+  for (std::size_t j = 0; j < near.size(); j += step, ++n) {
+    const auto i = near[j];
+    s2 += ((pose_at_time(a, time[i]) - pose_at_time(b, time[i])) * xyz[i].cast<double>().homogeneous()).squaredNorm();
+  }
+  return std::sqrt(s2 / static_cast<double>(n));
 }
 
 // The fragment's motion model and, when it drifts, how much across the fragment: the pose
@@ -386,8 +416,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // A fragment holding a stop, fitted again without trees and cars and with a drift of
   // fine.stop_drift_order; kept when its poles lie closer to the reference's (PvGicpOptions).
   std::vector<nlohmann::json> stop_json(frags.size());
-  auto refit_stop = [&](fine::PvGicpResult& r, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
+  std::vector<std::optional<fine::PvGicpResult>> stop_refit(frags.size());  // usable refits, chosen in 4a
+  auto refit_stop = [&](std::size_t k, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
                         const Eigen::Matrix4d& initial, bool filter) -> nlohmann::json {
+    const fine::PvGicpResult& r = fine[k];
     std::vector<Eigen::Vector3f> kept = pts;
     std::vector<double> kept_times = times;
     preprocess::StaticFilterStats fs;
@@ -415,14 +447,6 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     const double a = rms(r), b = rms(alt);
     const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
     const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
-    // (A first fit that stayed rigid is no exception: street seed 11's 40 s stop fragment would
-    // go 31 -> 13 mm by its refit, the tiny drive's 12 -> 25 mm; the poles refuse both.)
-    const bool better = usable && seen && b < (1.0 - opts.fine.stop_pole_gain) * a;
-    std::string why = !usable  ? "the refit did not drift on a curve (" + alt.motion_note + ")"
-                      : !seen  ? "fewer than 2 poles seen by a fit: nothing to choose by"
-                      : better ? fmt::format("kept: its poles lie {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm", 1e3 * b, 1e3 * a)
-                               : fmt::format("not kept: its poles lie {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm (at least {:.0f} % closer needed)",
-                                             1e3 * b, 1e3 * a, 100.0 * opts.fine.stop_pole_gain);
     nlohmann::json j = {{"refit_order", opts.fine.stop_drift_order},
                         {"first_model", r.drifting ? "linear" : "rigid"},
                         {"filtered", filter},
@@ -430,9 +454,11 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                         {"removed_far_from_reference", fs.far_from_reference},
                         {"removed_scattered", fs.scattered},
                         {"pole_rms_m", {a, b}},
-                        {"kept", better},
-                        {"why", why}};
-    if (better) r = std::move(alt);
+                        {"poles_seen", seen},
+                        {"poles_say", seen && b < (1.0 - opts.fine.stop_pole_gain) * a},
+                        {"kept", false},
+                        {"why", usable ? "" : "the refit did not drift on a curve (" + alt.motion_note + ")"}};
+    if (usable) stop_refit[k] = std::move(alt);
     return j;
   };
   std::atomic<std::size_t> done{0}, fine_points{0};
@@ -501,12 +527,66 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     fo.drift_order = 1;
     fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &times, &ref->tree());
     if (frags[k].holds_stop && opts.fine.stop_drift_order > 1 && fine[k].gicp.T_target_source.allFinite() && fine[k].source_points > 0)
-      stop_json[k] = refit_stop(fine[k], pts, times, initial, !classified && !opts.geometric_filter);
+      stop_json[k] = refit_stop(k, pts, times, initial, !classified && !opts.geometric_filter);
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);
   });
-  const double fine_s = since(t);
   if (stop.stop_requested()) return cancelled;
+
+  // 4a. The stops' refits: how far each fit lies from its neighbours' where they meet (the
+  // drift is continuous in time), then the choice.
+  {
+    constexpr double kWindowS = 1.0;
+    auto ends = [&](std::size_t k, const fine::PvGicpResult& r) {
+      nlohmann::json e = nlohmann::json::array();
+      for (std::ptrdiff_t side : {-1, 1}) {
+        const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(k) + side;
+        double d = std::numeric_limits<double>::quiet_NaN();
+        if (n >= 0 && n < static_cast<std::ptrdiff_t>(frags.size())) {
+          const auto nn = static_cast<std::size_t>(n);
+          if (fine[nn].gicp.T_target_source.allFinite() && fine[nn].source_points > 0)
+            d = disagreement_at(r, fine[nn], frags[k].indices, frags[nn].indices, work.xyz, work.gps_time,
+                                side < 0 ? frags[k].t_begin : frags[k].t_end, kWindowS);
+        }
+        e.push_back(std::isfinite(d) ? nlohmann::json(d) : nlohmann::json(nullptr));
+      }
+      return e;
+    };
+    auto rms = [](const nlohmann::json& gaps) {
+      double s2 = 0.0;
+      int n = 0;
+      for (const auto& g : gaps)
+        if (g.is_number()) {
+          s2 += g.get<double>() * g.get<double>();
+          ++n;
+        }
+      return n == 0 ? std::numeric_limits<double>::quiet_NaN() : std::sqrt(s2 / n);
+    };
+    std::vector<std::size_t> take;
+    for (std::size_t k = 0; k < frags.size(); ++k) {
+      if (!stop_refit[k]) continue;
+      nlohmann::json& j = stop_json[k];
+      j["end_gap_m"] = {{"first", ends(k, fine[k])}, {"refit", ends(k, *stop_refit[k])}};
+      const double gf = rms(j["end_gap_m"]["first"]), gr = rms(j["end_gap_m"]["refit"]);
+      j["ends_say"] = gr < gf;  // false without a neighbour (NaN)
+      const bool by_poles = opts.fine.stop_poles_choose && j["poles_say"].get<bool>();
+      const bool by_ends = opts.fine.stop_ends_choose && j["ends_say"].get<bool>();
+      const bool anyway = !opts.fine.stop_poles_choose && !opts.fine.stop_ends_choose;
+      const auto& pr = j["pole_rms_m"];
+      const std::string poles = j["poles_seen"].get<bool>() ? fmt::format("poles {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm",
+                                                                          1e3 * pr[1].get<double>(), 1e3 * pr[0].get<double>())
+                                                              : std::string("fewer than 2 poles seen by a fit");
+      const std::string meets = std::isfinite(gf) ? fmt::format("{:.1f} mm from its neighbours' fits where they meet, the first fit {:.1f} mm", 1e3 * gr, 1e3 * gf)
+                                                  : std::string("no neighbour fit to meet");
+      j["kept"] = by_poles || by_ends || anyway;
+      j["why"] = fmt::format("{}: {}{}; {}{}", j["kept"].get<bool>() ? "kept" : "not kept", poles,
+                             opts.fine.stop_poles_choose ? (by_poles ? " (closer)" : fmt::format(" (not {:.0f} % closer)", 100.0 * opts.fine.stop_pole_gain)) : " (not asked)",
+                             meets, opts.fine.stop_ends_choose ? (by_ends ? " (closer)" : " (not closer)") : " (not asked)");
+      if (j["kept"].get<bool>()) take.push_back(k);
+    }
+    for (auto k : take) fine[k] = std::move(*stop_refit[k]);
+  }
+  const double fine_s = since(t);
 
   // 5. Status, transforms (failed fragments take their neighbours' blend), report.
   std::vector<Eigen::Vector3d> centroids(frags.size(), Eigen::Vector3d::Zero());

@@ -88,10 +88,11 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   EXPECT_LT(err, 0.6 * ident) << ev->dump(2);
 }
 
-TEST(Register, AFragmentHoldingAStopIsFittedAgainOnACurveAndKeptOnlyWhenItsPolesSaySo) {
+TEST(Register, AFragmentHoldingAStopIsFittedAgainOnACurveAndKeptWhenItsPolesOrItsEndsSaySo) {
   // The tiny drive with a 25 s stop: the fragment that holds it is fitted a second time
-  // (without trees and cars, a cubic drift), the refit kept only when its poles lie at least
-  // fine.stop_pole_gain closer to the reference's; no other fragment is touched.
+  // (without trees and cars, a cubic drift), the refit kept when its poles lie at least
+  // fine.stop_pole_gain closer to the reference's or it meets its neighbours' fits more closely
+  // where they join; no other fragment is touched.
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
   auto cfg = *sim::preset("tiny", 6);  // seed 6: the refit drifts and both fits see poles
@@ -100,6 +101,7 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnACurveAndKeptOnlyWhenItsPoles
   pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
   pipeline::RegisterOptions opts;
   ASSERT_EQ(opts.fine.stop_drift_order, 3) << "on by default";
+  ASSERT_TRUE(opts.fine.stop_poles_choose && opts.fine.stop_ends_choose) << "both checks by default";
   auto rep = pipeline::register_drive(in, opts);
   ASSERT_TRUE(rep.ok()) << rep.status().to_string();
   pipeline::RegisterOptions off = opts;
@@ -129,11 +131,21 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnACurveAndKeptOnlyWhenItsPoles
     const bool kept = st["kept"].get<bool>();
     std::printf("stop fragment %zu: %s\n", k, st["why"].get<std::string>().c_str());
     EXPECT_EQ(st["why"].get<std::string>().find("did not drift"), std::string::npos) << "seed 6's refit drifts on its curve";
-    if (st["why"].get<std::string>().find("fewer than 2 poles") == std::string::npos) {
-      EXPECT_EQ(kept, b < (1.0 - opts.fine.stop_pole_gain) * a) << st.dump(2);
-    } else {
-      EXPECT_FALSE(kept);
+    ASSERT_TRUE(st["poles_seen"].get<bool>()) << st.dump(2);
+    EXPECT_EQ(st["poles_say"].get<bool>(), b < (1.0 - opts.fine.stop_pole_gain) * a) << st.dump(2);
+    // A gap at each join with a neighbour (all fitted here), for either fit.
+    double gf = 0, gr = 0;
+    for (std::size_t side = 0; side < 2; ++side) {
+      const bool joins = side == 0 ? k > 0 : k + 1 < frags.size();
+      ASSERT_EQ(st["end_gap_m"]["first"][side].is_number(), joins) << st.dump(2);
+      ASSERT_EQ(st["end_gap_m"]["refit"][side].is_number(), joins) << st.dump(2);
+      if (!joins) continue;
+      gf += std::pow(st["end_gap_m"]["first"][side].get<double>(), 2);
+      gr += std::pow(st["end_gap_m"]["refit"][side].get<double>(), 2);
     }
+    EXPECT_GT(gf, 0.0);
+    EXPECT_EQ(st["ends_say"].get<bool>(), gr < gf) << st.dump(2);
+    EXPECT_EQ(kept, st["poles_say"].get<bool>() || st["ends_say"].get<bool>()) << st.dump(2);
     EXPECT_EQ(fr["fine"]["motion"]["model"] == "cubic", kept) << "the kept fit is the one reported";
     EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept);
   }
