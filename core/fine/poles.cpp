@@ -286,6 +286,28 @@ OffsetLine fit_offset_line(const std::vector<double>& offsets, const std::vector
   return l;
 }
 
+OffsetCurve fit_offset_curve(const std::vector<double>& offsets, const std::vector<double>& times, double t_ref, double min_gap_s) {
+  OffsetCurve c;
+  const std::size_t n = offsets.size();
+  std::vector<double> curves;
+  for (std::size_t a = 0; a < n; ++a)
+    for (std::size_t b = a + 1; b < n; ++b)
+      for (std::size_t d = b + 1; d < n; ++d) {
+        const double ab = times[b] - times[a], ad = times[d] - times[a], bd = times[d] - times[b];
+        if (std::min({std::abs(ab), std::abs(ad), std::abs(bd)}) < min_gap_s) continue;
+        // The second divided difference: the parabola's curvature through the three.
+        curves.push_back(((offsets[d] - offsets[b]) / bd - (offsets[b] - offsets[a]) / ab) / ad);
+      }
+  if (!curves.empty()) c.curve = median_of(curves);
+  std::vector<double> rest(n);
+  for (std::size_t i = 0; i < n; ++i) rest[i] = offsets[i] - c.curve * (times[i] - t_ref) * (times[i] - t_ref);
+  const OffsetLine l = fit_offset_line(rest, times, t_ref, true, min_gap_s);
+  c.level = l.level;
+  c.slope = l.slope;
+  c.mad = l.mad;
+  return c;
+}
+
 double time_coverage(std::vector<double> pole_times, const std::vector<double>& times, const std::vector<std::uint32_t>& counts,
                      double reach_s) {
   std::sort(pole_times.begin(), pole_times.end());

@@ -61,6 +61,16 @@ struct OffsetLine {
 OffsetLine fit_offset_line(const std::vector<double>& offsets, const std::vector<double>& times, double t_ref, bool with_slope,
                            double min_gap_s);
 
+/// The same offsets as a parabola in time, offset = level + slope (t - t_ref) + curve (t - t_ref)^2,
+/// for a drift that bends within the fragment: the curvature the median of those of the
+/// parabolas through every three poles seen at least min_gap_s apart from each other (none: a
+/// line, curve 0), then the line through the offsets less the curvature's part
+/// (fit_offset_line). mad about the parabola.
+struct OffsetCurve {
+  double level = 0.0, slope = 0.0, curve = 0.0, mad = 0.0;
+};
+OffsetCurve fit_offset_curve(const std::vector<double>& offsets, const std::vector<double>& times, double t_ref, double min_gap_s);
+
 /// The share of the recorded points (working points at `times`, each standing for `counts`)
 /// recorded within reach_s of one of pole_times.
 double time_coverage(std::vector<double> pole_times, const std::vector<double>& times, const std::vector<std::uint32_t>& counts,

@@ -221,15 +221,35 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     for (const auto& p : r.poles) across.push_back((p.target_centre - p.source_centre).dot(w.head<2>()));
     const OffsetLine lu = fit_line(r.pole_offsets_m);
     const OffsetLine lw = opts.pole_across ? fit_line(across) : OffsetLine{};
-    if (std::max(lu.mad, lw.mad) > opts.max_pole_spread_m) {
+    // Scattered about a line, the offsets may lie on a parabola: a drift that bends within the
+    // fragment (a 20 s one over half a period of the drift). Then the pose bends by it too. (A
+    // median scatter: with few poles, most of them near the bend's bottom, the line's stays
+    // under the spread, hence the comparison of the two.)
+    OffsetCurve cu, cw;
+    bool curved = false;
+    const double line_mad = std::max(lu.mad, lw.mad);
+    if (line_mad > 0.5 * opts.max_pole_spread_m && with_slope && opts.pole_curve && r.poles.size() >= opts.min_poles_for_curve) {
+      cu = fit_offset_curve(r.pole_offsets_m, seen_at, r.t_mid, opts.min_pole_time_gap_s);
+      if (opts.pole_across) cw = fit_offset_curve(across, seen_at, r.t_mid, opts.min_pole_time_gap_s);
+      const double curve_mad = std::max(cu.mad, cw.mad);
+      curved = curve_mad <= opts.max_pole_spread_m && (line_mad > opts.max_pole_spread_m || curve_mad < 0.5 * line_mad);
+    }
+    if (std::max(lu.mad, lw.mad) > opts.max_pole_spread_m && !curved) {
       r.pole_note = fmt::format("the poles disagree: median absolute deviation {:.1f} mm above {:.1f} mm", 1e3 * std::max(lu.mad, lw.mad),
                                 1e3 * opts.max_pole_spread_m);
+      if (cu.mad > 0 || cw.mad > 0) r.pole_note += fmt::format(" (about a parabola in time {:.1f} mm)", 1e3 * std::max(cu.mad, cw.mad));
       return r;
     }
     // How far the fragment's centre moves (a changed drift rate turns the rigid summary a little,
     // so its translation alone would mislead).
     const Eigen::Vector3d centre_source = (r.gicp.T_target_source.inverse() * centre.homogeneous()).head<3>();
-    if (r.drifting) {
+    if (curved) {
+      const double h = r.half_duration_s;
+      r.drift.mid.topRightCorner<3, 1>() += cu.level * u + cw.level * w;
+      r.drift.rate.tail<3>() += h * (cu.slope * u + cw.slope * w);
+      r.drift.curve.tail<3>() += h * h * (cu.curve * u + cw.curve * w);
+      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s);
+    } else if (r.drifting) {
       r.drift.mid.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
       r.drift.rate.tail<3>() += r.half_duration_s * (lu.slope * u + lw.slope * w);
       r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s);
@@ -239,10 +259,16 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     const Eigen::Vector3d moved = (r.gicp.T_target_source * centre_source.homogeneous()).head<3>() - centre;
     r.pole_applied = true;
     r.pole_shift_m = moved.dot(u);
-    r.pole_rate_m_per_s = lu.slope;
+    r.pole_rate_m_per_s = curved ? cu.slope : lu.slope;
     r.pole_across_shift_m = moved.dot(w);
-    r.pole_across_rate_m_per_s = lw.slope;
-    r.pole_note = r.drifting ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift rate {:.2f} mm/s ({:.2f} across): the lines through {} poles",
+    r.pole_across_rate_m_per_s = curved ? cw.slope : lw.slope;
+    r.pole_curve_m_per_s2 = cu.curve;
+    r.pole_across_curve_m_per_s2 = cw.curve;
+    r.pole_note = curved ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift bent: the parabolas through {} poles "
+                                       "({:.2f} mm/s^2, {:.2f} across; median absolute deviation {:.1f} mm, {:.1f} about lines)",
+                                       1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), r.poles.size(), 1e3 * cu.curve, 1e3 * cw.curve,
+                                       1e3 * std::max(cu.mad, cw.mad), 1e3 * std::max(lu.mad, lw.mad))
+                : r.drifting ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift rate {:.2f} mm/s ({:.2f} across): the lines through {} poles",
                                            1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), 1e3 * lu.slope, 1e3 * lw.slope, r.poles.size())
                              : fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across): the median of {} poles", 1e3 * r.pole_shift_m, u.x(),
                                            u.y(), 1e3 * moved.dot(w), r.poles.size());

@@ -83,6 +83,12 @@ struct PvGicpOptions {
   double min_pole_coverage = 0.5;
   /// The poles correct across the weakest direction as well (horizontal, perpendicular to it).
   bool pole_across = true;
+  /// When the offsets lie within max_pole_spread_m about parabolas in time (fit_offset_curve; at
+  /// least min_poles_for_curve poles over the span min_pole_time_cover asks) and scatter about
+  /// their lines beyond it, or by more than half of it and at least twice as much as about the
+  /// parabolas, the drifting pose bends by them (DriftingPose::curve).
+  bool pole_curve = true;
+  std::size_t min_poles_for_curve = 6;
   CovarianceOptions covariance;
   GicpOptions gicp;
 };
@@ -119,6 +125,7 @@ struct PvGicpResult {
   bool pole_applied = false;
   double pole_shift_m = 0.0, pole_across_shift_m = 0.0;
   double pole_rate_m_per_s = 0.0, pole_across_rate_m_per_s = 0.0;
+  double pole_curve_m_per_s2 = 0.0, pole_across_curve_m_per_s2 = 0.0;  ///< PvGicpOptions::pole_curve (0: lines)
   double pole_coverage = 0.0;  ///< share of the points recorded within pole_time_reach_s of a pole (with times)
   std::string pole_note;
 };

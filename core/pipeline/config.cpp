@@ -60,6 +60,8 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"fine", "pole_time_reach_s", &f.pole_time_reach_s, 0, kInf},
       {"fine", "min_pole_coverage", &f.min_pole_coverage, 0, 1},
       {"fine", "pole_across", &f.pole_across},
+      {"fine", "pole_curve", &f.pole_curve},
+      {"fine", "min_poles_for_curve", &f.min_poles_for_curve, 3, kInf},
       {"fine", "rate_prior", &f.rate_prior},
       {"fine", "max_drift_span_s", &f.max_drift_span_s},
       {"fine", "stop_drift_order", &f.stop_drift_order, 1, 3},

@@ -121,6 +121,8 @@ nlohmann::json poles_json(const fine::PvGicpResult& r, bool enabled, const Eigen
           {"shift_m", r.pole_shift_m},
           {"across_shift_m", r.pole_across_shift_m},
           {"rate_m_per_s", r.pole_rate_m_per_s},
+          {"curve_m_per_s2", r.pole_curve_m_per_s2},
+          {"across_curve_m_per_s2", r.pole_across_curve_m_per_s2},
           {"across_rate_m_per_s", r.pole_across_rate_m_per_s},
           {"coverage", r.pole_coverage},
           {"direction", {r.pole_direction.x(), r.pole_direction.y(), r.pole_direction.z()}},

@@ -127,6 +127,31 @@ TEST(PoleOffsets, ALineInTimeSurvivesAnOutlier) {
   EXPECT_EQ(fit_offset_line(offsets, times, 100.0, true, 20.0).slope, 0.0) << "no pair far enough apart";
 }
 
+// A drift that bends within the fragment puts the offsets on a parabola in time: its curvature,
+// slope and level survive a pole that is something else; on a line the curvature is zero; with
+// no three poles far enough apart it is a line.
+TEST(PoleOffsets, AParabolaInTimeSurvivesAnOutlier) {
+  std::vector<double> offsets, times, line;
+  for (double t = 90.0; t <= 110.0; t += 1.7) {
+    times.push_back(t);
+    const double dt = t - 100.0;
+    offsets.push_back(-0.006 + 0.0004 * dt - 0.0003 * dt * dt);
+    line.push_back(0.002 - 0.001 * dt);
+  }
+  offsets[3] = 0.09;  // a sign beside the pole
+  const OffsetCurve c = fit_offset_curve(offsets, times, 100.0, 1.0);
+  EXPECT_NEAR(c.curve, -0.0003, 0.00002);
+  EXPECT_NEAR(c.slope, 0.0004, 0.0001);
+  EXPECT_NEAR(c.level, -0.006, 0.0005);
+  EXPECT_LT(c.mad, 0.0003);
+  EXPECT_GT(fit_offset_line(offsets, times, 100.0, true, 1.0).mad, 0.005) << "no line through them";
+  const OffsetCurve l = fit_offset_curve(line, times, 100.0, 1.0);
+  EXPECT_NEAR(l.curve, 0.0, 1e-9);
+  EXPECT_NEAR(l.slope, -0.001, 1e-9);
+  EXPECT_NEAR(l.level, 0.002, 1e-9);
+  EXPECT_EQ(fit_offset_curve(offsets, times, 100.0, 15.0).curve, 0.0) << "no three poles far enough apart";
+}
+
 // A fragment's points are what its fit averages: poles seen before and after a stop say nothing
 // about the points recorded while standing, which are most of them.
 TEST(PoleOffsets, CoverageIsTheShareOfPointsRecordedNearAPole) {

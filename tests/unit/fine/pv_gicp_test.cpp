@@ -1,10 +1,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <iterator>
 #include <random>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include "core/fine/pv_gicp.hpp"
@@ -124,6 +126,25 @@ TEST(PvGicp, TheLinearMotionModelComesCloserToTheFloorThanARigidFit) {
   EXPECT_FALSE(pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity()).drifting);
 }
 
+// A simulated fragment fitted from identity with options a and with b (the defaults), and how
+// far each fit lands above the fragment's floor (the best rigid transform, from the truth).
+struct TwoFits {
+  PvGicpResult a, b;
+  double floor = 0.0, above_a = 0.0, above_b = 0.0;
+};
+TwoFits fit_twice(const test::SimFragment& sim, const PvGicpOptions& a, const PvGicpOptions& b = {}) {
+  KdTree tree(sim.target);
+  const auto tn = estimate_normals(sim.target, tree);
+  const TruthRms rms(sim);
+  TwoFits f;
+  f.floor = rms.floor();
+  f.a = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), a, nullptr, &sim.times);
+  f.b = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), b, nullptr, &sim.times);
+  f.above_a = rms(f.a.gicp.T_target_source) - f.floor;
+  f.above_b = rms(f.b.gicp.T_target_source) - f.floor;
+  return f;
+}
+
 // Held along the street only by window reveals and edges, a drifting fragment's fit is off along
 // it by millimetres (and its drift rate with it); the poles both clouds see say by how much, at
 // the times they were passed. With them the fit comes to its floor (the best rigid transform,
@@ -131,15 +152,11 @@ TEST(PvGicp, TheLinearMotionModelComesCloserToTheFloorThanARigidFit) {
 TEST(PvGicp, ThePolesBringADriftingFragmentToItsFloor) {
   for (const double t_from : {0.0, 120.0}) {
     const test::SimFragment sim = test::sim_fragment("street", 1, t_from, 10.0);
-    KdTree tree(sim.target);
-    const auto tn = estimate_normals(sim.target, tree);
-    const TruthRms rms(sim);
-    const double floor = rms.floor();
     PvGicpOptions without;
     without.poles = false;
-    const PvGicpResult plain = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), without, nullptr, &sim.times);
-    const PvGicpResult poles = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), {}, nullptr, &sim.times);
-    const double e_plain = rms(plain.gicp.T_target_source) - floor, e_poles = rms(poles.gicp.T_target_source) - floor;
+    const TwoFits fits = fit_twice(sim, without);
+    const PvGicpResult &plain = fits.a, &poles = fits.b;
+    const double floor = fits.floor, e_plain = fits.above_a, e_poles = fits.above_b;
     std::printf("[%.0f, %.0f) s: floor %.2f mm, above it: without poles %.2f mm, with %zu poles %.2f mm (%s)\n", t_from, t_from + 10.0,
                 1e3 * floor, 1e3 * e_plain, poles.poles.size(), 1e3 * e_poles, poles.pole_note.c_str());
     ASSERT_TRUE(poles.drifting) << poles.motion_note;
@@ -151,6 +168,46 @@ TEST(PvGicp, ThePolesBringADriftingFragmentToItsFloor) {
     EXPECT_LT(e_poles, 0.5 * e_plain);
     EXPECT_LT(e_poles, 0.0005);
   }
+}
+
+// Over 20 s the drift may bend (street seeds 4 and 9 have such fragments): here street seed 1
+// [100, 120) s, recorded 100 mm further along the street at its ends than in its middle (a
+// parabola in time), which the planes barely see. Its 6 poles are seen over 12 s, 4 of them
+// near the bend's bottom, so their median scatter about a line stays under max_pole_spread_m
+// and the lines move the fit; about parabolas they scatter far less, and the pose bends by them.
+TEST(PvGicp, ThePolesBendADriftThatBendsWithinTheFragment) {
+  test::SimFragment sim = test::sim_fragment("street", 1, 100.0, 20.0);
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const auto& p : sim.truth) mean += p.head<2>().cast<double>();
+  mean /= static_cast<double>(sim.truth.size());
+  Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
+  for (const auto& p : sim.truth) scatter += (p.head<2>().cast<double>() - mean) * (p.head<2>().cast<double>() - mean).transpose();
+  const Eigen::Vector2d along = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(scatter).eigenvectors().col(1);
+  const auto [t0, t1] = std::minmax_element(sim.times.begin(), sim.times.end());
+  const double mid = 0.5 * (*t0 + *t1), half = 0.5 * (*t1 - *t0);
+  for (std::size_t i = 0; i < sim.recorded.size(); ++i) {
+    const double tau = (sim.times[i] - mid) / half;
+    sim.recorded[i].head<2>() += (0.1 * tau * tau * along).cast<float>();
+  }
+  PvGicpOptions lines;
+  lines.pole_curve = false;
+  const TwoFits fits = fit_twice(sim, lines);
+  const PvGicpResult &straight = fits.a, &bent = fits.b;
+  const double floor = fits.floor, e_straight = fits.above_a, e_bent = fits.above_b;
+  std::printf("floor %.2f mm, above it: lines %.2f mm (%s), parabolas %.2f mm (%s)\n", 1e3 * floor, 1e3 * e_straight,
+              straight.pole_note.c_str(), 1e3 * e_bent, bent.pole_note.c_str());
+  ASSERT_TRUE(straight.drifting && bent.drifting) << straight.motion_note;
+  EXPECT_EQ(straight.pole_curve_m_per_s2, 0.0);
+  EXPECT_EQ(straight.pole_across_curve_m_per_s2, 0.0);
+  ASSERT_TRUE(bent.pole_applied) << bent.pole_note;
+  EXPECT_NE(bent.pole_note.find("bent"), std::string::npos) << bent.pole_note;
+  // 100 mm at tau = +-1 over 10 s: 1 mm/s^2 along the street, of which the fit's planes see a
+  // little; the rest is the poles' (whichever way the fit's weakest direction points).
+  const double imposed = 0.1 / (half * half), curve = std::hypot(bent.pole_curve_m_per_s2, bent.pole_across_curve_m_per_s2);
+  EXPECT_GT(curve, 0.5 * imposed);
+  EXPECT_LT(curve, 1.1 * imposed);
+  EXPECT_GT(e_straight, 0.003) << "a fragment a line cannot follow";
+  EXPECT_LT(e_bent, 0.25 * e_straight);
 }
 
 // A scanner standing for 19 s in a street corner while its pose drifts: the same spots are
