@@ -234,8 +234,8 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
       const double curve_mad = std::max(cu.mad, cw.mad);
       curved = curve_mad <= opts.max_pole_spread_m && (line_mad > opts.max_pole_spread_m || curve_mad < 0.5 * line_mad);
     }
-    if (std::max(lu.mad, lw.mad) > opts.max_pole_spread_m && !curved) {
-      r.pole_note = fmt::format("the poles disagree: median absolute deviation {:.1f} mm above {:.1f} mm", 1e3 * std::max(lu.mad, lw.mad),
+    if (line_mad > opts.max_pole_spread_m && !curved) {
+      r.pole_note = fmt::format("the poles disagree: median absolute deviation {:.1f} mm above {:.1f} mm", 1e3 * line_mad,
                                 1e3 * opts.max_pole_spread_m);
       if (cu.mad > 0 || cw.mad > 0) r.pole_note += fmt::format(" (about a parabola in time {:.1f} mm)", 1e3 * std::max(cu.mad, cw.mad));
       return r;
@@ -267,7 +267,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     r.pole_note = curved ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift bent: the parabolas through {} poles "
                                        "({:.2f} mm/s^2, {:.2f} across; median absolute deviation {:.1f} mm, {:.1f} about lines)",
                                        1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), r.poles.size(), 1e3 * cu.curve, 1e3 * cw.curve,
-                                       1e3 * std::max(cu.mad, cw.mad), 1e3 * std::max(lu.mad, lw.mad))
+                                       1e3 * std::max(cu.mad, cw.mad), 1e3 * line_mad)
                 : r.drifting ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift rate {:.2f} mm/s ({:.2f} across): the lines through {} poles",
                                            1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), 1e3 * lu.slope, 1e3 * lw.slope, r.poles.size())
                              : fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across): the median of {} poles", 1e3 * r.pole_shift_m, u.x(),

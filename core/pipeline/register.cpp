@@ -1,6 +1,7 @@
 #include "core/pipeline/register.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <filesystem>
 #include <limits>
@@ -416,7 +417,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<nlohmann::json> coarse_json(frags.size());
   std::vector<std::string> coarse_failure(frags.size());
   // A fragment holding a stop, fitted again without trees and cars and with a drift of
-  // fine.stop_drift_order; kept when its poles lie closer to the reference's (PvGicpOptions).
+  // fine.stop_drift_order; kept (4a) when its poles lie closer to the reference's or it meets its
+  // neighbours' fits more closely (PvGicpOptions).
   std::vector<nlohmann::json> stop_json(frags.size());
   std::vector<std::optional<fine::PvGicpResult>> stop_refit(frags.size());  // usable refits, chosen in 4a
   auto refit_stop = [&](std::size_t k, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
@@ -539,40 +541,44 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // drift is continuous in time), then the choice.
   {
     constexpr double kWindowS = 1.0;
+    // Per join (start, end): NaN without a fitted neighbour.
     auto ends = [&](std::size_t k, const fine::PvGicpResult& r) {
-      nlohmann::json e = nlohmann::json::array();
-      for (std::ptrdiff_t side : {-1, 1}) {
-        const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(k) + side;
-        double d = std::numeric_limits<double>::quiet_NaN();
-        if (n >= 0 && n < static_cast<std::ptrdiff_t>(frags.size())) {
-          const auto nn = static_cast<std::size_t>(n);
-          if (fine[nn].gicp.T_target_source.allFinite() && fine[nn].source_points > 0)
-            d = disagreement_at(r, fine[nn], frags[k].indices, frags[nn].indices, work.xyz, work.gps_time,
-                                side < 0 ? frags[k].t_begin : frags[k].t_end, kWindowS);
-        }
-        e.push_back(std::isfinite(d) ? nlohmann::json(d) : nlohmann::json(nullptr));
+      std::array<double, 2> e{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+      for (std::size_t side = 0; side < 2; ++side) {
+        if (side == 0 ? k == 0 : k + 1 == frags.size()) continue;
+        const std::size_t n = side == 0 ? k - 1 : k + 1;
+        if (fine[n].gicp.T_target_source.allFinite() && fine[n].source_points > 0)
+          e[side] = disagreement_at(r, fine[n], frags[k].indices, frags[n].indices, work.xyz, work.gps_time,
+                                    side == 0 ? frags[k].t_begin : frags[k].t_end, kWindowS);
       }
       return e;
     };
-    auto rms = [](const nlohmann::json& gaps) {
+    auto rms = [](const std::array<double, 2>& e) {
       double s2 = 0.0;
       int n = 0;
-      for (const auto& g : gaps)
-        if (g.is_number()) {
-          s2 += g.get<double>() * g.get<double>();
+      for (double g : e)
+        if (std::isfinite(g)) {
+          s2 += g * g;
           ++n;
         }
       return n == 0 ? std::numeric_limits<double>::quiet_NaN() : std::sqrt(s2 / n);
+    };
+    auto to_json = [](const std::array<double, 2>& e) {
+      nlohmann::json j = nlohmann::json::array();
+      for (double g : e) j.push_back(std::isfinite(g) ? nlohmann::json(g) : nlohmann::json(nullptr));
+      return j;
     };
     std::vector<std::size_t> take;
     for (std::size_t k = 0; k < frags.size(); ++k) {
       if (!stop_refit[k]) continue;
       nlohmann::json& j = stop_json[k];
-      j["end_gap_m"] = {{"first", ends(k, fine[k])}, {"refit", ends(k, *stop_refit[k])}};
-      const double gf = rms(j["end_gap_m"]["first"]), gr = rms(j["end_gap_m"]["refit"]);
-      j["ends_say"] = gr < gf;  // false without a neighbour (NaN)
+      const std::array<double, 2> first = ends(k, fine[k]), refit = ends(k, *stop_refit[k]);
+      j["end_gap_m"] = {{"first", to_json(first)}, {"refit", to_json(refit)}};
+      const double gf = rms(first), gr = rms(refit);
+      const bool ends_say = gr < gf;  // false without a neighbour (NaN)
+      j["ends_say"] = ends_say;
       const bool by_poles = opts.fine.stop_poles_choose && j["poles_say"].get<bool>();
-      const bool by_ends = opts.fine.stop_ends_choose && j["ends_say"].get<bool>();
+      const bool by_ends = opts.fine.stop_ends_choose && ends_say;
       const bool anyway = !opts.fine.stop_poles_choose && !opts.fine.stop_ends_choose;
       const auto& pr = j["pole_rms_m"];
       const std::string poles = j["poles_seen"].get<bool>() ? fmt::format("poles {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm",
@@ -580,11 +586,12 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                                                               : std::string("fewer than 2 poles seen by a fit");
       const std::string meets = std::isfinite(gf) ? fmt::format("{:.1f} mm from its neighbours' fits where they meet, the first fit {:.1f} mm", 1e3 * gr, 1e3 * gf)
                                                   : std::string("no neighbour fit to meet");
-      j["kept"] = by_poles || by_ends || anyway;
-      j["why"] = fmt::format("{}: {}{}; {}{}", j["kept"].get<bool>() ? "kept" : "not kept", poles,
+      const bool kept = by_poles || by_ends || anyway;
+      j["kept"] = kept;
+      j["why"] = fmt::format("{}: {}{}; {}{}", kept ? "kept" : "not kept", poles,
                              opts.fine.stop_poles_choose ? (by_poles ? " (closer)" : fmt::format(" (not {:.0f} % closer)", 100.0 * opts.fine.stop_pole_gain)) : " (not asked)",
                              meets, opts.fine.stop_ends_choose ? (by_ends ? " (closer)" : " (not closer)") : " (not asked)");
-      if (j["kept"].get<bool>()) take.push_back(k);
+      if (kept) take.push_back(k);
     }
     for (auto k : take) fine[k] = std::move(*stop_refit[k]);
   }
