@@ -112,30 +112,71 @@ struct Linearisation {
 };
 
 constexpr std::uint32_t kNoHint = UINT32_MAX;
+// A search with a memo looks for the second nearest up to this far beyond the first: the memo's
+// reach is then at most half of it, and the search costs little more than the nearest's.
+constexpr float kSecondBeyondM = 0.02f;
+// A search without a point to bound it looks this far beyond the limit: finding nothing within
+// the limit, the memo then knows how far the query may move before a point could come within it.
+constexpr float kNoneBeyondM = 0.1f;
+// Margin on a memo's reach for the rounding of the float distances compared.
+constexpr float kReachMarginM = 1e-5f;
 
-// The nearest target point within sqrt(max_sq). `hint` (per source point, kept across
-// iterations): last iteration's nearest; the nearest now is no farther than it, so the search
-// is bounded by its distance (the same answer, far fewer tree nodes once the fit settles).
-bool nearest_target(const GicpTarget& tgt, const Eigen::Vector3f& q, float max_sq, std::uint32_t* hint, std::uint32_t& j,
+// The nearest target point within sqrt(max_sq). `memo` (this source point's NearestMemo): while
+// the query stays within its reach of where the memo's search stood, the memo's answer holds:
+// its nearest is still the nearest (every other point was at least twice the reach farther),
+// or still none lies within the limit (none was within the limit plus the reach). Otherwise the
+// memo's point, no farther than the nearest now, bounds a new search, which also finds the
+// second nearest for the new reach. With `use_memo` false the memo only bounds the search for
+// the nearest (the same answer either way).
+bool nearest_target(const GicpTarget& tgt, const Eigen::Vector3f& q, float max_sq, NearestMemo* memo, bool use_memo, std::uint32_t& j,
                     float& d2) {
-  float bound = max_sq;
-  if (hint && *hint != kNoHint) {
-    const float dh = ((*tgt.points)[*hint] - q).squaredNorm();
-    if (dh < max_sq) bound = std::min(max_sq, dh * (1.0f + 1e-5f) + 1e-12f);  // float rounding of either distance
+  if (!memo) return tgt.tree->nearest(q, max_sq, tgt.allowed, j, d2) && d2 <= max_sq;
+  NearestMemo& m = *memo;
+  if (m.index != kNoHint && tgt.allowed && !tgt.allowed[m.index]) m = NearestMemo{};  // no longer a candidate
+  const bool within = use_memo && (q - m.at).squaredNorm() < m.reach * m.reach;
+  if (m.index == kNoHint && within) return false;
+  const float limit = std::sqrt(max_sq);
+  float bound = use_memo ? (limit + kNoneBeyondM) * (limit + kNoneBeyondM) : max_sq;
+  if (m.index != kNoHint) {
+    const float dh = ((*tgt.points)[m.index] - q).squaredNorm();
+    if (within) {
+      j = m.index;
+      d2 = dh;
+      return d2 <= max_sq;
+    }
+    if (dh < max_sq) {
+      const float r = std::sqrt(dh) + kSecondBeyondM;
+      bound = use_memo ? std::min(max_sq, r * r) : std::min(max_sq, dh * (1.0f + 1e-5f) + 1e-12f);  // float rounding of either distance
+    }
   }
-  const bool found = tgt.tree->nearest(q, bound, tgt.allowed, j, d2) && d2 <= max_sq;
-  if (hint) *hint = found ? j : kNoHint;
+  if (!use_memo) {
+    const bool found = tgt.tree->nearest(q, bound, tgt.allowed, j, d2) && d2 <= max_sq;
+    m.index = found ? j : kNoHint;
+    m.reach = 0.0f;
+    return found;
+  }
+  float second = 0.0f;
+  const bool any = tgt.tree->nearest_two(q, bound, tgt.allowed, j, d2, second);
+  const bool found = any && d2 <= max_sq;
+  m.at = q;
+  if (found) {
+    m.index = j;
+    m.reach = std::max(0.0f, 0.5f * (std::sqrt(second) - std::sqrt(d2)) - kReachMarginM);
+  } else {  // nothing within the limit: every point at least as far as the nearest found, or the bound
+    m.index = kNoHint;
+    m.reach = std::max(0.0f, std::sqrt(any ? d2 : bound) - limit - kReachMarginM);
+  }
   return found;
 }
 
 // One GICP factor [Segal 2009, eq. 2]: r = q - T p, W = (Cq + R Cp R^T)^-1, left perturbation.
 void linearise_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
-                     const GicpTarget& tgt, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, float max_sq, std::uint32_t* hint,
-                     Linearisation& acc) {
+                     const GicpTarget& tgt, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, float max_sq, NearestMemo* memo,
+                     bool use_memo, Linearisation& acc) {
   const Eigen::Vector3d p = R * src[i].cast<double>() + t;
   std::uint32_t j = 0;
   float d2 = 0.0f;
-  if (!nearest_target(tgt, p.cast<float>(), max_sq, hint ? &hint[i] : nullptr, j, d2)) return;
+  if (!nearest_target(tgt, p.cast<float>(), max_sq, memo ? &memo[i] : nullptr, use_memo, j, d2)) return;
   const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
   const Eigen::Matrix3d C = (*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose();
   const Eigen::Matrix3d W = C.inverse();
@@ -151,11 +192,11 @@ void linearise_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, con
 }
 
 Linearisation linearise(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov, const GicpTarget& tgt,
-                        const Eigen::Matrix4d& T, float max_sq, bool parallel, std::uint32_t* hint = nullptr) {
+                        const Eigen::Matrix4d& T, float max_sq, bool parallel, NearestMemo* memo = nullptr, bool use_memo = false) {
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
   const Eigen::Vector3d t = T.topRightCorner<3, 1>();
   return sum_over_points<Linearisation>(src.size(), parallel, [&](std::size_t i, Linearisation& acc) {
-    linearise_point(i, src, src_cov, tgt, R, t, max_sq, hint, acc);
+    linearise_point(i, src, src_cov, tgt, R, t, max_sq, memo, use_memo, acc);
   });
 }
 
@@ -194,7 +235,7 @@ void estimate_normals_and_covariances(const std::vector<Eigen::Vector3f>& points
 
 GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                 const GicpTarget& target, const Eigen::Matrix4d& initial, const GicpOptions& opts,
-                std::vector<std::uint32_t>* hints) {
+                std::vector<NearestMemo>* memo) {
   GicpResult res;
   res.T_target_source = initial;
   if (source.empty() || target.points == nullptr || target.points->empty()) {
@@ -203,12 +244,13 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   }
   const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
   Linearisation lin;
-  std::vector<std::uint32_t> own;
-  if (!hints || hints->size() != source.size()) {
-    own.assign(source.size(), kNoHint);
-    if (hints) hints->swap(own);
+  std::vector<NearestMemo> own;
+  if (!memo || memo->size() != source.size()) {
+    own.assign(source.size(), NearestMemo{});
+    if (memo) memo->swap(own);
   }
-  std::vector<std::uint32_t>& hint = hints ? *hints : own;
+  NearestMemo* const m = memo ? memo->data() : own.data();
+  const bool use = opts.memo_searches;
   // Correspondence changes can leave Gauss-Newton in a limit cycle of tiny updates: stop
   // when the mean cost has not improved for `kStall` iterations and keep the best pose.
   constexpr int kStall = 5;
@@ -218,7 +260,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
   int stall = 0;
   StepExtrapolation<6> extrapolation;  // to_fixed_point
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
-    lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, hint.data());
+    lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, m, use);
     if (lin.count < 6) {
       res.reason = "fewer than 6 correspondences";
       break;
@@ -255,7 +297,7 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
       res.converged = true;
       res.reason = "update below tolerance";
       ++res.iterations;
-      lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, hint.data());
+      lin = linearise(source, source_covariances, target, res.T_target_source, max_sq, opts.parallel, m, use);
       break;
     }
   }
@@ -345,14 +387,14 @@ struct PoseAtTau {
 // (d_mid, d_rate, d_curve, ...) is [J, tau J, tau^2 J, ...] to first order.
 void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                               const std::vector<float>& tau, const GicpTarget& tgt, const PoseAtTau& pose, float max_sq,
-                              std::uint32_t* hint, DriftingSums& acc) {
+                              NearestMemo* memo, bool use_memo, DriftingSums& acc) {
   const double ti = static_cast<double>(tau[i]);
   Eigen::Matrix3d R;
   Eigen::Vector3d p;
   pose.at(ti, src[i].cast<double>(), R, p);
   std::uint32_t j = 0;
   float d2 = 0.0f;
-  if (!nearest_target(tgt, p.cast<float>(), max_sq, hint ? &hint[i] : nullptr, j, d2)) return;
+  if (!nearest_target(tgt, p.cast<float>(), max_sq, memo ? &memo[i] : nullptr, use_memo, j, d2)) return;
   const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
   const Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
   Eigen::Matrix<double, 3, 6> J;
@@ -375,12 +417,12 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
 
 DriftingLinearisation linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                                          const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
-                                         bool parallel, std::uint32_t* hint, int order) {
+                                         bool parallel, NearestMemo* memo, bool use_memo, int order) {
   const PoseAtTau at(pose);
   DriftingSums zero;
   zero.order = order;
   const auto sums = sum_over_points<DriftingSums>(
-      src.size(), parallel, [&](std::size_t i, DriftingSums& acc) { linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, hint, acc); },
+      src.size(), parallel, [&](std::size_t i, DriftingSums& acc) { linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, memo, use_memo, acc); },
       zero);
   return assemble(sums);
 }
@@ -403,7 +445,7 @@ double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H0, cons
 
 GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                          const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts,
-                         std::vector<std::uint32_t>* hints) {
+                         std::vector<NearestMemo>* memo) {
   GicpResult res;
   res.T_target_source = T;
   res.converged = true;
@@ -412,8 +454,9 @@ GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::
     return res;
   }
   const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
-  const bool hinted = hints && hints->size() == source.size();
-  const Linearisation lin = linearise(source, source_covariances, target, T, max_sq, opts.parallel, hinted ? hints->data() : nullptr);
+  const bool remembered = memo && memo->size() == source.size();
+  const Linearisation lin =
+      linearise(source, source_covariances, target, T, max_sq, opts.parallel, remembered ? memo->data() : nullptr, opts.memo_searches);
   res.correspondences = lin.count;
   res.rmse_m = lin.count ? std::sqrt(lin.sq_dist / static_cast<double>(lin.count)) : 0.0;
   res.fitness = static_cast<double>(lin.count) / static_cast<double>(source.size());
@@ -431,7 +474,7 @@ Eigen::Matrix4d DriftingPose::at(double tau) const {
 
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
-                                 const GicpOptions& opts, double rate_prior, int order) {
+                                 const GicpOptions& opts, double rate_prior, int order, std::vector<NearestMemo>* memo_io) {
   DriftingGicpResult res;
   res.pose.mid = initial;
   if (source.empty() || target.points == nullptr || target.points->empty() || tau.size() != source.size()) {
@@ -457,11 +500,16 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   const int n = 6 * (order + 1);  // parameters: the pose, then the rate, the curve, the cubic term
   auto terms = [&](DriftingPose& p) -> std::array<Eigen::Matrix<double, 6, 1>*, kMaxDriftOrder> { return {&p.rate, &p.curve, &p.cubic}; };
   DriftingLinearisation lin;
-  std::vector<std::uint32_t> hint(source.size(), kNoHint);
+  std::vector<NearestMemo> own;
+  if (!memo_io || memo_io->size() != source.size()) {
+    own.assign(source.size(), NearestMemo{});
+    if (memo_io) memo_io->swap(own);
+  }
+  NearestMemo* const memo = memo_io ? memo_io->data() : own.data();
   StepExtrapolation<12> extrapolation;      // to_fixed_point, linear
   StepExtrapolation<Eigen::Dynamic> extrapolation_n(n);
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
-    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, hint.data(), order);
+    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, memo, opts.memo_searches, order);
     if (lin.count < static_cast<std::size_t>(n)) {
       res.reason = fmt::format("fewer than {} correspondences", n);
       break;

@@ -47,6 +47,21 @@ struct GicpTarget {
   const std::uint8_t* allowed = nullptr;
 };
 
+/// What a source point's last nearest-target search found, kept across the iterations and fits
+/// of the same source against the same target and allowed points: the nearest (UINT32_MAX:
+/// none within the correspondence distance), where the query stood, and how far it may move
+/// before the answer could change (half the gap to the second nearest; with none, how far the
+/// nearest lay beyond the distance; less a rounding margin). A query within that reach of where
+/// it stood takes the same answer without a search, and late iterations, whose steps are a
+/// fraction of a millimetre, search hardly at all. A memo with no reach only bounds the next
+/// search by its point (when that point is still allowed).
+struct NearestMemo {
+  std::uint32_t index = UINT32_MAX;
+  float reach = 0.0f;
+  Eigen::Vector3f at = Eigen::Vector3f::Zero();
+};
+
+
 struct GicpOptions {
   int max_iterations = 50;
   double max_correspondence_distance_m = 1.0;  ///< pairs farther apart are ignored
@@ -62,6 +77,9 @@ struct GicpOptions {
   /// fits creep").
   bool to_fixed_point = false;
   bool parallel = true;                        ///< false: the serial twin (same result)
+  /// false: every query searched in the tree, none answered from its NearestMemo (the same
+  /// result, slower; for the benchmark and the tests).
+  bool memo_searches = true;
 };
 
 struct GicpResult {
@@ -77,12 +95,13 @@ struct GicpResult {
 };
 
 /// Registers `source` (with its covariances) to `target` starting from `initial`.
-/// `hints`: each source point's nearest target point from an earlier fit of the same source
-/// to the same target (UINT32_MAX: none), used to bound the searches and updated; the result
-/// does not depend on them, only the time (a later call starts where this one ended).
+/// `memo`: each source point's last search (NearestMemo) from an earlier fit of the same source
+/// to the same target and allowed points, used and updated (resized and cleared when its size
+/// is not the source's); the result does not depend on it, only the time (a later call starts
+/// where this one ended). Clear it when the allowed points change.
 GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                 const GicpTarget& target, const Eigen::Matrix4d& initial, const GicpOptions& opts = {},
-                std::vector<std::uint32_t>* hints = nullptr);
+                std::vector<NearestMemo>* memo = nullptr);
 
 /// How well the worst direction of the shift at `centre` is constrained, the rotation
 /// marginalised: min / max eigenvalue of the translation information (Schur complement of the
@@ -94,10 +113,10 @@ double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H, const
 
 /// The result fields of gicp() (correspondences, RMSE, fitness, cost, Hessian) at the fixed
 /// pose T, from one linearisation; iterations 0.
-/// `hints` as in gicp().
+/// `memo` as in gicp().
 GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                          const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts = {},
-                         std::vector<std::uint32_t>* hints = nullptr);
+                         std::vector<NearestMemo>* memo = nullptr);
 
 /// A pose that drifts linearly in time across a fragment: at normalised time tau in [-1, 1]
 /// (the fragment's middle at 0, its ends at -1 and 1) the pose is C Exp(tau * rate) C^-1 mid,
@@ -136,8 +155,10 @@ struct DriftingGicpResult {
 /// `order` 2 fits the curve too, 3 the cubic term as well (18 or 24 parameters, the same ridge on
 /// them), for a span whose middle the data barely see (a stop): its drift there is then the
 /// curve through the moving parts on either side rather than the straight line.
+/// `memo` as in gicp() (the caller may seed it, e.g. with each point's nearest from a rigid fit).
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
-                                 const GicpOptions& opts = {}, double rate_prior = 1e-4, int order = 1);
+                                 const GicpOptions& opts = {}, double rate_prior = 1e-4, int order = 1,
+                                 std::vector<NearestMemo>* memo = nullptr);
 
 }  // namespace sscreg::fine

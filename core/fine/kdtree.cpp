@@ -176,6 +176,24 @@ struct NearestAllowed {
     }
   }
 };
+// The nearest two (among the allowed points when `allowed` is set): pruned by the second.
+struct NearestTwo {
+  float best, second;
+  const std::uint32_t* ids;
+  const std::uint8_t* allowed;
+  std::uint32_t at = UINT32_MAX;
+  float worst() const { return second; }
+  void take(float d, std::uint32_t i) {
+    if (allowed && !allowed[ids[i]]) return;
+    if (d < best) {
+      second = best;
+      best = d;
+      at = i;
+    } else if (d < second) {
+      second = d;
+    }
+  }
+};
 struct Within {
   float r2;
   std::vector<std::uint32_t>* out;
@@ -224,6 +242,17 @@ bool KdTree::nearest(const Eigen::Vector3f& q, float max_sq_dist, const std::uin
   if (size() == 0) return false;
   NearestAllowed v{std::nextafter(max_sq_dist, std::numeric_limits<float>::infinity()), impl_->ids.data(), allowed};
   return report_nearest(*impl_, q, max_sq_dist, v, index, sq_dist);
+}
+
+bool KdTree::nearest_two(const Eigen::Vector3f& q, float max_sq_dist, const std::uint8_t* allowed, std::uint32_t& index,
+                         float& sq_dist, float& second_sq_dist) const {
+  second_sq_dist = max_sq_dist;
+  if (size() == 0) return false;
+  const float start = std::nextafter(max_sq_dist, std::numeric_limits<float>::infinity());
+  NearestTwo v{start, start, impl_->ids.data(), allowed};
+  const bool found = report_nearest(*impl_, q, max_sq_dist, v, index, sq_dist);
+  second_sq_dist = std::min(v.second, max_sq_dist);
+  return found;
 }
 
 std::size_t KdTree::radius(const Eigen::Vector3f& q, float radius, std::vector<std::uint32_t>& indices) const {

@@ -31,6 +31,11 @@ class KdTree {
   /// a subset searched in the whole cloud's tree, no tree of its own to build.
   bool nearest(const Eigen::Vector3f& q, float max_sq_dist, const std::uint8_t* allowed, std::uint32_t& index,
                float& sq_dist) const;
+  /// The nearest (among `allowed` when given) within sqrt(max_sq_dist), as nearest(), and in
+  /// `second_sq_dist` the squared distance of the next nearest, or max_sq_dist when no other
+  /// lies within the limit: no point but the nearest is closer than its root.
+  bool nearest_two(const Eigen::Vector3f& q, float max_sq_dist, const std::uint8_t* allowed, std::uint32_t& index, float& sq_dist,
+                   float& second_sq_dist) const;
 
   /// Every point within `radius` of q (unsorted), appended to `indices` after clearing it;
   /// returns how many.

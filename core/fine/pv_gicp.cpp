@@ -352,10 +352,10 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     return res;
   }
   double gicp_s = 0.0;
-  std::vector<std::uint32_t> hints;  // each selected point's nearest reference point, carried from fit to fit
+  std::vector<NearestMemo> memo;  // each selected point's last search in the reference, carried from fit to fit
   auto fit = [&](const Eigen::Matrix4d& from, const GicpOptions& o) {
     const auto t = std::chrono::steady_clock::now();
-    GicpResult g = gicp(sel.src, sel.src_cov, sel_target(), from, o, &hints);
+    GicpResult g = gicp(sel.src, sel.src_cov, sel_target(), from, o, &memo);
     gicp_s += since(t);
     return g;
   };
@@ -372,6 +372,10 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     res.reselection_changed_points = (a.size() - common.size()) + (b.size() - common.size());
     bool changed = res.reselection_changed_points > 0 || again.target_indices != res.voxels.target_indices;
     if (changed) {
+      // Each point's nearest so far, by its index in the fragment (the selection's order changes).
+      std::vector<std::uint32_t> nearest_of(prebuilt ? src.size() : 0, UINT32_MAX);
+      if (prebuilt && memo.size() == sel.src_index.size())
+        for (std::size_t k = 0; k < memo.size(); ++k) nearest_of[sel.src_index[k]] = memo[k].index;
       PlanarVoxelResult kept = std::move(res.voxels);
       res.voxels = std::move(again);
       if (!build(&res.voxels)) {  // too few planar points there: the first selection stays
@@ -380,7 +384,11 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
         res.reselection_changed_points = 0;
         changed = false;
       }
-      hints.clear();
+      // Other allowed points: the nearest found only bound the next searches (no reach: a newly
+      // allowed point may be nearer); without the prebuilt tree, another target.
+      memo.clear();
+      if (prebuilt)
+        for (auto i : sel.src_index) memo.push_back({nearest_of[i], 0.0f, Eigen::Vector3f::Zero()});
       res.source_points = sel.src.size();
       res.target_points = sel.tgt_index.size();
     }
@@ -444,22 +452,26 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   std::vector<Eigen::Vector3f> dp;
   std::vector<Eigen::Matrix3f> dc;
   std::vector<float> tau;
+  std::vector<NearestMemo> drift_memo;  // each point's voxel's nearest in the rigid fit: a bound on its first search
+  const bool seeded = memo.size() == sel.src.size();
   for (std::size_t q = 0; q < fit_points.xyz.size(); ++q) {
     const int k = sel_pos[slicing ? slice_voxel[q] : q];
     if (k < 0) continue;
     dp.push_back(fit_points.xyz[q]);
     dc.push_back(sel.src_cov[static_cast<std::size_t>(k)]);
     tau.push_back(static_cast<float>((fit_points.times[q] - res.t_mid) / res.half_duration_s));
+    drift_memo.push_back({seeded ? memo[static_cast<std::size_t>(k)].index : UINT32_MAX, 0.0f, Eigen::Vector3f::Zero()});
   }
   const auto td = std::chrono::steady_clock::now();
-  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order);
+  const DriftingGicpResult d =
+      gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order, &drift_memo);
   gicp_s += since(td);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || !d.pose.curve.allFinite() || !d.pose.cubic.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
   const Eigen::Matrix4d T = rigid_summary(fit_points, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
   // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
   const auto te = std::chrono::steady_clock::now();
-  res.gicp = gicp_evaluate(sel.src, sel.src_cov, sel_target(), T, opts.gicp, &hints);
+  res.gicp = gicp_evaluate(sel.src, sel.src_cov, sel_target(), T, opts.gicp, &memo);
   gicp_s += since(te);
   res.gicp.iterations = rigid.iterations + d.iterations;
   res.gicp.converged = d.converged;

@@ -104,38 +104,66 @@ TEST(Gicp, ARelativeCostStopEndsTheFitOnceTheCostSettles) {
   EXPECT_LT(m2, 0.0002);
 }
 
-// Hints carried from one fit to the next only bound the searches: the same fits, the same
-// evaluation, and every point with a correspondence has its nearest target point as hint.
-TEST(Gicp, HintsFromAnEarlierFitChangeNothingButTheSearch) {
+// The searches a fit remembers (NearestMemo) change nothing but the time: the same fit with
+// every query searched in the tree; a memo carried into the next fit and the evaluation gives
+// the same as a fresh one. Every remembered point's nearest is the nearest where it was
+// searched, and no other point lies within twice its reach of that nearer one; a point
+// remembered without one has no target point within the limit plus its reach. (Some source
+// points float about the correspondence limit, 1 m, above the open ground, and cross it.)
+TEST(Gicp, RememberedSearchesChangeNothingButTheTime) {
   const auto target = corner(3, 60000);
-  const auto source = transformed(corner(4, 30000), make_T(0.5, 0.3, -1.2, {0.15, 0.1, -0.05}));
+  std::vector<Eigen::Vector3f> scan = corner(4, 30000);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> x(-18.0f, 10.0f), y(-18.0f, 4.0f), up(0.9f, 1.25f);
+  for (int i = 0; i < 3000; ++i) scan.emplace_back(x(rng), y(rng), up(rng));
+  const auto source = transformed(scan, make_T(0.5, 0.3, -1.2, {0.15, 0.1, -0.05}));
   KdTree tt(target), ts(source);
   const auto ct = estimate_covariances(target, tt), cs = estimate_covariances(source, ts);
   GicpTarget tgt{&target, &tt, &ct};
+  GicpOptions searched;
+  searched.memo_searches = false;
+  const GicpResult plain = gicp(source, cs, tgt, Eigen::Matrix4d::Identity(), searched);
+  const GicpResult remembered = gicp(source, cs, tgt, Eigen::Matrix4d::Identity());
+  EXPECT_EQ(remembered.iterations, plain.iterations);
+  EXPECT_EQ(remembered.correspondences, plain.correspondences);
+  EXPECT_EQ(remembered.error, plain.error);
+  EXPECT_TRUE(remembered.T_target_source.isApprox(plain.T_target_source, 0.0)) << remembered.T_target_source - plain.T_target_source;
+
   GicpOptions start;
   start.relative_cost_stop = 1e-2;
-  std::vector<std::uint32_t> hints;
-  const GicpResult a = gicp(source, cs, tgt, Eigen::Matrix4d::Identity(), start, &hints);
-  ASSERT_EQ(hints.size(), source.size());
-  std::size_t hinted = 0;
+  std::vector<NearestMemo> memo;
+  const GicpResult a = gicp(source, cs, tgt, Eigen::Matrix4d::Identity(), start, &memo);
+  ASSERT_EQ(memo.size(), source.size());
+  std::size_t known = 0, reaching = 0, none = 0;
   for (std::size_t i = 0; i < source.size(); ++i) {
-    if (hints[i] == UINT32_MAX) continue;
-    ++hinted;
+    const NearestMemo& m = memo[i];
+    if (m.index == UINT32_MAX) {
+      if (m.reach <= 0.0f) continue;
+      ++none;
+      std::uint32_t j = 0;
+      float d2 = 0.0f;
+      EXPECT_FALSE(tt.nearest(m.at, (1.0f + m.reach) * (1.0f + m.reach), j, d2)) << i;
+      continue;
+    }
+    ++known;
+    if (m.reach > 1e-4f) ++reaching;
     if (i % 97) continue;
-    const Eigen::Vector3f q = (a.T_target_source.cast<float>() * source[i].homogeneous()).head<3>();
-    std::uint32_t j = 0;
-    float d2 = 0.0f;
-    ASSERT_TRUE(tt.nearest(q, 1.0f, j, d2));
-    EXPECT_LE(d2, (target[hints[i]] - q).squaredNorm() + 1e-4f) << i;  // the hint: a nearest at a pose of the fit
+    std::uint32_t idx[2];
+    float d2[2];
+    ASSERT_EQ(tt.knn(m.at, 2, idx, d2), 2u);
+    EXPECT_NEAR((target[m.index] - m.at).squaredNorm(), d2[0], 1e-7f) << i;  // the nearest where it was searched
+    EXPECT_LE(std::sqrt(d2[0]) + 2.0f * m.reach, std::sqrt(d2[1]) + 1e-6f) << i;  // the others beyond its reach
   }
-  EXPECT_GT(hinted, source.size() / 2);
-  const GicpResult resumed = gicp(source, cs, tgt, a.T_target_source, {}, &hints);
-  const GicpResult fresh = gicp(source, cs, tgt, a.T_target_source);
+  EXPECT_GT(known, source.size() / 2);
+  EXPECT_GT(reaching, known / 2) << "most points may move without a search";
+  EXPECT_GT(none, 100u) << "floating points remembered without a nearest";
+  const GicpResult resumed = gicp(source, cs, tgt, a.T_target_source, {}, &memo);
+  const GicpResult fresh = gicp(source, cs, tgt, a.T_target_source, searched);
   EXPECT_EQ(resumed.iterations, fresh.iterations);
   EXPECT_EQ(resumed.correspondences, fresh.correspondences);
   EXPECT_TRUE(resumed.T_target_source.isApprox(fresh.T_target_source, 0.0)) << resumed.T_target_source - fresh.T_target_source;
-  const GicpResult e1 = gicp_evaluate(source, cs, tgt, resumed.T_target_source, {}, &hints);
-  const GicpResult e0 = gicp_evaluate(source, cs, tgt, resumed.T_target_source);
+  const GicpResult e1 = gicp_evaluate(source, cs, tgt, resumed.T_target_source, {}, &memo);
+  const GicpResult e0 = gicp_evaluate(source, cs, tgt, resumed.T_target_source, searched);
   EXPECT_EQ(e1.correspondences, e0.correspondences);
   EXPECT_EQ(e1.error, e0.error);
   EXPECT_EQ(e1.hessian, e0.hessian);
@@ -235,6 +263,28 @@ TEST(GicpDrifting, RecoversAPoseDriftingLinearlyInTime) {
   const GicpResult rigid = gicp(sc.source, sc.source_cov, sc.gicp_target(), Eigen::Matrix4d::Identity());
   EXPECT_LT(sc.worst([&](double t) { return d.pose.at(t); }), 0.001);
   EXPECT_GT(sc.worst([&](double) { return rigid.T_target_source; }), 0.01);
+}
+
+// The drifting fit remembers its searches too: the same fit, at order 1 and 3, with every query
+// searched in the tree.
+TEST(GicpDrifting, RememberedSearchesChangeNothing) {
+  DriftingPose drift;
+  drift.mid = make_T(0.1, -0.05, 0.3, {0.10, -0.05, 0.02});
+  drift.rate << 0.0005, -0.0003, 0.001, 0.02, -0.01, 0.005;
+  const DriftScene sc = drift_scene(drift, 4);
+  GicpOptions searched;
+  searched.memo_searches = false;
+  for (const int order : {1, 3}) {
+    const DriftingGicpResult a = gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), {}, 1e-8, order);
+    const DriftingGicpResult b =
+        gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), searched, 1e-8, order);
+    EXPECT_EQ(a.iterations, b.iterations) << order;
+    EXPECT_EQ(a.correspondences, b.correspondences) << order;
+    EXPECT_TRUE(a.pose.mid.isApprox(b.pose.mid, 0.0)) << order;
+    EXPECT_EQ(a.pose.rate, b.pose.rate) << order;
+    EXPECT_EQ(a.pose.cubic, b.pose.cubic) << order;
+    EXPECT_LT(sc.worst([&](double t) { return a.pose.at(t); }), 0.0015) << order;
+  }
 }
 
 // A drift that bends (order 2) or bends and turns back (order 3): the fit of that order follows

@@ -161,5 +161,56 @@ TEST(KdTree, NearestAmongMarkedPointsIsTheBruteForceOneAmongThem) {
   EXPECT_EQ(j, k);
 }
 
+// The nearest two (GICP's remembered searches): the nearest as nearest() finds it, and the second
+// the brute-force second among the same points, or the limit itself when no other lies within it
+// (a lower bound on every other point, which is what the memo's reach rests on).
+TEST(KdTree, NearestTwoGivesTheBruteForceSecondOrTheLimit) {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> u(0.0f, 10.0f);
+  std::vector<Eigen::Vector3f> pts(6000);
+  for (auto& p : pts) p = {u(rng), u(rng), u(rng)};
+  pts[17] = pts[18];  // a duplicate: the second at the nearest's own distance
+  std::vector<std::uint8_t> allowed(pts.size(), 0);
+  for (std::size_t i = 0; i < pts.size(); ++i) allowed[i] = i % 4 != 0;
+  const KdTree tree(pts);
+  std::size_t limited = 0;
+  for (const std::uint8_t* mask : {static_cast<const std::uint8_t*>(nullptr), static_cast<const std::uint8_t*>(allowed.data())}) {
+    for (const float limit : {1e6f, 0.2f}) {
+      for (int q = 0; q < 400; ++q) {
+        const Eigen::Vector3f x = q == 0 ? pts[18] : Eigen::Vector3f(u(rng), u(rng), u(rng));
+        float first = std::numeric_limits<float>::infinity(), second = first;
+        for (std::size_t i = 0; i < pts.size(); ++i) {
+          if (mask && !mask[i]) continue;
+          const float d = (pts[i] - x).squaredNorm();
+          if (d < first) {
+            second = first;
+            first = d;
+          } else if (d < second) {
+            second = d;
+          }
+        }
+        std::uint32_t j = 0, k = 0;
+        float d2 = 0.0f, s2 = 0.0f, n2 = 0.0f;
+        const bool found = tree.nearest_two(x, limit, mask, j, d2, s2);
+        ASSERT_EQ(found, first <= limit) << "query " << q;
+        ASSERT_EQ(found, tree.nearest(x, limit, mask, k, n2));
+        if (!found) continue;
+        EXPECT_EQ(j, k);
+        EXPECT_NEAR(d2, first, 1e-6f * std::max(1.0f, first));
+        if (second <= limit) {
+          EXPECT_NEAR(s2, second, 1e-6f * std::max(1.0f, second)) << "query " << q;
+        } else {
+          EXPECT_EQ(s2, limit) << "query " << q;
+          ++limited;
+        }
+        if (q == 0 && !mask) {
+          EXPECT_EQ(s2, 0.0f) << "the duplicate is the second, at distance 0";
+        }
+      }
+    }
+  }
+  EXPECT_GT(limited, 20u) << "some queries have no second within the limit";
+}
+
 }  // namespace
 }  // namespace sscreg::fine
