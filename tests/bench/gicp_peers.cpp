@@ -88,6 +88,16 @@ int main(int argc, char** argv) {
       const double t_b = since(t0);
       residual(r2.T_target_source, T_err, deg, mm);
       std::printf("%d thread(s) ours GICP, reference prebuilt: %.3f s, residual %.4f deg %.2f mm\n", n, t_b, deg, mm);
+      // The same with every query searched in the tree (no NearestMemo): what the memo saves.
+      fine::GicpOptions searched = go;
+      searched.memo_searches = false;
+      t0 = Clock::now();
+      fine::KdTree ts3(src);
+      const auto cs3 = fine::estimate_covariances(src, ts3, co);
+      const auto r3 = fine::gicp(src, cs3, {&tgt, &tt, &ct}, Eigen::Matrix4d::Identity(), searched);
+      const double t_s = since(t0);
+      std::printf("%d thread(s) ours GICP, reference prebuilt, every query searched: %.3f s, %s\n", n, t_s,
+                  r3.T_target_source == r2.T_target_source ? "the same transform" : "A DIFFERENT TRANSFORM");
       // (c) PV-GICP (selection + GICP), reference tree, normals and covariances prebuilt (the
       // chosen reference points searched in the prebuilt tree, as the service runs it).
       std::vector<Eigen::Vector3f> tn;
