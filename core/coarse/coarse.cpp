@@ -19,8 +19,12 @@ using Clock = std::chrono::steady_clock;
 }
 
 Thinned thin(const std::vector<Eigen::Vector3f>& points, double voxel_m, int normal_neighbors) {
+  return prepare(preprocess::voxel_centroids(points, voxel_m), normal_neighbors);
+}
+
+Thinned prepare(std::vector<Eigen::Vector3f> points, int normal_neighbors) {
   Thinned t;
-  t.points = preprocess::voxel_centroids(points, voxel_m);
+  t.points = std::move(points);
   t.tree = std::make_unique<fine::KdTree>(t.points);
   fine::CovarianceOptions co;
   co.num_neighbors = normal_neighbors;

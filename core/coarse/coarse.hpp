@@ -41,6 +41,9 @@ struct Thinned {
 };
 /// Voxel centroids of `points` at `voxel_m` (a local-frame lattice) with tree, normals, covariances.
 Thinned thin(const std::vector<Eigen::Vector3f>& points, double voxel_m, int normal_neighbors = 15);
+/// Points already thinned (preprocess::voxel_centroids) prepared as thin() prepares them: for a
+/// caller that checks the centroids first and needs the tree and normals only sometimes.
+Thinned prepare(std::vector<Eigen::Vector3f> points, int normal_neighbors = 15);
 
 /// The part of `from` inside the box [lo, hi] (normals and covariances carried, a new tree).
 Thinned crop(const Thinned& from, const Eigen::Vector3f& lo, const Eigen::Vector3f& hi);

@@ -359,10 +359,12 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   if (cs.mode != CoarseStageOptions::Mode::kOff) {
     report("coarse", 0, 1);
     const auto& d = cs.drive;
-    const coarse::Thinned drive_thin = coarse::thin(work.xyz, d.voxel_m);
-    const double ov = coarse::overlap(drive_thin.points, ref->tree(), I, d.overlap_voxels * d.voxel_m);
+    // The centroids first: their tree and normals only when the overlap asks for a coarse search.
+    std::vector<Eigen::Vector3f> drive_centroids = preprocess::voxel_centroids(work.xyz, d.voxel_m);
+    const double ov = coarse::overlap(drive_centroids, ref->tree(), I, d.overlap_voxels * d.voxel_m);
     drive_coarse["identity_overlap"] = ov;
     if (ov < cs.accept_overlap) {
+      const coarse::Thinned drive_thin = coarse::prepare(std::move(drive_centroids));
       Eigen::Vector3f lo, hi;
       coarse::placed_bounds(drive_thin.points, I, lo, hi);
       lo.array() -= static_cast<float>(cs.drive_margin_m);
@@ -484,14 +486,15 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     } else {
       const auto& fo = cs.fragment;
       const double tol = fo.overlap_voxels * fo.voxel_m;
-      const coarse::Thinned ft = coarse::thin(pts, fo.voxel_m);
-      const double ov = coarse::overlap(ft.points, ref->tree(), prior, tol);
+      std::vector<Eigen::Vector3f> centroids = preprocess::voxel_centroids(pts, fo.voxel_m);  // prepared only for a coarse search
+      const double ov = coarse::overlap(centroids, ref->tree(), prior, tol);
       cj = {{"check_overlap", ov}, {"accept_overlap", cs.accept_overlap}};
       if (cs.mode == CoarseStageOptions::Mode::kAuto && ov >= cs.accept_overlap) {
         cj["method"] = prior_name;
         cj["why"] = fmt::format("{} kept: {:.2f} of the fragment lies within {:.2f} m of the reference (accepted at {:.2f})",
                                 prior_name, ov, tol, cs.accept_overlap);
       } else {
+        const coarse::Thinned ft = coarse::prepare(std::move(centroids));
         std::call_once(ref_thin_once, [&] { ref_thin = coarse::thin(ref->points(), fo.voxel_m); });
         Eigen::Vector3f lo, hi;
         coarse::placed_bounds(ft.points, prior, lo, hi);
