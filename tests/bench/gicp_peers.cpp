@@ -109,17 +109,23 @@ int main(int argc, char** argv) {
       po.covariance = co;
       // The voxels chosen once at the initial pose (the paper), then also again at the fit (our
       // default); the chosen reference points in a tree of their own, or marked in the prebuilt one.
-      for (bool again : {false, true})
-        for (bool marked : {false, true}) {
-          po.reselect_at_fit = again;
-          t0 = Clock::now();
-          const auto pv = fine::pv_gicp(src, tgt, tn, Eigen::Matrix4d::Identity(), po, &tc, nullptr, marked ? &tt : nullptr);
-          const double t_c = since(t0);
-          residual(pv.gicp.T_target_source, T_err, deg, mm);
-          std::printf("%d thread(s) ours PV-GICP%s, reference prebuilt, %s: %.3f s (selection %.3f, GICP %.3f, %d iterations; %zu of %zu source points), residual %.4f deg %.2f mm\n",
-                      n, again ? " (voxels chosen again at the fit)" : "", marked ? "chosen points marked in its tree" : "a tree for the chosen points",
-                      t_c, pv.seconds_selection, pv.seconds_gicp, pv.gicp.iterations, pv.source_points, src.size(), deg, mm);
-        }
+      // (c) is selection + GICP: the pole step the pipeline adds after the fit (on by default)
+      // is off, and timed once on its own below.
+      for (bool poles : {false, true})
+        for (bool again : {false, true})
+          for (bool marked : {false, true}) {
+            if (poles && !(again && marked)) continue;  // the pole step only as the pipeline runs it
+            po.reselect_at_fit = again;
+            po.poles = poles;
+            t0 = Clock::now();
+            const auto pv = fine::pv_gicp(src, tgt, tn, Eigen::Matrix4d::Identity(), po, &tc, nullptr, marked ? &tt : nullptr);
+            const double t_c = since(t0);
+            residual(pv.gicp.T_target_source, T_err, deg, mm);
+            std::printf("%d thread(s) ours PV-GICP%s%s, reference prebuilt, %s: %.3f s (selection %.3f, GICP %.3f, %d iterations; %zu of %zu source points), residual %.4f deg %.2f mm\n",
+                        n, again ? " (voxels chosen again at the fit)" : "", poles ? " with the pole step" : "",
+                        marked ? "chosen points marked in its tree" : "a tree for the chosen points", t_c, pv.seconds_selection, pv.seconds_gicp,
+                        pv.gicp.iterations, pv.source_points, src.size(), deg, mm);
+          }
     });
   }
   if (pcl_on) {
