@@ -125,6 +125,7 @@ int main(int argc, char** argv) {
                         n, again ? " (voxels chosen again at the fit)" : "", poles ? " with the pole step" : "",
                         marked ? "chosen points marked in its tree" : "a tree for the chosen points", t_c, pv.seconds_selection, pv.seconds_gicp,
                         pv.gicp.iterations, pv.source_points, src.size(), deg, mm);
+            if (poles) std::printf("  the pole step: %s\n", pv.pole_note.c_str());
           }
     });
   }
