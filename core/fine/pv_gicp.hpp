@@ -46,6 +46,12 @@ struct PvGicpOptions {
   /// chose right 11 times, the ends 13, either of them 14, and always keeping the refit would
   /// put coarse seed 7 57 mm off instead of 17 (docs/BENCHMARKS.md "Which fit a stop keeps").
   int stop_drift_order = 3;
+  /// With stop_drift_order 3, the stop's fragment is also refitted with a drift one order lower
+  /// (a quadratic: better conditioned where the cubic swings over the stop, e.g. a 40 s fragment);
+  /// of the refits the checks admit, the one that meets its neighbours' fits more closely is
+  /// kept. Over the 19 stop fragments of street and coarse seeds 1-11 the worst kept fit goes
+  /// from 15.0 to 6.6 mm on seed 11 (docs/BENCHMARKS.md "A stop refitted on a quadratic too").
+  bool stop_refit_lower_order = true;
   bool stop_poles_choose = true;
   bool stop_ends_choose = true;
   double stop_pole_gain = 0.2;

@@ -65,6 +65,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"fine", "rate_prior", &f.rate_prior},
       {"fine", "max_drift_span_s", &f.max_drift_span_s},
       {"fine", "stop_drift_order", &f.stop_drift_order, 1, 3},
+      {"fine", "stop_refit_lower_order", &f.stop_refit_lower_order},
       {"fine", "stop_poles_choose", &f.stop_poles_choose},
       {"fine", "stop_ends_choose", &f.stop_ends_choose},
       {"fine", "stop_pole_gain", &f.stop_pole_gain, 0, 1},

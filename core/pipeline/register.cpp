@@ -238,6 +238,14 @@ reference::ReferenceOptions reference_options(const RegisterOptions& opts) {
   return ro;
 }
 
+std::optional<std::size_t> choose_stop_refit(const std::vector<bool>& admitted, const std::vector<double>& gap_m) {
+  std::optional<std::size_t> take;
+  const auto closer = [](double x, double y) { return std::isfinite(x) && (!std::isfinite(y) || x < y); };
+  for (std::size_t slot = 0; slot < admitted.size() && slot < gap_m.size(); ++slot)
+    if (admitted[slot] && (!take || closer(gap_m[slot], gap_m[*take]))) take = slot;
+  return take;
+}
+
 Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOptions& opts, const Progress& progress,
                                       std::stop_token stop) {
   const auto t_total = Clock::now();
@@ -421,11 +429,46 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // A fragment holding a stop, fitted again without trees and cars and with a drift of
   // fine.stop_drift_order; kept (4a) when its poles lie closer to the reference's or it meets its
   // neighbours' fits more closely (PvGicpOptions).
-  std::vector<nlohmann::json> stop_json(frags.size());
-  std::vector<std::optional<fine::PvGicpResult>> stop_refit(frags.size());  // usable refits, chosen in 4a
-  auto refit_stop = [&](std::size_t k, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
-                        const Eigen::Matrix4d& initial, bool filter) -> nlohmann::json {
+  // Slot 0: the refit of fine.stop_drift_order; slot 1 (fine.stop_refit_lower_order): the one of
+  // an order lower (a quadratic beside the cubic).
+  constexpr std::size_t kRefits = 2;
+  std::vector<std::array<nlohmann::json, kRefits>> stop_json(frags.size());
+  std::vector<std::array<std::optional<fine::PvGicpResult>, kRefits>> stop_refit(frags.size());  // usable refits, chosen in 4a
+  // One refit of fragment k on its (filtered) points with a drift of `order`; a usable one in `into`.
+  auto refit_stop_at = [&](std::size_t k, const std::vector<Eigen::Vector3f>& kept, const std::vector<double>& kept_times,
+                           const Eigen::Matrix4d& initial, bool filter, const preprocess::StaticFilterStats& fs, int order,
+                           std::optional<fine::PvGicpResult>& into) -> nlohmann::json {
     const fine::PvGicpResult& r = fine[k];
+    fine::PvGicpOptions fo = opts.fine;
+    fo.drift_order = order;
+    // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
+    // over max_drift_span_s).
+    fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s);
+    fine::PvGicpResult alt = fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree());
+    auto rms = [](const fine::PvGicpResult& x) {
+      double s2 = 0.0;
+      for (double o : x.pole_offsets_m) s2 += o * o;
+      return x.pole_offsets_m.empty() ? 0.0 : std::sqrt(s2 / static_cast<double>(x.pole_offsets_m.size()));
+    };
+    const double a = rms(r), b = rms(alt);
+    const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
+    const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
+    nlohmann::json j = {{"refit_order", order},
+                        {"first_model", r.drifting ? "linear" : "rigid"},
+                        {"filtered", filter},
+                        {"points", kept.size()},
+                        {"removed_far_from_reference", fs.far_from_reference},
+                        {"removed_scattered", fs.scattered},
+                        {"pole_rms_m", {a, b}},
+                        {"poles_seen", seen},
+                        {"poles_say", seen && b < (1.0 - opts.fine.stop_pole_gain) * a},
+                        {"kept", false},
+                        {"why", usable ? "" : "the refit did not drift on a curve (" + alt.motion_note + ")"}};
+    if (usable) into = std::move(alt);
+    return j;
+  };
+  auto refit_stop = [&](std::size_t k, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
+                        const Eigen::Matrix4d& initial, bool filter) {
     std::vector<Eigen::Vector3f> kept = pts;
     std::vector<double> kept_times = times;
     preprocess::StaticFilterStats fs;
@@ -439,34 +482,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
           kept_times.push_back(times[i]);
         }
     }
-    fine::PvGicpOptions fo = opts.fine;
-    fo.drift_order = opts.fine.stop_drift_order;
-    // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
-    // over max_drift_span_s).
-    fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s);
-    fine::PvGicpResult alt = fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree());
-    auto rms = [](const fine::PvGicpResult& x) {
-      double s2 = 0.0;
-      for (double o : x.pole_offsets_m) s2 += o * o;
-      return x.pole_offsets_m.empty() ? 0.0 : std::sqrt(s2 / static_cast<double>(x.pole_offsets_m.size()));
-    };
-    const double a = rms(r), b = rms(alt);
-    const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
-    const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
-    nlohmann::json j = {{"refit_order", opts.fine.stop_drift_order},
-                        {"first_model", r.drifting ? "linear" : "rigid"},
-                        {"filtered", filter},
-                        {"points", kept.size()},
-                        {"removed_far_from_reference", fs.far_from_reference},
-                        {"removed_scattered", fs.scattered},
-                        {"pole_rms_m", {a, b}},
-                        {"poles_seen", seen},
-                        {"poles_say", seen && b < (1.0 - opts.fine.stop_pole_gain) * a},
-                        {"kept", false},
-                        {"why", usable ? "" : "the refit did not drift on a curve (" + alt.motion_note + ")"}};
-    if (usable) stop_refit[k] = std::move(alt);
-    return j;
+    const int order = opts.fine.stop_drift_order;
+    for (std::size_t slot = 0; slot < kRefits; ++slot) {
+      if (slot == 1 && !(opts.fine.stop_refit_lower_order && order > 2)) break;
+      stop_json[k][slot] = refit_stop_at(k, kept, kept_times, initial, filter, fs, slot == 0 ? order : order - 1, stop_refit[k][slot]);
+    }
   };
+
   std::atomic<std::size_t> done{0}, fine_points{0};
   const std::string prior_name = has_prior ? "drive-prior" : "identity";
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
@@ -534,7 +556,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     fo.drift_order = 1;
     fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &times, &ref->tree());
     if (frags[k].holds_stop && opts.fine.stop_drift_order > 1 && fine[k].gicp.T_target_source.allFinite() && fine[k].source_points > 0)
-      stop_json[k] = refit_stop(k, pts, times, initial, !classified && !opts.geometric_filter);
+      refit_stop(k, pts, times, initial, !classified && !opts.geometric_filter);
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);
   });
@@ -571,32 +593,57 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       for (double g : e) j.push_back(std::isfinite(g) ? nlohmann::json(g) : nlohmann::json(nullptr));
       return j;
     };
-    std::vector<std::size_t> take;
     for (std::size_t k = 0; k < frags.size(); ++k) {
-      if (!stop_refit[k]) continue;
-      nlohmann::json& j = stop_json[k];
-      const std::array<double, 2> first = ends(k, fine[k]), refit = ends(k, *stop_refit[k]);
-      j["end_gap_m"] = {{"first", to_json(first)}, {"refit", to_json(refit)}};
-      const double gf = rms(first), gr = rms(refit);
-      const bool ends_say = gr < gf;  // false without a neighbour (NaN)
-      j["ends_say"] = ends_say;
-      const bool by_poles = opts.fine.stop_poles_choose && j["poles_say"].get<bool>();
-      const bool by_ends = opts.fine.stop_ends_choose && ends_say;
-      const bool anyway = !opts.fine.stop_poles_choose && !opts.fine.stop_ends_choose;
-      const auto& pr = j["pole_rms_m"];
-      const std::string poles = j["poles_seen"].get<bool>() ? fmt::format("poles {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm",
-                                                                          1e3 * pr[1].get<double>(), 1e3 * pr[0].get<double>())
-                                                              : std::string("fewer than 2 poles seen by a fit");
-      const std::string meets = std::isfinite(gf) ? fmt::format("{:.1f} mm from its neighbours' fits where they meet, the first fit {:.1f} mm", 1e3 * gr, 1e3 * gf)
-                                                  : std::string("no neighbour fit to meet");
-      const bool kept = by_poles || by_ends || anyway;
-      j["kept"] = kept;
-      j["why"] = fmt::format("{}: {}{}; {}{}", kept ? "kept" : "not kept", poles,
-                             opts.fine.stop_poles_choose ? (by_poles ? " (closer)" : fmt::format(" (not {:.0f} % closer)", 100.0 * opts.fine.stop_pole_gain)) : " (not asked)",
-                             meets, opts.fine.stop_ends_choose ? (by_ends ? " (closer)" : " (not closer)") : " (not asked)");
-      if (kept) take.push_back(k);
+      if (!stop_refit[k][0] && !stop_refit[k][1]) continue;
+      const std::array<double, 2> first = ends(k, fine[k]);
+      const double gf = rms(first);
+      // Each usable refit: admitted when a check says it is the better fit than the first.
+      std::array<double, kRefits> gap{};
+      std::array<bool, kRefits> admitted{};
+      for (std::size_t slot = 0; slot < kRefits; ++slot) {
+        if (!stop_refit[k][slot]) continue;
+        nlohmann::json& j = stop_json[k][slot];
+        const std::array<double, 2> refit = ends(k, *stop_refit[k][slot]);
+        j["end_gap_m"] = {{"first", to_json(first)}, {"refit", to_json(refit)}};
+        gap[slot] = rms(refit);
+        const bool ends_say = gap[slot] < gf;  // false without a neighbour (NaN)
+        j["ends_say"] = ends_say;
+        const bool by_poles = opts.fine.stop_poles_choose && j["poles_say"].get<bool>();
+        const bool by_ends = opts.fine.stop_ends_choose && ends_say;
+        const bool anyway = !opts.fine.stop_poles_choose && !opts.fine.stop_ends_choose;
+        admitted[slot] = by_poles || by_ends || anyway;
+        j["admitted"] = admitted[slot];
+        const auto& pr = j["pole_rms_m"];
+        const std::string poles = j["poles_seen"].get<bool>() ? fmt::format("poles {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm",
+                                                                            1e3 * pr[1].get<double>(), 1e3 * pr[0].get<double>())
+                                                                : std::string("fewer than 2 poles seen by a fit");
+        const std::string meets = std::isfinite(gf) ? fmt::format("{:.1f} mm from its neighbours' fits where they meet, the first fit {:.1f} mm",
+                                                                  1e3 * gap[slot], 1e3 * gf)
+                                                    : std::string("no neighbour fit to meet");
+        j["why"] = fmt::format("{}: {}{}; {}{}", admitted[slot] ? "admitted" : "not kept", poles,
+                               opts.fine.stop_poles_choose ? (by_poles ? " (closer)" : fmt::format(" (not {:.0f} % closer)", 100.0 * opts.fine.stop_pole_gain))
+                                                           : " (not asked)",
+                               meets, opts.fine.stop_ends_choose ? (by_ends ? " (closer)" : " (not closer)") : " (not asked)");
+      }
+      // Of the admitted refits, the one that meets its neighbours' fits more closely (the first
+      // slot, fine.stop_drift_order's, when neither has a neighbour to meet).
+      const std::optional<std::size_t> take =
+          choose_stop_refit(std::vector<bool>(admitted.begin(), admitted.end()), std::vector<double>(gap.begin(), gap.end()));
+      if (!take) continue;
+      for (std::size_t slot = 0; slot < kRefits; ++slot) {
+        if (!admitted[slot]) continue;
+        nlohmann::json& j = stop_json[k][slot];
+        const std::string why = j["why"].get<std::string>().substr(std::string("admitted").size());
+        if (slot == *take) {
+          j["kept"] = true;
+          j["why"] = "kept" + why;
+        } else {
+          j["why"] = fmt::format("admitted, not kept: the order-{} refit meets its neighbours' fits more closely ({:.1f} mm){}",
+                                 stop_json[k][*take]["refit_order"].get<int>(), 1e3 * gap[*take], why);
+        }
+      }
+      fine[k] = std::move(*stop_refit[k][*take]);
     }
-    for (auto k : take) fine[k] = std::move(*stop_refit[k]);
   }
   const double fine_s = since(t);
 
@@ -823,7 +870,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"seconds", r.seconds_selection + r.seconds_gicp},
            {"seconds_selection", r.seconds_selection},
            {"seconds_gicp", r.seconds_gicp}}}});
-    if (!stop_json[k].is_null()) fragments.back()["fine"]["stop_refit"] = stop_json[k];
+    if (!stop_json[k][0].is_null()) fragments.back()["fine"]["stop_refit"] = stop_json[k][0];
+    if (!stop_json[k][1].is_null()) fragments.back()["fine"]["stop_refit_lower_order"] = stop_json[k][1];
   }
   nlohmann::json quality_summary = {{"computed", opts.quality}};
   if (opts.quality) {

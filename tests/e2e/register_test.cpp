@@ -88,11 +88,12 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   EXPECT_LT(err, 0.6 * ident) << ev->dump(2);
 }
 
-TEST(Register, AFragmentHoldingAStopIsFittedAgainOnACurveAndKeptWhenItsPolesOrItsEndsSaySo) {
-  // The tiny drive with a 25 s stop: the fragment that holds it is fitted a second time
-  // (without trees and cars, a cubic drift), the refit kept when its poles lie at least
+TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndTheAdmittedOneMeetingItsNeighboursIsKept) {
+  // The tiny drive with a 25 s stop: the fragment that holds it is fitted again (without trees
+  // and cars, on a cubic and on a quadratic drift), a refit admitted when its poles lie at least
   // fine.stop_pole_gain closer to the reference's or it meets its neighbours' fits more closely
-  // where they join; no other fragment is touched.
+  // where they join, and of the admitted the one meeting them more closely kept; no other
+  // fragment is touched.
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
   auto cfg = *sim::preset("tiny", 6);  // seed 6: the refit drifts and both fits see poles
@@ -122,32 +123,51 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnACurveAndKeptWhenItsPolesOrIt
       continue;
     }
     ++stops;
-    ASSERT_TRUE(fr["fine"].contains("stop_refit")) << fr["fine"].dump(2);
-    const auto& st = fr["fine"]["stop_refit"];
-    EXPECT_EQ(st["refit_order"], 3);
-    EXPECT_TRUE(st["filtered"].get<bool>());
-    EXPECT_LT(st["points"].get<std::size_t>(), fr["static_points"].get<std::size_t>()) << "the tiny street's trees and cars go";
-    const double a = st["pole_rms_m"][0].get<double>(), b = st["pole_rms_m"][1].get<double>();
-    const bool kept = st["kept"].get<bool>();
-    std::printf("stop fragment %zu: %s\n", k, st["why"].get<std::string>().c_str());
-    EXPECT_EQ(st["why"].get<std::string>().find("did not drift"), std::string::npos) << "seed 6's refit drifts on its curve";
-    ASSERT_TRUE(st["poles_seen"].get<bool>()) << st.dump(2);
-    EXPECT_EQ(st["poles_say"].get<bool>(), b < (1.0 - opts.fine.stop_pole_gain) * a) << st.dump(2);
-    // A gap at each join with a neighbour (all fitted here), for either fit.
-    double gf = 0, gr = 0;
-    for (std::size_t side = 0; side < 2; ++side) {
-      const bool joins = side == 0 ? k > 0 : k + 1 < frags.size();
-      ASSERT_EQ(st["end_gap_m"]["first"][side].is_number(), joins) << st.dump(2);
-      ASSERT_EQ(st["end_gap_m"]["refit"][side].is_number(), joins) << st.dump(2);
-      if (!joins) continue;
-      gf += std::pow(st["end_gap_m"]["first"][side].get<double>(), 2);
-      gr += std::pow(st["end_gap_m"]["refit"][side].get<double>(), 2);
+    // Two refits, a cubic and a quadratic: each admitted when its poles or its ends say so; of
+    // the admitted, the one meeting its neighbours more closely is kept and reported.
+    double gap[2] = {0, 0};
+    bool admitted[2] = {false, false}, kept[2] = {false, false};
+    const char* field[2] = {"stop_refit", "stop_refit_lower_order"};
+    for (int slot = 0; slot < 2; ++slot) {
+      ASSERT_TRUE(fr["fine"].contains(field[slot])) << fr["fine"].dump(2);
+      const auto& st = fr["fine"][field[slot]];
+      EXPECT_EQ(st["refit_order"], 3 - slot);
+      EXPECT_TRUE(st["filtered"].get<bool>());
+      EXPECT_LT(st["points"].get<std::size_t>(), fr["static_points"].get<std::size_t>()) << "the tiny street's trees and cars go";
+      const double a = st["pole_rms_m"][0].get<double>(), b = st["pole_rms_m"][1].get<double>();
+      std::printf("stop fragment %zu, order %d: %s\n", k, 3 - slot, st["why"].get<std::string>().c_str());
+      EXPECT_EQ(st["why"].get<std::string>().find("did not drift"), std::string::npos) << "seed 6's refits drift on their curves";
+      ASSERT_TRUE(st["poles_seen"].get<bool>()) << st.dump(2);
+      EXPECT_EQ(st["poles_say"].get<bool>(), b < (1.0 - opts.fine.stop_pole_gain) * a) << st.dump(2);
+      // A gap at each join with a neighbour (all fitted here), for either fit.
+      double gf = 0, gr = 0;
+      int n = 0;
+      for (std::size_t side = 0; side < 2; ++side) {
+        const bool joins = side == 0 ? k > 0 : k + 1 < frags.size();
+        ASSERT_EQ(st["end_gap_m"]["first"][side].is_number(), joins) << st.dump(2);
+        ASSERT_EQ(st["end_gap_m"]["refit"][side].is_number(), joins) << st.dump(2);
+        if (!joins) continue;
+        gf += std::pow(st["end_gap_m"]["first"][side].get<double>(), 2);
+        gr += std::pow(st["end_gap_m"]["refit"][side].get<double>(), 2);
+        ++n;
+      }
+      EXPECT_GT(gf, 0.0);
+      EXPECT_EQ(st["ends_say"].get<bool>(), gr < gf) << st.dump(2);
+      admitted[slot] = st["admitted"].get<bool>();
+      EXPECT_EQ(admitted[slot], st["poles_say"].get<bool>() || st["ends_say"].get<bool>()) << st.dump(2);
+      kept[slot] = st["kept"].get<bool>();
+      EXPECT_TRUE(!kept[slot] || admitted[slot]) << st.dump(2);
+      gap[slot] = std::sqrt(gr / n);
     }
-    EXPECT_GT(gf, 0.0);
-    EXPECT_EQ(st["ends_say"].get<bool>(), gr < gf) << st.dump(2);
-    EXPECT_EQ(kept, st["poles_say"].get<bool>() || st["ends_say"].get<bool>()) << st.dump(2);
-    EXPECT_EQ(fr["fine"]["motion"]["model"] == "cubic", kept) << "the kept fit is the one reported";
-    EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept);
+    EXPECT_FALSE(kept[0] && kept[1]) << "one fit is kept";
+    EXPECT_EQ(kept[0] || kept[1], admitted[0] || admitted[1]) << "an admitted refit is kept";
+    if (admitted[0] && admitted[1]) {
+      EXPECT_EQ(kept[0], gap[0] < gap[1]) << "the one meeting its neighbours more closely";
+    }
+    const std::string model = fr["fine"]["motion"]["model"].get<std::string>();
+    EXPECT_EQ(model, kept[0] ? "cubic" : kept[1] ? "quadratic" : plain_frags[k]["fine"]["motion"]["model"].get<std::string>())
+        << "the kept fit is the one reported";
+    EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept[0] && !kept[1]);
   }
   EXPECT_GE(stops, 1) << "the tiny drive's stop lies inside a fragment";
   auto ev = sim::evaluate_report(sim_dir, *rep), ev_plain = sim::evaluate_report(sim_dir, *plain);
