@@ -427,8 +427,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<nlohmann::json> coarse_json(frags.size());
   std::vector<std::string> coarse_failure(frags.size());
   // A fragment holding a stop, fitted again without trees and cars and with a drift of
-  // fine.stop_drift_order; kept (4a) when its poles lie closer to the reference's or it meets its
-  // neighbours' fits more closely (PvGicpOptions).
+  // fine.stop_drift_order (and one order lower); a refit admitted (4a) when its poles lie closer
+  // to the reference's or it meets its neighbours' fits more closely, and of the admitted the one
+  // meeting them more closely kept (PvGicpOptions).
   // Slot 0: the refit of fine.stop_drift_order; slot 1 (fine.stop_refit_lower_order): the one of
   // an order lower (a quadratic beside the cubic).
   constexpr std::size_t kRefits = 2;
@@ -593,6 +594,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       for (double g : e) j.push_back(std::isfinite(g) ? nlohmann::json(g) : nlohmann::json(nullptr));
       return j;
     };
+    // (fragment, slot) of the kept refits, applied after every choice is made: each measures its
+    // joins against the neighbours' first fits.
+    std::vector<std::pair<std::size_t, std::size_t>> take_all;
     for (std::size_t k = 0; k < frags.size(); ++k) {
       if (!stop_refit[k][0] && !stop_refit[k][1]) continue;
       const std::array<double, 2> first = ends(k, fine[k]);
@@ -642,8 +646,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                                  stop_json[k][*take]["refit_order"].get<int>(), 1e3 * gap[*take], why);
         }
       }
-      fine[k] = std::move(*stop_refit[k][*take]);
+      take_all.emplace_back(k, *take);
     }
+    for (const auto& [k, slot] : take_all) fine[k] = std::move(*stop_refit[k][slot]);
   }
   const double fine_s = since(t);
 
