@@ -415,15 +415,38 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
   ++acc.count;
 }
 
+// An anchor's factor (DriftAnchor): r = target - pose(tau) p, W = weight I, the same Jacobian as a
+// correspondence's; added to the sums, not to their count.
+void linearise_anchor(const DriftAnchor& a, const PoseAtTau& pose, DriftingSums& acc) {
+  Eigen::Matrix3d R;
+  Eigen::Vector3d p;
+  pose.at(static_cast<double>(a.tau), a.point.cast<double>(), R, p);
+  const Eigen::Vector3d r = a.target - p;
+  Eigen::Matrix<double, 3, 6> J;
+  J.leftCols<3>() = skew(p - pose.c);
+  J.rightCols<3>() = -Eigen::Matrix3d::Identity();
+  const Eigen::Matrix<double, 6, 6> A = a.weight * J.transpose() * J;
+  const Eigen::Matrix<double, 6, 1> b = a.weight * J.transpose() * r;
+  double tk = 1.0;
+  for (int k = 0; k <= 2 * acc.order; ++k, tk *= a.tau) {
+    acc.A[k] += tk * A;
+    if (k <= acc.order) acc.b[k] += tk * b;
+  }
+  acc.error += a.weight * r.squaredNorm();
+}
+
 DriftingLinearisation linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                                          const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
-                                         bool parallel, NearestMemo* memo, bool use_memo, int order) {
+                                         bool parallel, NearestMemo* memo, bool use_memo, int order,
+                                         const std::vector<DriftAnchor>* anchors) {
   const PoseAtTau at(pose);
   DriftingSums zero;
   zero.order = order;
-  const auto sums = sum_over_points<DriftingSums>(
+  auto sums = sum_over_points<DriftingSums>(
       src.size(), parallel, [&](std::size_t i, DriftingSums& acc) { linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, memo, use_memo, acc); },
       zero);
+  if (anchors)
+    for (const auto& a : *anchors) linearise_anchor(a, at, sums);
   return assemble(sums);
 }
 
@@ -474,7 +497,8 @@ Eigen::Matrix4d DriftingPose::at(double tau) const {
 
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
-                                 const GicpOptions& opts, double rate_prior, int order, std::vector<NearestMemo>* memo_io) {
+                                 const GicpOptions& opts, double rate_prior, int order, std::vector<NearestMemo>* memo_io,
+                                 const std::vector<DriftAnchor>* anchors) {
   DriftingGicpResult res;
   res.pose.mid = initial;
   if (source.empty() || target.points == nullptr || target.points->empty() || tau.size() != source.size()) {
@@ -509,7 +533,7 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   StepExtrapolation<12> extrapolation;      // to_fixed_point, linear
   StepExtrapolation<Eigen::Dynamic> extrapolation_n(n);
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
-    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, memo, opts.memo_searches, order);
+    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, memo, opts.memo_searches, order, anchors);
     if (lin.count < static_cast<std::size_t>(n)) {
       res.reason = fmt::format("fewer than {} correspondences", n);
       break;

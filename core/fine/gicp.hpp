@@ -147,6 +147,17 @@ struct DriftingGicpResult {
   std::string reason;
 };
 
+/// Where another fit puts a source point: a soft constraint on the drifting pose, the squared
+/// distance between where the pose puts `point` at `tau` and `target`, times `weight` (m^-2),
+/// added to the cost (a point-to-point factor with an isotropic information `weight`). Used to
+/// join a fit to its neighbours' where their times meet.
+struct DriftAnchor {
+  Eigen::Vector3f point = Eigen::Vector3f::Zero();
+  float tau = 0.0f;
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();
+  double weight = 0.0;
+};
+
 /// GICP with the drifting pose (12 parameters, Gauss-Newton, perturbations about the centroid
 /// of the source placed by `initial`, which becomes the pose's centre): each source point is
 /// moved by the pose at its own normalised time `tau`. The rate has a ridge prior of
@@ -156,9 +167,11 @@ struct DriftingGicpResult {
 /// them), for a span whose middle the data barely see (a stop): its drift there is then the
 /// curve through the moving parts on either side rather than the straight line.
 /// `memo` as in gicp() (the caller may seed it, e.g. with each point's nearest from a rigid fit).
+/// `anchors` (DriftAnchor) add their factors to every linearisation (not to the correspondences
+/// counted).
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
                                  const GicpOptions& opts = {}, double rate_prior = 1e-4, int order = 1,
-                                 std::vector<NearestMemo>* memo = nullptr);
+                                 std::vector<NearestMemo>* memo = nullptr, const std::vector<DriftAnchor>* anchors = nullptr);
 
 }  // namespace sscreg::fine

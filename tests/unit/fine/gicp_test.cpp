@@ -318,5 +318,68 @@ TEST(GicpDrifting, FollowsACurvedOrCubicDriftOnlyAtThatOrder) {
   }
 }
 
+// A corridor (ground and one long facade along x) leaves the shift along x to the drifting fit's
+// ridge: the data do not see it. Anchors (where another fit puts a few points at the span's
+// ends) decide it: at their true places the fit follows the drift along x within 1.5 mm, placed
+// 5 mm farther along x they move it by those 5 mm; without them it stays centimetres off.
+TEST(GicpDrifting, AnchorsDecideTheDirectionTheDataDoNotSee) {
+  auto corridor = [](unsigned seed, int n) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-20.0f, 20.0f), h(0.0f, 12.0f);
+    std::normal_distribution<float> noise(0.0f, 0.003f);
+    std::vector<Eigen::Vector3f> p;
+    for (int i = 0; i < n; ++i) p.emplace_back(u(rng), i % 2 ? 8.0f + noise(rng) : u(rng) * 0.2f, i % 2 ? h(rng) : noise(rng));
+    return p;
+  };
+  DriftingPose drift;
+  drift.mid = make_T(0.05, -0.02, 0.1, {0.05, -0.02, 0.01});
+  drift.rate << 0.0002, -0.0001, 0.0004, 0.02, -0.004, 0.002;
+  DriftScene sc;
+  sc.drift = drift;
+  sc.target = corridor(1, 60000);
+  const auto truth = corridor(2, 30000);
+  std::mt19937 rng(6);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (const auto& q : truth) {
+    sc.tau.push_back(u(rng));
+    sc.source.push_back((drift.at(sc.tau.back()).inverse() * q.cast<double>().homogeneous()).head<3>().cast<float>());
+  }
+  sc.target_tree = std::make_unique<KdTree>(sc.target);
+  sc.source_tree = std::make_unique<KdTree>(sc.source);
+  sc.target_cov = estimate_covariances(sc.target, *sc.target_tree);
+  sc.source_cov = estimate_covariances(sc.source, *sc.source_tree);
+  // Anchors: the source points recorded in the first and last 5 % of the span, where the drift
+  // puts them (plus `along` in x).
+  auto anchors = [&](double along) {
+    std::vector<DriftAnchor> a;
+    for (std::size_t i = 0; i < sc.source.size(); i += 7)
+      if (std::abs(sc.tau[i]) > 0.95f)
+        a.push_back({sc.source[i], sc.tau[i], (drift.at(sc.tau[i]) * sc.source[i].cast<double>().homogeneous()).head<3>() + Eigen::Vector3d(along, 0, 0),
+                     1e4});
+    return a;
+  };
+  const auto at_truth = anchors(0.0), shifted = anchors(0.005);
+  ASSERT_GT(at_truth.size(), 100u);
+  const DriftingGicpResult free = gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), {}, 1e-8, 1);
+  const DriftingGicpResult held =
+      gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), {}, 1e-8, 1, nullptr, &at_truth);
+  const DriftingGicpResult moved =
+      gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), {}, 1e-8, 1, nullptr, &shifted);
+  EXPECT_TRUE(held.converged) << held.reason;
+  const double w_free = sc.worst([&](double t) { return free.pose.at(t); });
+  const double w_held = sc.worst([&](double t) { return held.pose.at(t); });
+  std::printf("corridor: worst %.2f mm without anchors, %.2f mm with them\n", 1e3 * w_free, 1e3 * w_held);
+  EXPECT_GT(w_free, 0.01) << "without anchors the shift along the corridor stays where the start put it";
+  EXPECT_LT(w_held, 0.0015);
+  EXPECT_EQ(held.correspondences, free.correspondences) << "anchors are not correspondences";
+  // Anchored 5 mm farther along x, the pose moves with them along x only.
+  for (const double t : {-1.0, 0.0, 1.0}) {
+    const Eigen::Vector3d d = (moved.pose.at(t) - held.pose.at(t)).col(3).head<3>() +
+                              (moved.pose.at(t) - held.pose.at(t)).topLeftCorner<3, 3>() * Eigen::Vector3d(0, 8, 6);  // at the facade
+    EXPECT_NEAR(d.x(), 0.005, 0.001) << t;
+    EXPECT_LT(d.tail<2>().norm(), 0.001) << t;
+  }
+}
+
 }  // namespace
 }  // namespace sscreg::fine
