@@ -108,7 +108,8 @@ Eigen::Matrix4d rigid_summary(const WorkingPoints& w, const DriftingPose& pose, 
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
                      const PvGicpOptions& opts, const std::vector<Eigen::Matrix3f>* target_covariances,
-                     const std::vector<double>* source_times, const KdTree* target_tree) {
+                     const std::vector<double>* source_times, const KdTree* target_tree,
+                     const std::vector<PoseAnchor>* anchors) {
   PvGicpResult res;
   const auto t0 = std::chrono::steady_clock::now();
   // The fragment at its working resolution (mean time and recorded points per centroid).
@@ -462,9 +463,13 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     tau.push_back(static_cast<float>((fit_points.times[q] - res.t_mid) / res.half_duration_s));
     drift_memo.push_back({seeded ? memo[static_cast<std::size_t>(k)].index : UINT32_MAX, 0.0f, Eigen::Vector3f::Zero()});
   }
+  std::vector<DriftAnchor> drift_anchors;
+  if (anchors)
+    for (const auto& a : *anchors)
+      drift_anchors.push_back({a.point, static_cast<float>((a.time - res.t_mid) / res.half_duration_s), a.target, opts.anchor_weight});
   const auto td = std::chrono::steady_clock::now();
-  const DriftingGicpResult d =
-      gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order, &drift_memo);
+  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order,
+                                             &drift_memo, drift_anchors.empty() ? nullptr : &drift_anchors);
   gicp_s += since(td);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || !d.pose.curve.allFinite() || !d.pose.cubic.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");

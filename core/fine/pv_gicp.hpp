@@ -52,10 +52,22 @@ struct PvGicpOptions {
   /// kept. Over the 19 stop fragments of street and coarse seeds 1-11 the worst kept fit goes
   /// from 15.0 to 6.6 mm on seed 11 (docs/BENCHMARKS.md "A stop refitted on a quadratic too").
   bool stop_refit_lower_order = true;
+  /// Information (m^-2) of each anchor of a stop's anchored refit; 0: no such refit. With it,
+  /// once every fragment has its first fit, a stop's fragment is refitted once more (its points
+  /// without trees and cars, a drift of stop_drift_order) with its ends held where its neighbours'
+  /// first fits put the points recorded within 1 s of their joins (a few thousand per join), and
+  /// that refit replaces the fit chosen above (the first or a refit) when the poles both see lie
+  /// closer to the reference's by stop_pole_gain. Over the 19 stop fragments of street and coarse
+  /// seeds 1-11 it is kept on 12, each better than the fit it replaces (coarse seed 7 16.9 -> 9.1 mm,
+  /// street seed 4 4.98 -> 0.45), and refused on 7 (docs/BENCHMARKS.md "A stop held to its neighbours").
+  double stop_anchor_weight = 1000.0;
   bool stop_poles_choose = true;
   bool stop_ends_choose = true;
   double stop_pole_gain = 0.2;
   int drift_order = 1;
+  /// The information (m^-2, isotropic) of each PoseAnchor given to pv_gicp: the drifting fit
+  /// pays weight * d^2 for an anchored point placed d from its anchor.
+  double anchor_weight = 1000.0;
   /// Nor does a fragment whose shift is barely constrained in some direction (translation
   /// information ratio at its centroid below this; the report's `weak_translation`): a rate
   /// there follows the reference's sampling rather than the drift.
@@ -136,6 +148,14 @@ struct PvGicpResult {
   std::string pole_note;
 };
 
+/// Where a neighbouring fit puts a source point recorded at `time` (local frame): PvGicpOptions::
+/// anchor_weight makes it a DriftAnchor of the drifting fit.
+struct PoseAnchor {
+  Eigen::Vector3f point = Eigen::Vector3f::Zero();
+  double time = 0.0;
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();
+};
+
 /// Registers `source` to `target` (same local frame; target normals precomputed, e.g. by
 /// the reference index, and its covariances too when `target_covariances` is given) from
 /// `initial`. `source_times` (GPS time per source point) enable the linear motion model.
@@ -144,6 +164,7 @@ struct PvGicpResult {
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
                      const PvGicpOptions& opts = {}, const std::vector<Eigen::Matrix3f>* target_covariances = nullptr,
-                     const std::vector<double>* source_times = nullptr, const KdTree* target_tree = nullptr);
+                     const std::vector<double>* source_times = nullptr, const KdTree* target_tree = nullptr,
+                     const std::vector<PoseAnchor>* anchors = nullptr);
 
 }  // namespace sscreg::fine

@@ -69,6 +69,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"fine", "stop_poles_choose", &f.stop_poles_choose},
       {"fine", "stop_ends_choose", &f.stop_ends_choose},
       {"fine", "stop_pole_gain", &f.stop_pole_gain, 0, 1},
+      {"fine", "stop_anchor_weight", &f.stop_anchor_weight, 0, kInf},
       {"fine", "min_information_for_drift", &f.min_information_for_drift, 0, 1},
       {"fine", "drift_time_slice_s", &f.drift_time_slice_s},
       {"poles", "cell_m", &f.pole.cell_m, 0, kInf, true},

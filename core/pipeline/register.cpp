@@ -42,6 +42,13 @@ std::vector<Eigen::Vector3f> placed_by(const Eigen::Matrix4d& T, const std::vect
   return out;
 }
 
+// The RMS of a fit's pole offsets (0 without poles).
+double pole_rms(const fine::PvGicpResult& x) {
+  double s2 = 0.0;
+  for (double o : x.pole_offsets_m) s2 += o * o;
+  return x.pole_offsets_m.empty() ? 0.0 : std::sqrt(s2 / static_cast<double>(x.pole_offsets_m.size()));
+}
+
 // The pose a fit gives a point recorded at time t: a drifting fit's pose at t, held at the
 // ends of its span; a rigid fit's transform.
 Eigen::Matrix4d pose_at_time(const fine::PvGicpResult& r, double t) {
@@ -438,20 +445,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // One refit of fragment k on its (filtered) points with a drift of `order`; a usable one in `into`.
   auto refit_stop_at = [&](std::size_t k, const std::vector<Eigen::Vector3f>& kept, const std::vector<double>& kept_times,
                            const Eigen::Matrix4d& initial, bool filter, const preprocess::StaticFilterStats& fs, int order,
-                           std::optional<fine::PvGicpResult>& into) -> nlohmann::json {
+                           std::optional<fine::PvGicpResult>& into, const std::vector<fine::PoseAnchor>* anchors = nullptr,
+                           double anchor_weight = 0.0) -> nlohmann::json {
     const fine::PvGicpResult& r = fine[k];
     fine::PvGicpOptions fo = opts.fine;
     fo.drift_order = order;
+    fo.anchor_weight = anchor_weight;
     // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
     // over max_drift_span_s).
     fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s);
-    fine::PvGicpResult alt = fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree());
-    auto rms = [](const fine::PvGicpResult& x) {
-      double s2 = 0.0;
-      for (double o : x.pole_offsets_m) s2 += o * o;
-      return x.pole_offsets_m.empty() ? 0.0 : std::sqrt(s2 / static_cast<double>(x.pole_offsets_m.size()));
-    };
-    const double a = rms(r), b = rms(alt);
+    fine::PvGicpResult alt = fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree(), anchors);
+    const double a = pole_rms(r), b = pole_rms(alt);
     const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
     const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
     nlohmann::json j = {{"refit_order", order},
@@ -468,6 +472,19 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     if (usable) into = std::move(alt);
     return j;
   };
+  // With fine.stop_anchor_weight, each stop's (filtered) points are kept for the refit anchored
+  // to its neighbours' fits, made once every first fit is in (4a); its record and result.
+  struct StopInput {
+    std::vector<Eigen::Vector3f> kept;
+    std::vector<double> times;
+    Eigen::Matrix4d initial = Eigen::Matrix4d::Identity();
+    preprocess::StaticFilterStats fs;
+    bool filter = false;
+  };
+  const bool anchoring = opts.fine.stop_anchor_weight > 0;
+  std::vector<StopInput> stop_input(frags.size());
+  std::vector<nlohmann::json> anchored_json(frags.size());
+  std::vector<std::optional<fine::PvGicpResult>> anchored(frags.size());
   auto refit_stop = [&](std::size_t k, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
                         const Eigen::Matrix4d& initial, bool filter) {
     std::vector<Eigen::Vector3f> kept = pts;
@@ -488,6 +505,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       if (slot == 1 && !(opts.fine.stop_refit_lower_order && order > 2)) break;
       stop_json[k][slot] = refit_stop_at(k, kept, kept_times, initial, filter, fs, slot == 0 ? order : order - 1, stop_refit[k][slot]);
     }
+    if (anchoring) stop_input[k] = {std::move(kept), std::move(kept_times), initial, fs, filter};
   };
 
   std::atomic<std::size_t> done{0}, fine_points{0};
@@ -563,6 +581,42 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   });
   if (stop.stop_requested()) return cancelled;
 
+  // 4a'. The refit of each stop anchored to its neighbours' first fits (fine.stop_anchor_weight):
+  // every point of the stop's fragment recorded within 1 s of a join with a fitted neighbour (a
+  // few thousand, thinned evenly) is held, with that information, where the neighbour's fit puts
+  // it. Standing, the scanner sees too little along the street to place its drift there; the
+  // drift is continuous, so its neighbours, which moved, know where the stop's ends lie.
+  if (anchoring) {
+    constexpr double kAnchorWindowS = 1.0;
+    constexpr std::size_t kAnchorsPerJoin = 2000;
+    tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
+      if (stop.stop_requested() || stop_input[k].kept.empty()) return;
+      std::vector<fine::PoseAnchor> anchors;
+      for (std::size_t side = 0; side < 2; ++side) {
+        if (side == 0 ? k == 0 : k + 1 == frags.size()) continue;
+        const std::size_t n = side == 0 ? k - 1 : k + 1;
+        if (!fine[n].gicp.T_target_source.allFinite() || fine[n].source_points == 0) continue;
+        const double join = side == 0 ? frags[k].t_begin : frags[k].t_end;
+        std::vector<std::uint32_t> near;
+        for (auto i : frags[k].indices)
+          if (std::abs(work.gps_time[i] - join) <= kAnchorWindowS) near.push_back(i);
+        const std::size_t step = std::max<std::size_t>(1, near.size() / kAnchorsPerJoin);
+        for (std::size_t a = 0; a < near.size(); a += step) {
+          const auto i = near[a];
+          anchors.push_back({work.xyz[i], work.gps_time[i], (pose_at_time(fine[n], work.gps_time[i]) * work.xyz[i].cast<double>().homogeneous()).head<3>()});
+        }
+      }
+      if (anchors.empty()) return;
+      const StopInput& in = stop_input[k];
+      anchored_json[k] = refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], &anchors,
+                                       opts.fine.stop_anchor_weight);
+      anchored_json[k]["anchors"] = anchors.size();
+      anchored_json[k]["anchor_weight"] = opts.fine.stop_anchor_weight;
+      if (!anchored[k]) anchored_json[k]["poles_say"] = false;  // not a candidate (its `why` says so)
+    });
+    if (stop.stop_requested()) return cancelled;
+  }
+
   // 4a. The stops' refits: how far each fit lies from its neighbours' where they meet (the
   // drift is continuous in time), then the choice.
   {
@@ -597,8 +651,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     // (fragment, slot) of the kept refits, applied after every choice is made: each measures its
     // joins against the neighbours' first fits.
     std::vector<std::pair<std::size_t, std::size_t>> take_all;
+    constexpr std::size_t kAnchored = kRefits;  // take_all's slot for the anchored refit
     for (std::size_t k = 0; k < frags.size(); ++k) {
-      if (!stop_refit[k][0] && !stop_refit[k][1]) continue;
+      if (!stop_refit[k][0] && !stop_refit[k][1] && !anchored[k]) continue;
       const std::array<double, 2> first = ends(k, fine[k]);
       const double gf = rms(first);
       // Each usable refit: admitted when a check says it is the better fit than the first.
@@ -633,6 +688,34 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       // slot, fine.stop_drift_order's, when neither has a neighbour to meet).
       const std::optional<std::size_t> take =
           choose_stop_refit(std::vector<bool>(admitted.begin(), admitted.end()), std::vector<double>(gap.begin(), gap.end()));
+      // The anchored refit replaces the fit chosen so far (the first, or the refit taken) when the
+      // poles both see lie closer to the reference's by stop_pole_gain (its joins say nothing:
+      // they were held).
+      if (anchored[k]) {
+        nlohmann::json& j = anchored_json[k];
+        const fine::PvGicpResult& so_far = take ? *stop_refit[k][*take] : fine[k];
+        const double a = pole_rms(so_far), b = pole_rms(*anchored[k]);
+        const bool seen = so_far.pole_offsets_m.size() >= 2 && anchored[k]->pole_offsets_m.size() >= 2;
+        const bool say = seen && b < (1.0 - opts.fine.stop_pole_gain) * a;
+        const std::string against = take ? fmt::format("the order-{} refit's", stop_json[k][*take]["refit_order"].get<int>()) : "the first fit's";
+        j["end_gap_m"] = to_json(ends(k, *anchored[k]));
+        j["compared_with"] = take ? fmt::format("order-{} refit", stop_json[k][*take]["refit_order"].get<int>()) : "first fit";
+        j["pole_rms_m"] = {a, b};
+        j["poles_seen"] = seen;
+        j["poles_say"] = say;
+        j["kept"] = say;
+        j["why"] = seen ? fmt::format("{}: poles {:.1f} mm (RMS) from the reference's, {} {:.1f} mm ({}{:.0f} % closer)", say ? "kept" : "not kept",
+                                      1e3 * b, against, 1e3 * a, say ? "at least " : "not ", 100.0 * opts.fine.stop_pole_gain)
+                        : std::string("not kept: fewer than 2 poles seen by a fit");
+        if (say) {
+          for (std::size_t slot = 0; slot < kRefits; ++slot)
+            if (admitted[slot])
+              stop_json[k][slot]["why"] = "admitted, not kept: the anchored refit replaced it" +
+                                          stop_json[k][slot]["why"].get<std::string>().substr(std::string("admitted").size());
+          take_all.emplace_back(k, kAnchored);
+          continue;
+        }
+      }
       if (!take) continue;
       for (std::size_t slot = 0; slot < kRefits; ++slot) {
         if (!admitted[slot]) continue;
@@ -648,7 +731,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       }
       take_all.emplace_back(k, *take);
     }
-    for (const auto& [k, slot] : take_all) fine[k] = std::move(*stop_refit[k][slot]);
+    for (const auto& [k, slot] : take_all) fine[k] = std::move(slot == kAnchored ? *anchored[k] : *stop_refit[k][slot]);
   }
   const double fine_s = since(t);
 
@@ -877,6 +960,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"seconds_gicp", r.seconds_gicp}}}});
     if (!stop_json[k][0].is_null()) fragments.back()["fine"]["stop_refit"] = stop_json[k][0];
     if (!stop_json[k][1].is_null()) fragments.back()["fine"]["stop_refit_lower_order"] = stop_json[k][1];
+    if (!anchored_json[k].is_null()) fragments.back()["fine"]["stop_refit_anchored"] = anchored_json[k];
   }
   nlohmann::json quality_summary = {{"computed", opts.quality}};
   if (opts.quality) {

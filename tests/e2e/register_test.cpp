@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include <Eigen/Core>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "core/io/point_io.hpp"
@@ -88,11 +89,13 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   EXPECT_LT(err, 0.6 * ident) << ev->dump(2);
 }
 
-TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndTheAdmittedOneMeetingItsNeighboursIsKept) {
+TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursAndTheBetterFitIsKept) {
   // The tiny drive with a 25 s stop: the fragment that holds it is fitted again (without trees
   // and cars, on a cubic and on a quadratic drift), a refit admitted when its poles lie at least
   // fine.stop_pole_gain closer to the reference's or it meets its neighbours' fits more closely
-  // where they join, and of the admitted the one meeting them more closely kept; no other
+  // where they join, and of the admitted the one meeting them more closely kept. Then once more
+  // on a cubic with its ends held to its neighbours' fits (fine.stop_anchor_weight), which
+  // replaces the fit chosen so far when its poles lie closer by fine.stop_pole_gain. No other
   // fragment is touched.
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
@@ -103,6 +106,7 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndTheAdmittedOneMeetin
   pipeline::RegisterOptions opts;
   ASSERT_EQ(opts.fine.stop_drift_order, 3) << "on by default";
   ASSERT_TRUE(opts.fine.stop_poles_choose && opts.fine.stop_ends_choose) << "both checks by default";
+  ASSERT_GT(opts.fine.stop_anchor_weight, 0.0) << "the anchored refit by default";
   auto rep = pipeline::register_drive(in, opts);
   ASSERT_TRUE(rep.ok()) << rep.status().to_string();
   pipeline::RegisterOptions off = opts;
@@ -159,15 +163,39 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndTheAdmittedOneMeetin
       EXPECT_TRUE(!kept[slot] || admitted[slot]) << st.dump(2);
       gap[slot] = std::sqrt(gr / n);
     }
+    // The anchored refit: its ends held where the neighbours' fits put the points recorded
+    // within 1 s of each join, so it meets them more closely than the first fit; compared by its
+    // poles with the fit chosen above.
+    ASSERT_TRUE(fr["fine"].contains("stop_refit_anchored")) << fr["fine"].dump(2);
+    const auto& an = fr["fine"]["stop_refit_anchored"];
+    std::printf("stop fragment %zu, anchored: %s\n", k, an["why"].get<std::string>().c_str());
+    EXPECT_EQ(an["refit_order"], 3);
+    EXPECT_GT(an["anchors"].get<std::size_t>(), 100u);
+    double ga = 0, gf = 0;
+    for (std::size_t side = 0; side < 2; ++side) {
+      const bool joins = side == 0 ? k > 0 : k + 1 < frags.size();
+      ASSERT_EQ(an["end_gap_m"][side].is_number(), joins) << an.dump(2);
+      if (!joins) continue;
+      ga += std::pow(an["end_gap_m"][side].get<double>(), 2);
+      gf += std::pow(fr["fine"]["stop_refit"]["end_gap_m"]["first"][side].get<double>(), 2);
+    }
+    EXPECT_LT(ga, 0.5 * gf) << "held to its neighbours: " << an.dump(2);
+    const bool chose_refit = admitted[0] || admitted[1];
+    EXPECT_EQ(an["compared_with"], chose_refit ? fmt::format("order-{} refit", admitted[0] && (!admitted[1] || gap[0] < gap[1]) ? 3 : 2) : "first fit") << an.dump(2);
+    ASSERT_TRUE(an["poles_seen"].get<bool>()) << an.dump(2);
+    const double pa = an["pole_rms_m"][0].get<double>(), pb = an["pole_rms_m"][1].get<double>();
+    EXPECT_EQ(an["poles_say"].get<bool>(), pb < (1.0 - opts.fine.stop_pole_gain) * pa) << an.dump(2);
+    const bool anchored_kept = an["kept"].get<bool>();
+    EXPECT_EQ(anchored_kept, an["poles_say"].get<bool>());
     EXPECT_FALSE(kept[0] && kept[1]) << "one fit is kept";
-    EXPECT_EQ(kept[0] || kept[1], admitted[0] || admitted[1]) << "an admitted refit is kept";
-    if (admitted[0] && admitted[1]) {
+    EXPECT_EQ(kept[0] || kept[1], chose_refit && !anchored_kept) << "an admitted refit is kept unless the anchored one replaces it";
+    if (admitted[0] && admitted[1] && !anchored_kept) {
       EXPECT_EQ(kept[0], gap[0] < gap[1]) << "the one meeting its neighbours more closely";
     }
     const std::string model = fr["fine"]["motion"]["model"].get<std::string>();
-    EXPECT_EQ(model, kept[0] ? "cubic" : kept[1] ? "quadratic" : plain_frags[k]["fine"]["motion"]["model"].get<std::string>())
+    EXPECT_EQ(model, kept[0] || anchored_kept ? "cubic" : kept[1] ? "quadratic" : plain_frags[k]["fine"]["motion"]["model"].get<std::string>())
         << "the kept fit is the one reported";
-    EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept[0] && !kept[1]);
+    EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept[0] && !kept[1] && !anchored_kept);
   }
   EXPECT_GE(stops, 1) << "the tiny drive's stop lies inside a fragment";
   auto ev = sim::evaluate_report(sim_dir, *rep), ev_plain = sim::evaluate_report(sim_dir, *plain);
