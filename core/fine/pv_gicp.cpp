@@ -466,7 +466,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   std::vector<DriftAnchor> drift_anchors;
   if (anchors)
     for (const auto& a : *anchors)
-      drift_anchors.push_back({a.point, static_cast<float>((a.time - res.t_mid) / res.half_duration_s), a.target, opts.anchor_weight});
+      drift_anchors.push_back({a.point, static_cast<float>((a.time - res.t_mid) / res.half_duration_s), a.target, a.weight});
   const auto td = std::chrono::steady_clock::now();
   const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order,
                                              &drift_memo, drift_anchors.empty() ? nullptr : &drift_anchors);

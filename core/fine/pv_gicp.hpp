@@ -65,9 +65,6 @@ struct PvGicpOptions {
   bool stop_ends_choose = true;
   double stop_pole_gain = 0.2;
   int drift_order = 1;
-  /// The information (m^-2, isotropic) of each PoseAnchor given to pv_gicp: the drifting fit
-  /// pays weight * d^2 for an anchored point placed d from its anchor.
-  double anchor_weight = 1000.0;
   /// Nor does a fragment whose shift is barely constrained in some direction (translation
   /// information ratio at its centroid below this; the report's `weak_translation`): a rate
   /// there follows the reference's sampling rather than the drift.
@@ -148,12 +145,13 @@ struct PvGicpResult {
   std::string pole_note;
 };
 
-/// Where a neighbouring fit puts a source point recorded at `time` (local frame): PvGicpOptions::
-/// anchor_weight makes it a DriftAnchor of the drifting fit.
+/// Where a neighbouring fit puts a source point recorded at `time` (local frame), held there with
+/// the information `weight` (m^-2): a DriftAnchor of the drifting fit.
 struct PoseAnchor {
   Eigen::Vector3f point = Eigen::Vector3f::Zero();
   double time = 0.0;
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
+  double weight = 0.0;
 };
 
 /// Registers `source` to `target` (same local frame; target normals precomputed, e.g. by

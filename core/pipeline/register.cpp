@@ -4,6 +4,7 @@
 #include <array>
 #include <chrono>
 #include <filesystem>
+#include <initializer_list>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -56,25 +57,33 @@ Eigen::Matrix4d pose_at_time(const fine::PvGicpResult& r, double t) {
   return r.drift.at(std::clamp((t - r.t_mid) / r.half_duration_s, -1.0, 1.0));
 }
 
+// The points of `lists` (drive indices, in order) recorded within window_s of time t, thinned
+// evenly to about `about` of them (every (count / about)-th).
+std::vector<std::uint32_t> recorded_near(std::initializer_list<const std::vector<std::uint32_t>*> lists, const std::vector<double>& time,
+                                         double t, double window_s, std::size_t about) {
+  std::vector<std::uint32_t> near;
+  for (const auto* list : lists)
+    for (auto i : *list)
+      if (std::abs(time[i] - t) <= window_s) near.push_back(i);
+  const std::size_t step = std::max<std::size_t>(1, near.size() / about);
+  if (step == 1) return near;
+  std::vector<std::uint32_t> thinned;
+  for (std::size_t j = 0; j < near.size(); j += step) thinned.push_back(near[j]);
+  return thinned;
+}
+
 // How far apart fits a and b put the points of `a_points` and `b_points` (drive indices)
 // recorded within window_s of time t (RMS, m; NaN without such points): where a fragment meets
 // its neighbour the drift is continuous, so the two fits should agree there.
 double disagreement_at(const fine::PvGicpResult& a, const fine::PvGicpResult& b, const std::vector<std::uint32_t>& a_points,
                        const std::vector<std::uint32_t>& b_points, const std::vector<Eigen::Vector3f>& xyz,
                        const std::vector<double>& time, double t, double window_s) {
-  std::vector<std::uint32_t> near;
-  for (const auto* list : {&a_points, &b_points})
-    for (auto i : *list)
-      if (std::abs(time[i] - t) <= window_s) near.push_back(i);
+  const std::vector<std::uint32_t> near = recorded_near({&a_points, &b_points}, time, t, window_s, 4000);  // a few thousand do
   if (near.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const std::size_t step = std::max<std::size_t>(1, near.size() / 4000);  // a few thousand do
   double s2 = 0.0;
-  std::size_t n = 0;
-  for (std::size_t j = 0; j < near.size(); j += step, ++n) {
-    const auto i = near[j];
+  for (const auto i : near)
     s2 += ((pose_at_time(a, time[i]) - pose_at_time(b, time[i])) * xyz[i].cast<double>().homogeneous()).squaredNorm();
-  }
-  return std::sqrt(s2 / static_cast<double>(n));
+  return std::sqrt(s2 / static_cast<double>(near.size()));
 }
 
 // The fragment's motion model and, when it drifts, how much across the fragment: the pose
@@ -445,12 +454,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // One refit of fragment k on its (filtered) points with a drift of `order`; a usable one in `into`.
   auto refit_stop_at = [&](std::size_t k, const std::vector<Eigen::Vector3f>& kept, const std::vector<double>& kept_times,
                            const Eigen::Matrix4d& initial, bool filter, const preprocess::StaticFilterStats& fs, int order,
-                           std::optional<fine::PvGicpResult>& into, const std::vector<fine::PoseAnchor>* anchors = nullptr,
-                           double anchor_weight = 0.0) -> nlohmann::json {
+                           std::optional<fine::PvGicpResult>& into, const std::vector<fine::PoseAnchor>* anchors = nullptr) -> nlohmann::json {
     const fine::PvGicpResult& r = fine[k];
     fine::PvGicpOptions fo = opts.fine;
     fo.drift_order = order;
-    fo.anchor_weight = anchor_weight;
     // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
     // over max_drift_span_s).
     fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s);
@@ -597,19 +604,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
         const std::size_t n = side == 0 ? k - 1 : k + 1;
         if (!fine[n].gicp.T_target_source.allFinite() || fine[n].source_points == 0) continue;
         const double join = side == 0 ? frags[k].t_begin : frags[k].t_end;
-        std::vector<std::uint32_t> near;
-        for (auto i : frags[k].indices)
-          if (std::abs(work.gps_time[i] - join) <= kAnchorWindowS) near.push_back(i);
-        const std::size_t step = std::max<std::size_t>(1, near.size() / kAnchorsPerJoin);
-        for (std::size_t a = 0; a < near.size(); a += step) {
-          const auto i = near[a];
-          anchors.push_back({work.xyz[i], work.gps_time[i], (pose_at_time(fine[n], work.gps_time[i]) * work.xyz[i].cast<double>().homogeneous()).head<3>()});
-        }
+        for (const auto i : recorded_near({&frags[k].indices}, work.gps_time, join, kAnchorWindowS, kAnchorsPerJoin))
+          anchors.push_back({work.xyz[i], work.gps_time[i], (pose_at_time(fine[n], work.gps_time[i]) * work.xyz[i].cast<double>().homogeneous()).head<3>(),
+                             opts.fine.stop_anchor_weight});
       }
       if (anchors.empty()) return;
       const StopInput& in = stop_input[k];
-      anchored_json[k] = refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], &anchors,
-                                       opts.fine.stop_anchor_weight);
+      anchored_json[k] = refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], &anchors);
       anchored_json[k]["anchors"] = anchors.size();
       anchored_json[k]["anchor_weight"] = opts.fine.stop_anchor_weight;
       if (!anchored[k]) anchored_json[k]["poles_say"] = false;  // not a candidate (its `why` says so)
