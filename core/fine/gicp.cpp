@@ -322,6 +322,7 @@ struct DriftingSums {
   std::array<Eigen::Matrix<double, 6, 6>, 2 * kMaxDriftOrder + 1> A;
   std::array<Eigen::Matrix<double, 6, 1>, kMaxDriftOrder + 1> b;
   double error = 0.0;
+  double anchor_error = 0.0;  ///< the anchors' share of `error`
   std::size_t count = 0;
   DriftingSums() {
     for (auto& m : A) m.setZero();
@@ -339,6 +340,7 @@ struct DriftingLinearisation {
   Eigen::MatrixXd H;
   Eigen::VectorXd g;
   double error = 0.0;
+  double anchor_error = 0.0;
   std::size_t count = 0;
 };
 
@@ -352,6 +354,7 @@ DriftingLinearisation assemble(const DriftingSums& s) {
     for (int j = 0; j <= s.order; ++j) l.H.block<6, 6>(6 * i, 6 * j) = s.A[i + j];
   }
   l.error = s.error;
+  l.anchor_error = s.anchor_error;
   l.count = s.count;
   return l;
 }
@@ -433,6 +436,7 @@ void linearise_anchor(const DriftAnchor& a, const PoseAtTau& pose, DriftingSums&
     if (k <= acc.order) acc.b[k] += tk * b;
   }
   acc.error += a.weight * r.squaredNorm();
+  acc.anchor_error += a.weight * r.squaredNorm();
 }
 
 DriftingLinearisation linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
@@ -613,7 +617,9 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
       if (k < 15 || k >= 18) rest.push_back(k);
     const Eigen::MatrixXd B = lin.H(rest, Eigen::seqN(15, 3));
     const Eigen::Matrix3d I = lin.H.block<3, 3>(15, 15) - B.transpose() * Eigen::MatrixXd(lin.H(rest, rest)).ldlt().solve(B);
-    const double s2 = lin.error / static_cast<double>(lin.count - n);
+    // The residual variance of the correspondences alone: the anchors are not measurements of
+    // this fragment (their information stays in H).
+    const double s2 = (lin.error - lin.anchor_error) / static_cast<double>(lin.count - n);
     res.curve_covariance = s2 * I.inverse();
   }
   return res;

@@ -379,6 +379,28 @@ TEST(GicpDrifting, AnchorsDecideTheDirectionTheDataDoNotSee) {
     EXPECT_NEAR(d.x(), 0.005, 0.001) << t;
     EXPECT_LT(d.tail<2>().norm(), 0.001) << t;
   }
+  // The curve's covariance scales by the correspondences' residual variance, not the anchors':
+  // each anchor twice, both copies at its place or one 5 mm ahead along x and one 5 mm behind
+  // (the data do not see x, so the fit lies between them, the same information either way).
+  // Held hard (1e6), the split copies' cost is of the order of the data's; the covariance must
+  // not grow with it.
+  auto doubled = [&](double apart) {
+    std::vector<DriftAnchor> a;
+    for (const auto& x : anchors(0.0)) {
+      a.push_back({x.point, x.tau, x.target + Eigen::Vector3d(apart, 0, 0), 1e6});
+      a.push_back({x.point, x.tau, x.target - Eigen::Vector3d(apart, 0, 0), 1e6});
+    }
+    return a;
+  };
+  const auto together = doubled(0.0), split = doubled(0.005);
+  const DriftingGicpResult c_together =
+      gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), {}, 1e-8, 2, nullptr, &together);
+  const DriftingGicpResult c_split =
+      gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), Eigen::Matrix4d::Identity(), {}, 1e-8, 2, nullptr, &split);
+  const double v_together = c_together.curve_covariance.trace(), v_split = c_split.curve_covariance.trace();
+  std::printf("curve covariance trace: %.3g with the anchors together, %.3g with them split\n", v_together, v_split);
+  ASSERT_GT(v_together, 0.0);
+  EXPECT_NEAR(v_split / v_together, 1.0, 0.05);
 }
 
 }  // namespace
