@@ -70,6 +70,29 @@ WorkingPoints working_points(const std::vector<Eigen::Vector3f>& source, const s
   return {std::move(v.cloud.xyz), std::move(v.cloud.gps_time), std::move(v.count)};
 }
 
+}  // namespace
+
+// What pv_gicp derives from the source alone; `made_for` tells whether it was made from this
+// source (its size and first point: a cheap check against a caller's mix-up; the times are the
+// caller's promise) with these settings.
+struct PvGicpPrepared {
+  std::size_t source_size = 0;
+  Eigen::Vector3f source_front = Eigen::Vector3f::Zero();
+  bool drifting = false;
+  double voxel_m = 0.0, slice_s = 0.0;
+  CovarianceOptions cov;
+  WorkingPoints work, sliced;
+  std::vector<std::uint32_t> slice_voxel;
+  std::vector<Eigen::Vector3f> normals;
+  std::vector<Eigen::Matrix3f> covs;
+  bool made_for(const std::vector<Eigen::Vector3f>& source, bool drift, double voxel, double slice, const CovarianceOptions& c) const {
+    return source.size() == source_size && (source.empty() || source.front() == source_front) && drift == drifting && voxel == voxel_m &&
+           slice == slice_s && c.num_neighbors == cov.num_neighbors && c.plane_epsilon == cov.plane_epsilon;
+  }
+};
+
+namespace {
+
 // The one rigid transform that moves the working points, each weighted by its recorded points,
 // closest to where the drifting pose (tau = (t - t_mid) / half) puts them: the transform of a
 // drifting fragment's recorded points as a whole; `centroid`: their weighted centroid.
@@ -109,18 +132,37 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
                      const PvGicpOptions& opts, const std::vector<Eigen::Matrix3f>* target_covariances,
                      const std::vector<double>* source_times, const KdTree* target_tree,
-                     const std::vector<PoseAnchor>* anchors) {
+                     const std::vector<PoseAnchor>* anchors, std::shared_ptr<PvGicpPrepared>* prepared) {
   PvGicpResult res;
   const auto t0 = std::chrono::steady_clock::now();
   // The fragment at its working resolution (mean time and recorded points per centroid).
   const bool drifting = opts.motion == PvGicpOptions::Motion::kLinear && source_times && source_times->size() == source.size() &&
                         !source.empty();
-  WorkingPoints work;
   const double slice_s = opts.drift_time_slice_s;
-  WorkingPoints sliced;
-  std::vector<std::uint32_t> slice_voxel;
-  if (drifting) work = working_points(source, *source_times, opts.source_voxel_m, slice_s, &sliced, &slice_voxel);
-  else work.xyz = preprocess::voxel_centroids(source, opts.source_voxel_m);
+  CovarianceOptions cov = opts.covariance;
+  cov.num_neighbors = opts.normal_neighbors;
+  std::shared_ptr<PvGicpPrepared> prep = prepared ? *prepared : nullptr;
+  if (!prep || !prep->made_for(source, drifting, opts.source_voxel_m, slice_s, cov)) {
+    prep = std::make_shared<PvGicpPrepared>();
+    prep->source_size = source.size();
+    prep->source_front = source.empty() ? Eigen::Vector3f::Zero() : source.front();
+    prep->drifting = drifting;
+    prep->voxel_m = opts.source_voxel_m;
+    prep->slice_s = slice_s;
+    prep->cov = cov;
+    if (drifting) prep->work = working_points(source, *source_times, opts.source_voxel_m, slice_s, &prep->sliced, &prep->slice_voxel);
+    else prep->work.xyz = preprocess::voxel_centroids(source, opts.source_voxel_m);
+    // Source normals and covariances from one PCA pass over the whole fragment (neighbourhoods
+    // do not depend on the pose); the planar subset reuses them.
+    KdTree src_tree(prep->work.xyz);
+    estimate_normals_and_covariances(prep->work.xyz, src_tree, cov, prep->normals, prep->covs);
+    if (prepared) *prepared = prep;
+  }
+  const WorkingPoints& work = prep->work;
+  const WorkingPoints& sliced = prep->sliced;
+  const std::vector<std::uint32_t>& slice_voxel = prep->slice_voxel;
+  const std::vector<Eigen::Vector3f>& src_normals = prep->normals;
+  const std::vector<Eigen::Matrix3f>& src_covs = prep->covs;
   const std::vector<Eigen::Vector3f>& src = work.xyz;
   const std::vector<double>& times = work.times;
   const Eigen::Matrix3f R0 = initial.topLeftCorner<3, 3>().cast<float>();
@@ -141,16 +183,6 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   for (std::size_t k = 0; k < crop.size(); ++k) {
     tgt[k] = target[crop[k]];
     tgt_n[k] = target_normals[crop[k]];
-  }
-  // Source normals and covariances from one PCA pass over the whole fragment (neighbourhoods
-  // do not depend on the pose); the planar subset reuses them.
-  std::vector<Eigen::Vector3f> src_normals;
-  std::vector<Eigen::Matrix3f> src_covs;
-  {
-    KdTree src_tree(src);
-    CovarianceOptions cov = opts.covariance;
-    cov.num_neighbors = opts.normal_neighbors;
-    estimate_normals_and_covariances(src, src_tree, cov, src_normals, src_covs);
   }
   // The pole correction at the end of the fit (opts.poles): the working points placed where the
   // fit puts them (at their own times when the pose drifts), the poles both clouds see, and

@@ -3,6 +3,7 @@
 /// reference crop, then our GICP on the planar points only. Also runs on all points (plain
 /// GICP) for comparison.
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -159,10 +160,15 @@ struct PoseAnchor {
 /// `initial`. `source_times` (GPS time per source point) enable the linear motion model.
 /// `target_tree` (over `target`, with `target_covariances`): the reference index's own tree,
 /// searched for the chosen target points instead of a tree built for them.
+/// `prepared`: what a fit derives from the source alone (its working points, their time slices,
+/// normals and covariances), filled by the first call that gets it and reused by later calls on
+/// the same source and times (a stop's refits): the same result, without the work. It remembers
+/// the settings it was made with and is made again when they differ.
+struct PvGicpPrepared;
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                      const std::vector<Eigen::Vector3f>& target_normals, const Eigen::Matrix4d& initial,
                      const PvGicpOptions& opts = {}, const std::vector<Eigen::Matrix3f>* target_covariances = nullptr,
                      const std::vector<double>* source_times = nullptr, const KdTree* target_tree = nullptr,
-                     const std::vector<PoseAnchor>* anchors = nullptr);
+                     const std::vector<PoseAnchor>* anchors = nullptr, std::shared_ptr<PvGicpPrepared>* prepared = nullptr);
 
 }  // namespace sscreg::fine

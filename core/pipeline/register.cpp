@@ -454,14 +454,16 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // One refit of fragment k on its (filtered) points with a drift of `order`; a usable one in `into`.
   auto refit_stop_at = [&](std::size_t k, const std::vector<Eigen::Vector3f>& kept, const std::vector<double>& kept_times,
                            const Eigen::Matrix4d& initial, bool filter, const preprocess::StaticFilterStats& fs, int order,
-                           std::optional<fine::PvGicpResult>& into, const std::vector<fine::PoseAnchor>* anchors = nullptr) -> nlohmann::json {
+                           std::optional<fine::PvGicpResult>& into, std::shared_ptr<fine::PvGicpPrepared>& prepared,
+                           const std::vector<fine::PoseAnchor>* anchors = nullptr) -> nlohmann::json {
     const fine::PvGicpResult& r = fine[k];
     fine::PvGicpOptions fo = opts.fine;
     fo.drift_order = order;
     // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
     // over max_drift_span_s).
     fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s);
-    fine::PvGicpResult alt = fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree(), anchors);
+    fine::PvGicpResult alt =
+        fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree(), anchors, &prepared);
     const double a = pole_rms(r), b = pole_rms(alt);
     const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
     const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
@@ -487,6 +489,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     Eigen::Matrix4d initial = Eigen::Matrix4d::Identity();
     preprocess::StaticFilterStats fs;
     bool filter = false;
+    std::shared_ptr<fine::PvGicpPrepared> prepared;  // the refits' working points, normals and covariances
   };
   const bool anchoring = opts.fine.stop_anchor_weight > 0;
   std::vector<StopInput> stop_input(frags.size());
@@ -508,11 +511,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
         }
     }
     const int order = opts.fine.stop_drift_order;
+    std::shared_ptr<fine::PvGicpPrepared> prepared;  // made by the first refit, shared by the others
     for (std::size_t slot = 0; slot < kRefits; ++slot) {
       if (slot == 1 && !(opts.fine.stop_refit_lower_order && order > 2)) break;
-      stop_json[k][slot] = refit_stop_at(k, kept, kept_times, initial, filter, fs, slot == 0 ? order : order - 1, stop_refit[k][slot]);
+      stop_json[k][slot] =
+          refit_stop_at(k, kept, kept_times, initial, filter, fs, slot == 0 ? order : order - 1, stop_refit[k][slot], prepared);
     }
-    if (anchoring) stop_input[k] = {std::move(kept), std::move(kept_times), initial, fs, filter};
+    if (anchoring) stop_input[k] = {std::move(kept), std::move(kept_times), initial, fs, filter, std::move(prepared)};
   };
 
   std::atomic<std::size_t> done{0}, fine_points{0};
@@ -609,8 +614,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                              opts.fine.stop_anchor_weight});
       }
       if (anchors.empty()) return;
-      const StopInput& in = stop_input[k];
-      anchored_json[k] = refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], &anchors);
+      StopInput& in = stop_input[k];
+      anchored_json[k] =
+          refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], in.prepared, &anchors);
+      in = {};  // done with its points
       anchored_json[k]["anchors"] = anchors.size();
       anchored_json[k]["anchor_weight"] = opts.fine.stop_anchor_weight;
       if (!anchored[k]) anchored_json[k]["poles_say"] = false;  // not a candidate (its `why` says so)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iterator>
+#include <memory>
 #include <random>
 
 #include <Eigen/Eigenvalues>
@@ -124,6 +125,42 @@ TEST(PvGicp, TheLinearMotionModelComesCloserToTheFloorThanARigidFit) {
   EXPECT_LT(e_linear, 0.002);
   // Without times the model falls back to rigid.
   EXPECT_FALSE(pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity()).drifting);
+}
+
+// What a fit derives from the source alone, kept in `prepared` by the first call, gives a later
+// call on the same source the same fit (a stop's refits share it); other settings make it again.
+TEST(PvGicp, APreparedSourceGivesTheSameFitAsOneMadeAnew) {
+  const test::SimFragment sim = test::sim_fragment("street", 1, 60.0, 6.0);
+  KdTree tree(sim.target);
+  const auto tn = estimate_normals(sim.target, tree);
+  PvGicpOptions cubic;
+  cubic.drift_order = 3;
+  cubic.max_drift_span_s = 60.0;
+  std::shared_ptr<PvGicpPrepared> prepared;
+  const PvGicpResult first = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), {}, nullptr, &sim.times, nullptr, nullptr, &prepared);
+  ASSERT_TRUE(prepared) << "the first call keeps what it made";
+  const PvGicpPrepared* made = prepared.get();
+  const PvGicpResult again = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), cubic, nullptr, &sim.times, nullptr, nullptr, &prepared);
+  EXPECT_EQ(prepared.get(), made) << "the same source and settings: reused";
+  const PvGicpResult anew = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), cubic, nullptr, &sim.times);
+  ASSERT_TRUE(again.drifting && anew.drifting) << anew.motion_note;
+  EXPECT_EQ(again.drift_order, 3);
+  EXPECT_TRUE(again.gicp.T_target_source == anew.gicp.T_target_source) << "reused, the fit must be the one made anew";
+  EXPECT_EQ(again.gicp.iterations, anew.gicp.iterations);
+  EXPECT_EQ(again.source_points, anew.source_points);
+  EXPECT_FALSE(first.gicp.T_target_source == again.gicp.T_target_source) << "a cubic differs from the straight drift";
+  // Another working resolution, or another source: made again.
+  PvGicpOptions coarser = cubic;
+  coarser.source_voxel_m = 0.08;
+  const PvGicpResult other = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), coarser, nullptr, &sim.times, nullptr, nullptr, &prepared);
+  EXPECT_NE(prepared.get(), made);
+  const PvGicpResult other_anew = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), coarser, nullptr, &sim.times);
+  EXPECT_TRUE(other.gicp.T_target_source == other_anew.gicp.T_target_source);
+  std::vector<Eigen::Vector3f> fewer(sim.recorded.begin() + 1, sim.recorded.end());
+  std::vector<double> fewer_times(sim.times.begin() + 1, sim.times.end());
+  made = prepared.get();
+  pv_gicp(fewer, sim.target, tn, Eigen::Matrix4d::Identity(), coarser, nullptr, &fewer_times, nullptr, nullptr, &prepared);
+  EXPECT_NE(prepared.get(), made);
 }
 
 // A simulated fragment fitted from identity with options a and with b (the defaults), and how
