@@ -435,8 +435,9 @@ void linearise_anchor(const DriftAnchor& a, const PoseAtTau& pose, DriftingSums&
     acc.A[k] += tk * A;
     if (k <= acc.order) acc.b[k] += tk * b;
   }
-  acc.error += a.weight * r.squaredNorm();
-  acc.anchor_error += a.weight * r.squaredNorm();
+  const double cost = a.weight * r.squaredNorm();
+  acc.error += cost;
+  acc.anchor_error += cost;
 }
 
 DriftingLinearisation linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,

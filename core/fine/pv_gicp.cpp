@@ -72,23 +72,22 @@ WorkingPoints working_points(const std::vector<Eigen::Vector3f>& source, const s
 
 }  // namespace
 
-// What pv_gicp derives from the source alone; `made_for` tells whether it was made from this
-// source (its size and first point: a cheap check against a caller's mix-up; the times are the
-// caller's promise) with these settings.
+// What pv_gicp derives from the source alone, and what it was made from: the source (its size
+// and first point, a cheap check against a caller's mix-up; the times are the caller's promise)
+// and the settings that shape it.
 struct PvGicpPrepared {
-  std::size_t source_size = 0;
-  Eigen::Vector3f source_front = Eigen::Vector3f::Zero();
-  bool drifting = false;
-  double voxel_m = 0.0, slice_s = 0.0;
-  CovarianceOptions cov;
+  struct MadeFrom {
+    std::size_t source_size = 0;
+    Eigen::Vector3f source_front = Eigen::Vector3f::Zero();
+    bool drifting = false;
+    double voxel_m = 0.0, slice_s = 0.0, plane_epsilon = 0.0;
+    int neighbors = 0;
+    bool operator==(const MadeFrom&) const = default;
+  } made_from;
   WorkingPoints work, sliced;
   std::vector<std::uint32_t> slice_voxel;
   std::vector<Eigen::Vector3f> normals;
   std::vector<Eigen::Matrix3f> covs;
-  bool made_for(const std::vector<Eigen::Vector3f>& source, bool drift, double voxel, double slice, const CovarianceOptions& c) const {
-    return source.size() == source_size && (source.empty() || source.front() == source_front) && drift == drifting && voxel == voxel_m &&
-           slice == slice_s && c.num_neighbors == cov.num_neighbors && c.plane_epsilon == cov.plane_epsilon;
-  }
 };
 
 namespace {
@@ -141,15 +140,12 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   const double slice_s = opts.drift_time_slice_s;
   CovarianceOptions cov = opts.covariance;
   cov.num_neighbors = opts.normal_neighbors;
+  const PvGicpPrepared::MadeFrom made_from{source.size(), source.empty() ? Eigen::Vector3f::Zero() : source.front(), drifting,
+                                           opts.source_voxel_m, slice_s, cov.plane_epsilon, cov.num_neighbors};
   std::shared_ptr<PvGicpPrepared> prep = prepared ? *prepared : nullptr;
-  if (!prep || !prep->made_for(source, drifting, opts.source_voxel_m, slice_s, cov)) {
+  if (!prep || !(prep->made_from == made_from)) {
     prep = std::make_shared<PvGicpPrepared>();
-    prep->source_size = source.size();
-    prep->source_front = source.empty() ? Eigen::Vector3f::Zero() : source.front();
-    prep->drifting = drifting;
-    prep->voxel_m = opts.source_voxel_m;
-    prep->slice_s = slice_s;
-    prep->cov = cov;
+    prep->made_from = made_from;
     if (drifting) prep->work = working_points(source, *source_times, opts.source_voxel_m, slice_s, &prep->sliced, &prep->slice_voxel);
     else prep->work.xyz = preprocess::voxel_centroids(source, opts.source_voxel_m);
     // Source normals and covariances from one PCA pass over the whole fragment (neighbourhoods
