@@ -96,7 +96,8 @@ namespace {
 // closest to where the drifting pose (tau = (t - t_mid) / half) puts them: the transform of a
 // drifting fragment's recorded points as a whole; `centroid`: their weighted centroid.
 Eigen::Matrix4d rigid_summary(const WorkingPoints& w, const DriftingPose& pose, double t_mid, double half,
-                              Eigen::Vector3d* centroid = nullptr) {
+                              Eigen::Vector3d* centroid = nullptr, double t_from = std::numeric_limits<double>::quiet_NaN(),
+                              double t_to = std::numeric_limits<double>::quiet_NaN()) {
   const auto& src = w.xyz;
   double W = 0;
   Eigen::Vector3d mp = Eigen::Vector3d::Zero(), mq = Eigen::Vector3d::Zero();
@@ -104,7 +105,7 @@ Eigen::Matrix4d rigid_summary(const WorkingPoints& w, const DriftingPose& pose, 
   for (std::size_t i = 0; i < src.size(); ++i) {
     const Eigen::Vector3d p = src[i].cast<double>();
     q[i] = (pose.at(static_cast<float>((w.times[i] - t_mid) / half)) * p.homogeneous()).head<3>();
-    const double wi = w.counts[i];
+    const double wi = (w.times[i] < t_from || w.times[i] >= t_to) ? 0.0 : w.counts[i];
     W += wi;
     mp += wi * p;
     mq += wi * q[i];
@@ -114,7 +115,8 @@ Eigen::Matrix4d rigid_summary(const WorkingPoints& w, const DriftingPose& pose, 
   if (centroid) *centroid = mp;
   Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
   for (std::size_t i = 0; i < src.size(); ++i)
-    S.noalias() += static_cast<double>(w.counts[i]) * (q[i] - mq) * (src[i].cast<double>() - mp).transpose();
+    if (!(w.times[i] < t_from || w.times[i] >= t_to))
+      S.noalias() += static_cast<double>(w.counts[i]) * (q[i] - mq) * (src[i].cast<double>() - mp).transpose();
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
   if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
@@ -277,11 +279,11 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
       r.drift.mid.topRightCorner<3, 1>() += cu.level * u + cw.level * w;
       r.drift.rate.tail<3>() += h * (cu.slope * u + cw.slope * w);
       r.drift.curve.tail<3>() += h * h * (cu.curve * u + cw.curve * w);
-      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s);
+      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s, nullptr, opts.summary_from_s, opts.summary_to_s);
     } else if (r.drifting) {
       r.drift.mid.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
       r.drift.rate.tail<3>() += r.half_duration_s * (lu.slope * u + lw.slope * w);
-      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s);
+      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s, nullptr, opts.summary_from_s, opts.summary_to_s);
     } else {
       r.gicp.T_target_source.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
     }
@@ -501,7 +503,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   gicp_s += since(td);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || !d.pose.curve.allFinite() || !d.pose.cubic.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
-  const Eigen::Matrix4d T = rigid_summary(fit_points, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre);
+  const Eigen::Matrix4d T = rigid_summary(fit_points, d.pose, res.t_mid, res.half_duration_s, &res.drift_centre, opts.summary_from_s, opts.summary_to_s);
   // The reported fields (correspondences, RMSE, Hessian, ...) are those of this rigid transform.
   const auto te = std::chrono::steady_clock::now();
   res.gicp = gicp_evaluate(sel.src, sel.src_cov, sel_target(), T, opts.gicp, &memo);

@@ -3,6 +3,7 @@
 /// reference crop, then our GICP on the planar points only. Also runs on all points (plain
 /// GICP) for comparison.
 
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -65,6 +66,31 @@ struct PvGicpOptions {
   bool stop_poles_choose = true;
   bool stop_ends_choose = true;
   double stop_pole_gain = 0.2;
+  /// With stop_anchor_weight: the anchored refit of a stop held at both ends (fitted neighbours
+  /// on both sides) replaces the fit the checks chose whenever it is made (true), or only when the
+  /// poles both see lie closer to the reference's by stop_pole_gain (false, the default; and
+  /// always for a stop held at one end only, whose other end is free: the tiny drive's stop opens
+  /// it, and kept it would be 23 mm above its floor against the first fit's 11.7). With true, a
+  /// stop's fragment between two neighbours is refitted unanchored (cubic, quadratic) only when
+  /// it cannot be held. Off by default: forced on the 29 stops of street and coarse seeds 1-16
+  /// with stop_neighbour_window_s 2, the sum of their excess falls 68.1 -> 56.2 mm and the worst
+  /// 9.1 -> 6.3 mm, but well-fitted stops get worse (street seed 4 0.45 -> 3.53 mm;
+  /// docs/BENCHMARKS.md, "A stop fitted through its neighbours' seconds").
+  bool stop_anchored_always = false;
+  /// The anchors: the neighbours' points recorded within 1 s of each join, held where the
+  /// neighbours' fits put them (true: there those fits interpolate their own data), or the
+  /// stop's own points there (false, the default: the neighbours' fits extrapolated into the stop).
+  bool stop_anchor_neighbour_side = false;
+  /// A stop's refits also fit the points its neighbours recorded within this many seconds of
+  /// each join (0, the default: the stop's own points only): the drift there, where the platform
+  /// moved, is seen in the data, and the curve must pass through it. The stop's transform stays
+  /// the rigid summary of its own time span (summary_from_s .. summary_to_s).
+  double stop_neighbour_window_s = 0.0;
+  /// The rigid summary of a drifting fit over the working points recorded in [summary_from_s,
+  /// summary_to_s) (GPS s; NaN: all of them): a fit on more than one fragment's points,
+  /// summarised for one of them.
+  double summary_from_s = std::numeric_limits<double>::quiet_NaN();
+  double summary_to_s = std::numeric_limits<double>::quiet_NaN();
   int drift_order = 1;
   /// Nor does a fragment whose shift is barely constrained in some direction (translation
   /// information ratio at its centroid below this; the report's `weak_translation`): a rate

@@ -461,7 +461,11 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     fo.drift_order = order;
     // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
     // over max_drift_span_s).
-    fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s);
+    fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s) + 2.0 * fo.stop_neighbour_window_s;
+    if (fo.stop_neighbour_window_s > 0) {
+      fo.summary_from_s = frags[k].t_begin;
+      fo.summary_to_s = frags[k].t_end;
+    }
     fine::PvGicpResult alt =
         fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree(), anchors, &prepared);
     const double a = pole_rms(r), b = pole_rms(alt);
@@ -471,6 +475,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                         {"first_model", r.drifting ? "linear" : "rigid"},
                         {"filtered", filter},
                         {"points", kept.size()},
+                        {"neighbour_window_s", fo.stop_neighbour_window_s},
                         {"removed_far_from_reference", fs.far_from_reference},
                         {"removed_scattered", fs.scattered},
                         {"pole_rms_m", {a, b}},
@@ -495,6 +500,23 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<StopInput> stop_input(frags.size());
   std::vector<nlohmann::json> anchored_json(frags.size());
   std::vector<std::optional<fine::PvGicpResult>> anchored(frags.size());
+  // The unanchored refits of fragment k on its kept points (slot 0: fine.stop_drift_order, 1: an
+  // order lower).
+  auto refit_unanchored = [&](std::size_t k, const std::vector<Eigen::Vector3f>& kept, const std::vector<double>& kept_times,
+                              const Eigen::Matrix4d& initial, bool filter, const preprocess::StaticFilterStats& fs,
+                              std::shared_ptr<fine::PvGicpPrepared>& prepared) {
+    const int order = opts.fine.stop_drift_order;
+    for (std::size_t slot = 0; slot < kRefits; ++slot) {
+      if (slot == 1 && !(opts.fine.stop_refit_lower_order && order > 2)) break;
+      stop_json[k][slot] =
+          refit_stop_at(k, kept, kept_times, initial, filter, fs, slot == 0 ? order : order - 1, stop_refit[k][slot], prepared);
+    }
+  };
+  // With the anchored refit kept whenever it holds both ends (fine.stop_anchored_always), a stop's
+  // fragment between two neighbours leaves the unanchored refits to 4a', for when it cannot be
+  // held there. Held at one end only, its other end is free (extrapolated): the poles choose.
+  const bool anchored_first = anchoring && opts.fine.stop_anchored_always;
+  std::vector<char> held_both(frags.size(), 0);
   auto refit_stop = [&](std::size_t k, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
                         const Eigen::Matrix4d& initial, bool filter) {
     std::vector<Eigen::Vector3f> kept = pts;
@@ -510,13 +532,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
           kept_times.push_back(times[i]);
         }
     }
-    const int order = opts.fine.stop_drift_order;
     std::shared_ptr<fine::PvGicpPrepared> prepared;  // made by the first refit, shared by the others
-    for (std::size_t slot = 0; slot < kRefits; ++slot) {
-      if (slot == 1 && !(opts.fine.stop_refit_lower_order && order > 2)) break;
-      stop_json[k][slot] =
-          refit_stop_at(k, kept, kept_times, initial, filter, fs, slot == 0 ? order : order - 1, stop_refit[k][slot], prepared);
-    }
+    const bool between = k > 0 && k + 1 < frags.size();
+    if (!(anchored_first && between)) refit_unanchored(k, kept, kept_times, initial, filter, fs, prepared);
     if (anchoring) stop_input[k] = {std::move(kept), std::move(kept_times), initial, fs, filter, std::move(prepared)};
   };
 
@@ -586,41 +604,70 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     fine::PvGicpOptions fo = opts.fine;
     fo.drift_order = 1;
     fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &times, &ref->tree());
-    if (frags[k].holds_stop && opts.fine.stop_drift_order > 1 && fine[k].gicp.T_target_source.allFinite() && fine[k].source_points > 0)
+    if (frags[k].holds_stop && opts.fine.stop_drift_order > 1 && fine[k].gicp.T_target_source.allFinite() && fine[k].source_points > 0) {
+      // With fine.stop_neighbour_window_s, the refits also fit what the neighbours recorded
+      // within that window of each join.
+      const double w = opts.fine.stop_neighbour_window_s;
+      if (w > 0) {
+        if (k > 0)
+          for (auto i : frags[k - 1].indices)
+            if (work.gps_time[i] >= frags[k].t_begin - w) {
+              pts.push_back(work.xyz[i]);
+              times.push_back(work.gps_time[i]);
+            }
+        if (k + 1 < frags.size())
+          for (auto i : frags[k + 1].indices)
+            if (work.gps_time[i] < frags[k].t_end + w) {
+              pts.push_back(work.xyz[i]);
+              times.push_back(work.gps_time[i]);
+            }
+      }
       refit_stop(k, pts, times, initial, !classified && !opts.geometric_filter);
+    }
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);
   });
   if (stop.stop_requested()) return cancelled;
 
   // 4a'. The refit of each stop anchored to its neighbours' first fits (fine.stop_anchor_weight):
-  // every point of the stop's fragment recorded within 1 s of a join with a fitted neighbour (a
-  // few thousand, thinned evenly) is held, with that information, where the neighbour's fit puts
-  // it. Standing, the scanner sees too little along the street to place its drift there; the
-  // drift is continuous, so its neighbours, which moved, know where the stop's ends lie.
+  // the points recorded within 1 s of a join with a fitted neighbour (the neighbour's, with
+  // fine.stop_anchor_neighbour_side, else the stop's own; a few thousand, thinned evenly) are
+  // held, with that information, where the neighbour's fit puts them. Standing, the scanner sees
+  // too little along the street to place its drift there; the drift is continuous, so its
+  // neighbours, which moved, know where the stop's ends lie. A stop that cannot be held (no fitted
+  // neighbour, or the held refit does not drift on its curve) gets the unanchored refits here
+  // when fine.stop_anchored_always left them out.
   if (anchoring) {
     constexpr double kAnchorWindowS = 1.0;
     constexpr std::size_t kAnchorsPerJoin = 2000;
     tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
       if (stop.stop_requested() || stop_input[k].kept.empty()) return;
+      StopInput& in = stop_input[k];
+      const bool unanchored_done = stop_refit[k][0] || !stop_json[k][0].is_null();
       std::vector<fine::PoseAnchor> anchors;
+      int joins_held = 0;
       for (std::size_t side = 0; side < 2; ++side) {
         if (side == 0 ? k == 0 : k + 1 == frags.size()) continue;
         const std::size_t n = side == 0 ? k - 1 : k + 1;
         if (!fine[n].gicp.T_target_source.allFinite() || fine[n].source_points == 0) continue;
+        ++joins_held;
         const double join = side == 0 ? frags[k].t_begin : frags[k].t_end;
-        for (const auto i : recorded_near({&frags[k].indices}, work.gps_time, join, kAnchorWindowS, kAnchorsPerJoin))
+        const auto& held = opts.fine.stop_anchor_neighbour_side ? frags[n].indices : frags[k].indices;
+        for (const auto i : recorded_near({&held}, work.gps_time, join, kAnchorWindowS, kAnchorsPerJoin))
           anchors.push_back({work.xyz[i], work.gps_time[i], (pose_at_time(fine[n], work.gps_time[i]) * work.xyz[i].cast<double>().homogeneous()).head<3>(),
                              opts.fine.stop_anchor_weight});
       }
-      if (anchors.empty()) return;
-      StopInput& in = stop_input[k];
-      anchored_json[k] =
-          refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], in.prepared, &anchors);
+      if (!anchors.empty()) {
+        anchored_json[k] =
+            refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], in.prepared, &anchors);
+        anchored_json[k]["anchors"] = anchors.size();
+        anchored_json[k]["anchor_weight"] = opts.fine.stop_anchor_weight;
+        anchored_json[k]["anchors_on"] = opts.fine.stop_anchor_neighbour_side ? "the neighbours' points" : "the stop's points";
+        if (!anchored[k]) anchored_json[k]["poles_say"] = false;  // not a candidate (its `why` says so)
+      }
+      held_both[k] = anchored[k] && joins_held == 2;
+      if (!held_both[k] && !unanchored_done) refit_unanchored(k, in.kept, in.times, in.initial, in.filter, in.fs, in.prepared);
       in = {};  // done with its points
-      anchored_json[k]["anchors"] = anchors.size();
-      anchored_json[k]["anchor_weight"] = opts.fine.stop_anchor_weight;
-      if (!anchored[k]) anchored_json[k]["poles_say"] = false;  // not a candidate (its `why` says so)
     });
     if (stop.stop_requested()) return cancelled;
   }
@@ -704,17 +751,22 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
         const fine::PvGicpResult& so_far = take ? *stop_refit[k][*take] : fine[k];
         const double a = pole_rms(so_far), b = pole_rms(*anchored[k]);
         const bool seen = so_far.pole_offsets_m.size() >= 2 && anchored[k]->pole_offsets_m.size() >= 2;
-        const bool say = seen && b < (1.0 - opts.fine.stop_pole_gain) * a;
+        const bool poles_say = seen && b < (1.0 - opts.fine.stop_pole_gain) * a;
+        const bool always = opts.fine.stop_anchored_always && held_both[k];
+        const bool say = always || poles_say;
         const std::string against = take ? fmt::format("the order-{} refit's", stop_json[k][*take]["refit_order"].get<int>()) : "the first fit's";
         j["end_gap_m"] = to_json(ends(k, *anchored[k]));
         j["compared_with"] = take ? fmt::format("order-{} refit", stop_json[k][*take]["refit_order"].get<int>()) : "first fit";
         j["pole_rms_m"] = {a, b};
         j["poles_seen"] = seen;
-        j["poles_say"] = say;
+        j["poles_say"] = poles_say;
         j["kept"] = say;
-        j["why"] = seen ? fmt::format("{}: poles {:.1f} mm (RMS) from the reference's, {} {:.1f} mm ({}{:.0f} % closer)", say ? "kept" : "not kept",
-                                      1e3 * b, against, 1e3 * a, say ? "at least " : "not ", 100.0 * opts.fine.stop_pole_gain)
-                        : std::string("not kept: fewer than 2 poles seen by a fit");
+        const std::string poles = seen ? fmt::format("poles {:.1f} mm (RMS) from the reference's, {} {:.1f} mm", 1e3 * b, against, 1e3 * a)
+                                       : std::string("fewer than 2 poles seen by a fit");
+        j["why"] = always ? fmt::format("kept: held to its neighbours at both ends (fine.stop_anchored_always; {})", poles)
+                   : seen ? fmt::format("{}: {} ({}{:.0f} % closer)", say ? "kept" : "not kept", poles, say ? "at least " : "not ",
+                                        100.0 * opts.fine.stop_pole_gain)
+                          : "not kept: " + poles;
         if (say) {
           for (std::size_t slot = 0; slot < kRefits; ++slot)
             if (admitted[slot])

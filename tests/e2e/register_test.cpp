@@ -206,6 +206,115 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursA
                   1e3 * (*ev)["fragments"][k]["excess_m"].get<double>(), 1e3 * (*ev_plain)["fragments"][k]["excess_m"].get<double>());
 }
 
+// The tiny drive (its street `length_m` long) with a 25 s stop at `stop_at` of its outbound leg,
+// registered with `opts` and without a stop's refits.
+struct StopRuns {
+  std::string sim_dir;
+  nlohmann::json rep, plain;
+};
+StopRuns register_tiny_stop(const test::TempDir& tmp, double length_m, double stop_at, const pipeline::RegisterOptions& opts) {
+  StopRuns r;
+  r.sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("tiny", 6);
+  cfg.stop_s = 25.0;
+  cfg.stop_at = stop_at;
+  cfg.street_length_m = length_m;
+  EXPECT_TRUE(sim::write_drive(cfg, r.sim_dir).ok());
+  pipeline::RegisterInput in{r.sim_dir + "/source.las", {r.sim_dir + "/reference.las"}, r.sim_dir + "/trajectory.csv", tmp.path("out"), {}};
+  auto rep = pipeline::register_drive(in, opts);
+  EXPECT_TRUE(rep.ok()) << rep.status().to_string();
+  pipeline::RegisterOptions off = opts;
+  off.fine.stop_drift_order = 1;
+  in.out_dir = tmp.path("off");
+  auto plain = pipeline::register_drive(in, off);
+  EXPECT_TRUE(plain.ok()) << plain.status().to_string();
+  if (rep.ok()) r.rep = *rep;
+  if (plain.ok()) r.plain = *plain;
+  return r;
+}
+
+TEST(Register, AStopHeldAtBothEndsIsKeptWithStopAnchoredAlwaysAndFittedThroughItsNeighboursSeconds) {
+  // With fine.stop_anchored_always and fine.stop_neighbour_window_s (both off by default): a
+  // stop's fragment between two fitted neighbours is refitted once, on a cubic through its own
+  // points and those its neighbours recorded within the window of each join, its ends held where
+  // the neighbours' fits put them. That refit is kept, the unanchored ones are not made, and the
+  // fragment's transform is the summary over its own time span. No other fragment is touched.
+  pipeline::RegisterOptions opts;
+  ASSERT_FALSE(opts.fine.stop_anchored_always || opts.fine.stop_anchor_neighbour_side) << "off by default";
+  ASSERT_EQ(opts.fine.stop_neighbour_window_s, 0.0) << "off by default";
+  opts.fine.stop_anchored_always = true;
+  opts.fine.stop_neighbour_window_s = 2.0;
+  test::TempDir tmp;
+  const StopRuns r = register_tiny_stop(tmp, 240.0, 0.5, opts);  // a longer street, the stop in its middle: [20, 60) s
+  const auto& frags = r.rep["fragments"];
+  ASSERT_EQ(frags.size(), r.plain["fragments"].size());
+  int stops = 0;
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto& fr = frags[k];
+    const auto& pf = r.plain["fragments"][k];
+    if (!fr["ssc"]["holds_stop"].get<bool>()) {
+      EXPECT_EQ(fr["transform"], pf["transform"]) << "fragment " << k << " is not a stop's";
+      continue;
+    }
+    ++stops;
+    ASSERT_TRUE(k > 0 && k + 1 < frags.size()) << "the stop lies between moving fragments";
+    EXPECT_FALSE(fr["fine"].contains("stop_refit")) << "held, the unanchored refits are not made: " << fr["fine"].dump(2);
+    EXPECT_FALSE(fr["fine"].contains("stop_refit_lower_order"));
+    ASSERT_TRUE(fr["fine"].contains("stop_refit_anchored")) << fr["fine"].dump(2);
+    const auto& an = fr["fine"]["stop_refit_anchored"];
+    std::printf("stop fragment %zu: %s\n", k, an["why"].get<std::string>().c_str());
+    EXPECT_TRUE(an["kept"].get<bool>()) << an.dump(2);
+    EXPECT_EQ(an["why"].get<std::string>().rfind("kept: held to its neighbours at both ends", 0), 0u) << an.dump(2);
+    EXPECT_EQ(an["anchors_on"], "the stop's points");
+    EXPECT_GT(an["anchors"].get<std::size_t>(), 100u);
+    EXPECT_EQ(an["neighbour_window_s"].get<double>(), opts.fine.stop_neighbour_window_s);
+    EXPECT_EQ(fr["fine"]["motion"]["model"], "cubic") << "the kept fit is the one reported";
+    EXPECT_NE(fr["transform"], pf["transform"]);
+    for (std::size_t side = 0; side < 2; ++side) {
+      ASSERT_TRUE(an["end_gap_m"][side].is_number()) << an.dump(2);
+      EXPECT_LT(an["end_gap_m"][side].get<double>(), 0.01) << "held to its neighbours: " << an.dump(2);
+    }
+  }
+  EXPECT_EQ(stops, 1);
+  auto ev = sim::evaluate_report(r.sim_dir, r.rep), ev_plain = sim::evaluate_report(r.sim_dir, r.plain);
+  ASSERT_TRUE(ev.ok() && ev_plain.ok());
+  for (std::size_t k = 0; k < frags.size(); ++k)
+    if (frags[k]["ssc"]["holds_stop"].get<bool>())
+      std::printf("stop fragment %zu: %.2f mm above its floor, %.2f mm without the refit\n", k,
+                  1e3 * (*ev)["fragments"][k]["excess_m"].get<double>(), 1e3 * (*ev_plain)["fragments"][k]["excess_m"].get<double>());
+}
+
+TEST(Register, AStopHeldAtOneEndIsLeftToThePolesEvenWithStopAnchoredAlways) {
+  // The stop opens the tiny drive: held at its one join, its other end is free, and always kept
+  // (anchors on the neighbour's side, its 2 s fitted too) it would land 23 mm above its floor
+  // (the first fit: 11.7). There the poles choose, as without fine.stop_anchored_always, among
+  // the unanchored refits made as well.
+  pipeline::RegisterOptions opts;
+  opts.fine.stop_anchored_always = true;
+  opts.fine.stop_neighbour_window_s = 2.0;
+  opts.fine.stop_anchor_neighbour_side = true;  // held at the neighbour's points by its join
+  test::TempDir tmp;
+  const StopRuns r = register_tiny_stop(tmp, 140.0, 0.35, opts);  // the tiny preset's street and stop
+  const auto& frags = r.rep["fragments"];
+  int stops = 0;
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto& fr = frags[k];
+    if (!fr["ssc"]["holds_stop"].get<bool>()) continue;
+    ++stops;
+    ASSERT_TRUE(k == 0 || k + 1 == frags.size()) << "the stop opens or closes the drive";
+    ASSERT_TRUE(fr["fine"].contains("stop_refit") && fr["fine"].contains("stop_refit_anchored")) << fr["fine"].dump(2);
+    const auto& an = fr["fine"]["stop_refit_anchored"];
+    std::printf("stop fragment %zu: %s\n", k, an["why"].get<std::string>().c_str());
+    EXPECT_EQ(an["anchors_on"], "the neighbours' points");
+    EXPECT_GT(an["anchors"].get<std::size_t>(), 100u);
+    EXPECT_GT(fr["fine"]["stop_refit"]["points"].get<std::size_t>(), r.plain["fragments"][k]["static_points"].get<std::size_t>() / 2)
+        << "its points and its neighbour's seconds";
+    EXPECT_EQ(an["kept"].get<bool>(), an["poles_say"].get<bool>()) << an.dump(2);
+    EXPECT_EQ(an["why"].get<std::string>().find("held to its neighbours at both ends"), std::string::npos) << an.dump(2);
+  }
+  EXPECT_EQ(stops, 1);
+}
+
 TEST(Register, LazDriveAndReferenceGiveTheSameResultAndALazCloud) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");

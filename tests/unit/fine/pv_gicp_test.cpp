@@ -163,6 +163,42 @@ TEST(PvGicp, APreparedSourceGivesTheSameFitAsOneMadeAnew) {
   EXPECT_NE(prepared.get(), made);
 }
 
+// A fit over more than one fragment's points (a stop's refit with its neighbours' seconds) is
+// summarised for one of them: the rigid summary over [summary_from_s, summary_to_s) is the best
+// transform for the points recorded then, where the summary over all of them is not.
+TEST(PvGicp, TheRigidSummaryOfATimeSpanIsTheTransformForThePointsRecordedThen) {
+  const test::SimFragment sim = test::sim_fragment("street", 1, 60.0, 20.0);
+  KdTree tree(sim.target);
+  const auto tn = estimate_normals(sim.target, tree);
+  const double t0 = *std::min_element(sim.times.begin(), sim.times.end());
+  const double cut = t0 + 12.0;
+  test::SimFragment part;
+  for (std::size_t i = 0; i < sim.times.size(); ++i)
+    if (sim.times[i] < cut) {
+      part.recorded.push_back(sim.recorded[i]);
+      part.truth.push_back(sim.truth[i]);
+    }
+  ASSERT_GT(part.recorded.size(), sim.recorded.size() / 3);
+  const TruthRms rms(part);
+  const double floor = rms.floor();
+  PvGicpOptions whole;
+  whole.drift_order = 3;
+  whole.max_drift_span_s = 60.0;
+  PvGicpOptions windowed = whole;
+  windowed.summary_from_s = t0 - 1.0;
+  windowed.summary_to_s = cut;
+  const PvGicpResult a = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), whole, nullptr, &sim.times);
+  const PvGicpResult b = pv_gicp(sim.recorded, sim.target, tn, Eigen::Matrix4d::Identity(), windowed, nullptr, &sim.times);
+  ASSERT_TRUE(a.drifting && b.drifting) << a.motion_note << " / " << b.motion_note;
+  EXPECT_NEAR(b.half_duration_s, 10.0, 0.1) << "the fit spans every point; only its summary is windowed";
+  const double above_whole = rms(a.gicp.T_target_source) - floor, above_window = rms(b.gicp.T_target_source) - floor;
+  std::printf("the first 12 s: floor %.2f mm, above it: summary over all 20 s %.2f mm, over the 12 s %.2f mm\n", 1e3 * floor,
+              1e3 * above_whole, 1e3 * above_window);
+  EXPECT_GT(floor, 0.003) << "the drift must vary within the part for this test to mean anything";
+  EXPECT_LT(above_window, 0.5 * above_whole);
+  EXPECT_LT(above_window, 0.0015);
+}
+
 // A simulated fragment fitted from identity with options a and with b (the defaults), and how
 // far each fit lands above the fragment's floor (the best rigid transform, from the truth).
 struct TwoFits {
