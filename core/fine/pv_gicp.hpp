@@ -67,25 +67,26 @@ struct PvGicpOptions {
   bool stop_ends_choose = true;
   double stop_pole_gain = 0.2;
   /// With stop_anchor_weight: the anchored refit of a stop held at both ends (fitted neighbours
-  /// on both sides) replaces the fit the checks chose whenever it is made (true), or only when the
-  /// poles both see lie closer to the reference's by stop_pole_gain (false, the default; and
-  /// always for a stop held at one end only, whose other end is free: the tiny drive's stop opens
-  /// it, and kept it would be 23 mm above its floor against the first fit's 11.7). With true, a
-  /// stop's fragment between two neighbours is refitted unanchored (cubic, quadratic) only when
-  /// it cannot be held. Off by default: forced on the 29 stops of street and coarse seeds 1-16
-  /// with stop_neighbour_window_s 2, the sum of their excess falls 68.1 -> 56.2 mm and the worst
-  /// 9.1 -> 6.3 mm, but well-fitted stops get worse (street seed 4 0.45 -> 3.53 mm;
-  /// docs/BENCHMARKS.md, "A stop fitted through its neighbours' seconds").
-  bool stop_anchored_always = false;
+  /// on both sides) replaces the fit the checks chose whenever it is made (true, the default), or
+  /// only when the poles both see lie closer to the reference's by stop_pole_gain (false: the
+  /// nineteenth session's rule; and always for a stop held at one end only, whose other end is
+  /// free: the tiny drive's stop opens it, and kept it would be 23 mm above its floor against the
+  /// first fit's 11.7). With true, a stop's fragment between two neighbours is refitted unanchored
+  /// (cubic, quadratic) only when it cannot be held. On the 29 stops of street and coarse seeds
+  /// 1-16 (with stop_neighbour_window_s 2) the sum of their excess falls 68.1 -> 56.2 mm and the
+  /// worst 9.1 -> 6.3 mm; well-fitted stops get worse (street seed 4 0.45 -> 3.53 mm), the pooled
+  /// p90 by 0.1-0.2 mm (docs/BENCHMARKS.md, "A stop fitted through its neighbours' seconds").
+  bool stop_anchored_always = true;
   /// The anchors: the neighbours' points recorded within 1 s of each join, held where the
   /// neighbours' fits put them (true: there those fits interpolate their own data), or the
-  /// stop's own points there (false, the default: the neighbours' fits extrapolated into the stop).
+  /// stop's own points there (false, the default: the neighbours' fits extrapolated into the
+  /// stop). The neighbours' side was worse on seeds 12-16 (coarse 15: 10.0 mm against 1.35).
   bool stop_anchor_neighbour_side = false;
   /// A stop's refits also fit the points its neighbours recorded within this many seconds of
-  /// each join (0, the default: the stop's own points only): the drift there, where the platform
-  /// moved, is seen in the data, and the curve must pass through it. The stop's transform stays
-  /// the rigid summary of its own time span (summary_from_s .. summary_to_s).
-  double stop_neighbour_window_s = 0.0;
+  /// each join (0: the stop's own points only): the drift there, where the platform moved, is
+  /// seen in the data, and the curve must pass through it. The stop's transform stays the rigid
+  /// summary of its own time span (summary_from_s .. summary_to_s). 1 and 5 s were worse than 2.
+  double stop_neighbour_window_s = 2.0;
   /// The rigid summary of a drifting fit over the working points recorded in [summary_from_s,
   /// summary_to_s) (GPS s; NaN: all of them): a fit on more than one fragment's points,
   /// summarised for one of them.

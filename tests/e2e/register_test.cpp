@@ -233,17 +233,16 @@ StopRuns register_tiny_stop(const test::TempDir& tmp, double length_m, double st
   return r;
 }
 
-TEST(Register, AStopHeldAtBothEndsIsKeptWithStopAnchoredAlwaysAndFittedThroughItsNeighboursSeconds) {
-  // With fine.stop_anchored_always and fine.stop_neighbour_window_s (both off by default): a
+TEST(Register, AStopHeldAtBothEndsIsKeptAndFittedThroughItsNeighboursSeconds) {
+  // By default (fine.stop_anchored_always, fine.stop_neighbour_window_s 2): a
   // stop's fragment between two fitted neighbours is refitted once, on a cubic through its own
   // points and those its neighbours recorded within the window of each join, its ends held where
   // the neighbours' fits put them. That refit is kept, the unanchored ones are not made, and the
   // fragment's transform is the summary over its own time span. No other fragment is touched.
   pipeline::RegisterOptions opts;
-  ASSERT_FALSE(opts.fine.stop_anchored_always || opts.fine.stop_anchor_neighbour_side) << "off by default";
-  ASSERT_EQ(opts.fine.stop_neighbour_window_s, 0.0) << "off by default";
-  opts.fine.stop_anchored_always = true;
-  opts.fine.stop_neighbour_window_s = 2.0;
+  ASSERT_TRUE(opts.fine.stop_anchored_always) << "the default";
+  ASSERT_FALSE(opts.fine.stop_anchor_neighbour_side) << "the default: the stop's own points held";
+  ASSERT_EQ(opts.fine.stop_neighbour_window_s, 2.0) << "the default";
   test::TempDir tmp;
   const StopRuns r = register_tiny_stop(tmp, 240.0, 0.5, opts);  // a longer street, the stop in its middle: [20, 60) s
   const auto& frags = r.rep["fragments"];
@@ -284,7 +283,7 @@ TEST(Register, AStopHeldAtBothEndsIsKeptWithStopAnchoredAlwaysAndFittedThroughIt
                   1e3 * (*ev)["fragments"][k]["excess_m"].get<double>(), 1e3 * (*ev_plain)["fragments"][k]["excess_m"].get<double>());
 }
 
-TEST(Register, AStopHeldAtOneEndIsLeftToThePolesEvenWithStopAnchoredAlways) {
+TEST(Register, AStopHeldAtOneEndIsLeftToThePoles) {
   // The stop opens the tiny drive: held at its one join, its other end is free, and always kept
   // (anchors on the neighbour's side, its 2 s fitted too) it would land 23 mm above its floor
   // (the first fit: 11.7). There the poles choose, as without fine.stop_anchored_always, among
