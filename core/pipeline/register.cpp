@@ -608,20 +608,15 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       // With fine.stop_neighbour_window_s, the refits also fit what the neighbours recorded
       // within that window of each join.
       const double w = opts.fine.stop_neighbour_window_s;
-      if (w > 0) {
-        if (k > 0)
-          for (auto i : frags[k - 1].indices)
-            if (work.gps_time[i] >= frags[k].t_begin - w) {
-              pts.push_back(work.xyz[i]);
-              times.push_back(work.gps_time[i]);
-            }
-        if (k + 1 < frags.size())
-          for (auto i : frags[k + 1].indices)
-            if (work.gps_time[i] < frags[k].t_end + w) {
-              pts.push_back(work.xyz[i]);
-              times.push_back(work.gps_time[i]);
-            }
-      }
+      auto add_recorded = [&](std::size_t n, double from, double to) {
+        for (auto i : frags[n].indices)
+          if (work.gps_time[i] >= from && work.gps_time[i] < to) {
+            pts.push_back(work.xyz[i]);
+            times.push_back(work.gps_time[i]);
+          }
+      };
+      if (w > 0 && k > 0) add_recorded(k - 1, frags[k].t_begin - w, frags[k].t_begin);
+      if (w > 0 && k + 1 < frags.size()) add_recorded(k + 1, frags[k].t_end, frags[k].t_end + w);
       refit_stop(k, pts, times, initial, !classified && !opts.geometric_filter);
     }
     const std::size_t covered = fine_points += frags[k].indices.size();
@@ -643,7 +638,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
       if (stop.stop_requested() || stop_input[k].kept.empty()) return;
       StopInput& in = stop_input[k];
-      const bool unanchored_done = stop_refit[k][0] || !stop_json[k][0].is_null();
+      const bool unanchored_done = !stop_json[k][0].is_null();  // made in the fragment's first pass
       std::vector<fine::PoseAnchor> anchors;
       int joins_held = 0;
       for (std::size_t side = 0; side < 2; ++side) {

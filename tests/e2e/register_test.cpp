@@ -89,6 +89,33 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   EXPECT_LT(err, 0.6 * ident) << ev->dump(2);
 }
 
+// The tiny drive (its street `length_m` long) with a 25 s stop at `stop_at` of its outbound leg,
+// registered with `opts` and without a stop's refits.
+struct StopRuns {
+  std::string sim_dir;
+  nlohmann::json rep, plain;
+};
+StopRuns register_tiny_stop(const test::TempDir& tmp, double length_m, double stop_at, const pipeline::RegisterOptions& opts) {
+  StopRuns r;
+  r.sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("tiny", 6);
+  cfg.stop_s = 25.0;
+  cfg.stop_at = stop_at;
+  cfg.street_length_m = length_m;
+  EXPECT_TRUE(sim::write_drive(cfg, r.sim_dir).ok());
+  pipeline::RegisterInput in{r.sim_dir + "/source.las", {r.sim_dir + "/reference.las"}, r.sim_dir + "/trajectory.csv", tmp.path("out"), {}};
+  auto rep = pipeline::register_drive(in, opts);
+  EXPECT_TRUE(rep.ok()) << rep.status().to_string();
+  pipeline::RegisterOptions off = opts;
+  off.fine.stop_drift_order = 1;
+  in.out_dir = tmp.path("off");
+  auto plain = pipeline::register_drive(in, off);
+  EXPECT_TRUE(plain.ok()) << plain.status().to_string();
+  if (rep.ok()) r.rep = *rep;
+  if (plain.ok()) r.plain = *plain;
+  return r;
+}
+
 TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursAndTheBetterFitIsKept) {
   // The tiny drive with a 25 s stop: the fragment that holds it is fitted again (without trees
   // and cars, on a cubic and on a quadratic drift), a refit admitted when its poles lie at least
@@ -97,25 +124,14 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursA
   // on a cubic with its ends held to its neighbours' fits (fine.stop_anchor_weight), which
   // replaces the fit chosen so far when its poles lie closer by fine.stop_pole_gain. No other
   // fragment is touched.
-  test::TempDir tmp;
-  const std::string sim_dir = tmp.path("sim");
-  auto cfg = *sim::preset("tiny", 6);  // seed 6: the refit drifts and both fits see poles
-  cfg.stop_s = 25.0;
-  ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
-  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
   pipeline::RegisterOptions opts;
   ASSERT_EQ(opts.fine.stop_drift_order, 3) << "on by default";
   ASSERT_TRUE(opts.fine.stop_poles_choose && opts.fine.stop_ends_choose) << "both checks by default";
   ASSERT_GT(opts.fine.stop_anchor_weight, 0.0) << "the anchored refit by default";
-  auto rep = pipeline::register_drive(in, opts);
-  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
-  pipeline::RegisterOptions off = opts;
-  off.fine.stop_drift_order = 1;
-  in.out_dir = tmp.path("off");
-  auto plain = pipeline::register_drive(in, off);
-  ASSERT_TRUE(plain.ok()) << plain.status().to_string();
-  const auto& frags = (*rep)["fragments"];
-  const auto& plain_frags = (*plain)["fragments"];
+  test::TempDir tmp;
+  const StopRuns r = register_tiny_stop(tmp, 140.0, 0.35, opts);  // seed 6: the refit drifts and both fits see poles
+  const auto& frags = r.rep["fragments"];
+  const auto& plain_frags = r.plain["fragments"];
   ASSERT_EQ(frags.size(), plain_frags.size());
   int stops = 0;
   for (std::size_t k = 0; k < frags.size(); ++k) {
@@ -198,39 +214,12 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursA
     EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept[0] && !kept[1] && !anchored_kept);
   }
   EXPECT_GE(stops, 1) << "the tiny drive's stop lies inside a fragment";
-  auto ev = sim::evaluate_report(sim_dir, *rep), ev_plain = sim::evaluate_report(sim_dir, *plain);
+  auto ev = sim::evaluate_report(r.sim_dir, r.rep), ev_plain = sim::evaluate_report(r.sim_dir, r.plain);
   ASSERT_TRUE(ev.ok() && ev_plain.ok());
   for (std::size_t k = 0; k < frags.size(); ++k)
     if (frags[k]["ssc"]["holds_stop"].get<bool>())
       std::printf("stop fragment %zu: %.2f mm above its floor, %.2f mm without the refit\n", k,
                   1e3 * (*ev)["fragments"][k]["excess_m"].get<double>(), 1e3 * (*ev_plain)["fragments"][k]["excess_m"].get<double>());
-}
-
-// The tiny drive (its street `length_m` long) with a 25 s stop at `stop_at` of its outbound leg,
-// registered with `opts` and without a stop's refits.
-struct StopRuns {
-  std::string sim_dir;
-  nlohmann::json rep, plain;
-};
-StopRuns register_tiny_stop(const test::TempDir& tmp, double length_m, double stop_at, const pipeline::RegisterOptions& opts) {
-  StopRuns r;
-  r.sim_dir = tmp.path("sim");
-  auto cfg = *sim::preset("tiny", 6);
-  cfg.stop_s = 25.0;
-  cfg.stop_at = stop_at;
-  cfg.street_length_m = length_m;
-  EXPECT_TRUE(sim::write_drive(cfg, r.sim_dir).ok());
-  pipeline::RegisterInput in{r.sim_dir + "/source.las", {r.sim_dir + "/reference.las"}, r.sim_dir + "/trajectory.csv", tmp.path("out"), {}};
-  auto rep = pipeline::register_drive(in, opts);
-  EXPECT_TRUE(rep.ok()) << rep.status().to_string();
-  pipeline::RegisterOptions off = opts;
-  off.fine.stop_drift_order = 1;
-  in.out_dir = tmp.path("off");
-  auto plain = pipeline::register_drive(in, off);
-  EXPECT_TRUE(plain.ok()) << plain.status().to_string();
-  if (rep.ok()) r.rep = *rep;
-  if (plain.ok()) r.plain = *plain;
-  return r;
 }
 
 TEST(Register, AStopHeldAtBothEndsIsKeptAndFittedThroughItsNeighboursSeconds) {
