@@ -32,6 +32,7 @@ add_library(sscreg_core
   io/trajectory.cpp
   pipeline/config.cpp
   pipeline/register.cpp
+  pipeline/stop_choice.cpp
   quality/m3c2.cpp
   quality/stable_patches.cpp
   preprocess/outliers.cpp

@@ -22,6 +22,7 @@
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
 #include "core/pipeline/config.hpp"
+#include "core/pipeline/stop_choice.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -48,6 +49,16 @@ double pole_rms(const fine::PvGicpResult& x) {
   double s2 = 0.0;
   for (double o : x.pole_offsets_m) s2 += o * o;
   return x.pole_offsets_m.empty() ? 0.0 : std::sqrt(s2 / static_cast<double>(x.pole_offsets_m.size()));
+}
+
+// What the stop rule (stop_choice.hpp) knows of a fit: its poles (the joins added by the caller).
+StopFit stop_fit(const fine::PvGicpResult& x, int order = 0) {
+  StopFit f;
+  f.present = true;
+  f.order = order;
+  f.pole_rms_m = pole_rms(x);
+  f.poles = x.pole_offsets_m.size();
+  return f;
 }
 
 // The pose a fit gives a point recorded at time t: a drifting fit's pose at t, held at the
@@ -252,14 +263,6 @@ reference::ReferenceOptions reference_options(const RegisterOptions& opts) {
   reference::ReferenceOptions ro = opts.reference;
   ro.plane_epsilon = opts.fine.covariance.plane_epsilon;  // both clouds' covariances alike
   return ro;
-}
-
-std::optional<std::size_t> choose_stop_refit(const std::vector<bool>& admitted, const std::vector<double>& gap_m) {
-  std::optional<std::size_t> take;
-  const auto closer = [](double x, double y) { return std::isfinite(x) && (!std::isfinite(y) || x < y); };
-  for (std::size_t slot = 0; slot < admitted.size() && slot < gap_m.size(); ++slot)
-    if (admitted[slot] && (!take || closer(gap_m[slot], gap_m[*take]))) take = slot;
-  return take;
 }
 
 Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOptions& opts, const Progress& progress,
@@ -468,9 +471,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     }
     fine::PvGicpResult alt =
         fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree(), anchors, &prepared);
-    const double a = pole_rms(r), b = pole_rms(alt);
+    const StopFit first = stop_fit(r), refit = stop_fit(alt);
+    const double a = first.pole_rms_m, b = refit.pole_rms_m;
     const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
-    const bool seen = r.pole_offsets_m.size() >= 2 && alt.pole_offsets_m.size() >= 2;
+    const bool seen = poles_seen(first, refit);
     nlohmann::json j = {{"refit_order", order},
                         {"first_model", r.drifting ? "linear" : "rigid"},
                         {"filtered", filter},
@@ -480,7 +484,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                         {"removed_scattered", fs.scattered},
                         {"pole_rms_m", {a, b}},
                         {"poles_seen", seen},
-                        {"poles_say", seen && b < (1.0 - opts.fine.stop_pole_gain) * a},
+                        {"poles_say", poles_closer(first, refit, opts.fine.stop_pole_gain)},
                         {"kept", false},
                         {"why", usable ? "" : "the refit did not drift on a curve (" + alt.motion_note + ")"}};
     if (usable) into = std::move(alt);
@@ -668,7 +672,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   }
 
   // 4a. The stops' refits: how far each fit lies from its neighbours' where they meet (the
-  // drift is continuous in time), then the choice.
+  // drift is continuous in time), then the choice (stop_choice.hpp).
   {
     constexpr double kWindowS = 1.0;
     // Per join (start, end): NaN without a fitted neighbour.
@@ -683,110 +687,54 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       }
       return e;
     };
-    auto rms = [](const std::array<double, 2>& e) {
-      double s2 = 0.0;
-      int n = 0;
-      for (double g : e)
-        if (std::isfinite(g)) {
-          s2 += g * g;
-          ++n;
-        }
-      return n == 0 ? std::numeric_limits<double>::quiet_NaN() : std::sqrt(s2 / n);
-    };
     auto to_json = [](const std::array<double, 2>& e) {
       nlohmann::json j = nlohmann::json::array();
       for (double g : e) j.push_back(std::isfinite(g) ? nlohmann::json(g) : nlohmann::json(nullptr));
       return j;
     };
-    // (fragment, slot) of the kept refits, applied after every choice is made: each measures its
+    const StopChoiceRules rules = StopChoiceRules::from(opts.fine);
+    // (fragment, choice) of the kept refits, applied after every choice is made: each measures its
     // joins against the neighbours' first fits.
     std::vector<std::pair<std::size_t, std::size_t>> take_all;
-    constexpr std::size_t kAnchored = kRefits;  // take_all's slot for the anchored refit
     for (std::size_t k = 0; k < frags.size(); ++k) {
       if (!stop_refit[k][0] && !stop_refit[k][1] && !anchored[k]) continue;
-      const std::array<double, 2> first = ends(k, fine[k]);
-      const double gf = rms(first);
-      // Each usable refit: admitted when a check says it is the better fit than the first.
-      std::array<double, kRefits> gap{};
-      std::array<bool, kRefits> admitted{};
-      for (std::size_t slot = 0; slot < kRefits; ++slot) {
-        if (!stop_refit[k][slot]) continue;
-        nlohmann::json& j = stop_json[k][slot];
-        const std::array<double, 2> refit = ends(k, *stop_refit[k][slot]);
-        j["end_gap_m"] = {{"first", to_json(first)}, {"refit", to_json(refit)}};
-        gap[slot] = rms(refit);
-        const bool ends_say = gap[slot] < gf;  // false without a neighbour (NaN)
-        j["ends_say"] = ends_say;
-        const bool by_poles = opts.fine.stop_poles_choose && j["poles_say"].get<bool>();
-        const bool by_ends = opts.fine.stop_ends_choose && ends_say;
-        const bool anyway = !opts.fine.stop_poles_choose && !opts.fine.stop_ends_choose;
-        admitted[slot] = by_poles || by_ends || anyway;
-        j["admitted"] = admitted[slot];
-        const auto& pr = j["pole_rms_m"];
-        const std::string poles = j["poles_seen"].get<bool>() ? fmt::format("poles {:.1f} mm (RMS) from the reference's, the first fit's {:.1f} mm",
-                                                                            1e3 * pr[1].get<double>(), 1e3 * pr[0].get<double>())
-                                                                : std::string("fewer than 2 poles seen by a fit");
-        const std::string meets = std::isfinite(gf) ? fmt::format("{:.1f} mm from its neighbours' fits where they meet, the first fit {:.1f} mm",
-                                                                  1e3 * gap[slot], 1e3 * gf)
-                                                    : std::string("no neighbour fit to meet");
-        j["why"] = fmt::format("{}: {}{}; {}{}", admitted[slot] ? "admitted" : "not kept", poles,
-                               opts.fine.stop_poles_choose ? (by_poles ? " (closer)" : fmt::format(" (not {:.0f} % closer)", 100.0 * opts.fine.stop_pole_gain))
-                                                           : " (not asked)",
-                               meets, opts.fine.stop_ends_choose ? (by_ends ? " (closer)" : " (not closer)") : " (not asked)");
+      StopFit first = stop_fit(fine[k]), anchor_fit;
+      first.end_gap_m = ends(k, fine[k]);
+      std::array<StopFit, kRefits> refits;
+      for (std::size_t slot = 0; slot < kRefits; ++slot)
+        if (stop_refit[k][slot]) {
+          refits[slot] = stop_fit(*stop_refit[k][slot], stop_json[k][slot]["refit_order"].get<int>());
+          refits[slot].end_gap_m = ends(k, *stop_refit[k][slot]);
+        }
+      if (anchored[k]) {
+        anchor_fit = stop_fit(*anchored[k], opts.fine.stop_drift_order);
+        anchor_fit.end_gap_m = ends(k, *anchored[k]);
       }
-      // Of the admitted refits, the one that meets its neighbours' fits more closely (the first
-      // slot, fine.stop_drift_order's, when neither has a neighbour to meet).
-      const std::optional<std::size_t> take =
-          choose_stop_refit(std::vector<bool>(admitted.begin(), admitted.end()), std::vector<double>(gap.begin(), gap.end()));
-      // The anchored refit replaces the fit chosen so far (the first, or the refit taken) when the
-      // poles both see lie closer to the reference's by stop_pole_gain (its joins say nothing:
-      // they were held).
+      const StopChoice c = choose_stop_fit(first, refits, anchor_fit, held_both[k], rules);
+      for (std::size_t slot = 0; slot < kRefits; ++slot) {
+        if (!refits[slot].present) continue;
+        nlohmann::json& j = stop_json[k][slot];
+        const StopVerdict& v = c.refit[slot];
+        j["end_gap_m"] = {{"first", to_json(first.end_gap_m)}, {"refit", to_json(refits[slot].end_gap_m)}};
+        j["ends_say"] = v.ends_say;
+        j["admitted"] = v.admitted;
+        j["kept"] = v.kept;
+        j["why"] = v.why;
+      }
       if (anchored[k]) {
         nlohmann::json& j = anchored_json[k];
-        const fine::PvGicpResult& so_far = take ? *stop_refit[k][*take] : fine[k];
-        const double a = pole_rms(so_far), b = pole_rms(*anchored[k]);
-        const bool seen = so_far.pole_offsets_m.size() >= 2 && anchored[k]->pole_offsets_m.size() >= 2;
-        const bool poles_say = seen && b < (1.0 - opts.fine.stop_pole_gain) * a;
-        const bool always = opts.fine.stop_anchored_always && held_both[k];
-        const bool say = always || poles_say;
-        const std::string against = take ? fmt::format("the order-{} refit's", stop_json[k][*take]["refit_order"].get<int>()) : "the first fit's";
-        j["end_gap_m"] = to_json(ends(k, *anchored[k]));
-        j["compared_with"] = take ? fmt::format("order-{} refit", stop_json[k][*take]["refit_order"].get<int>()) : "first fit";
-        j["pole_rms_m"] = {a, b};
-        j["poles_seen"] = seen;
-        j["poles_say"] = poles_say;
-        j["kept"] = say;
-        const std::string poles = seen ? fmt::format("poles {:.1f} mm (RMS) from the reference's, {} {:.1f} mm", 1e3 * b, against, 1e3 * a)
-                                       : std::string("fewer than 2 poles seen by a fit");
-        j["why"] = always ? fmt::format("kept: held to its neighbours at both ends (fine.stop_anchored_always; {})", poles)
-                   : seen ? fmt::format("{}: {} ({}{:.0f} % closer)", say ? "kept" : "not kept", poles, say ? "at least " : "not ",
-                                        100.0 * opts.fine.stop_pole_gain)
-                          : "not kept: " + poles;
-        if (say) {
-          for (std::size_t slot = 0; slot < kRefits; ++slot)
-            if (admitted[slot])
-              stop_json[k][slot]["why"] = "admitted, not kept: the anchored refit replaced it" +
-                                          stop_json[k][slot]["why"].get<std::string>().substr(std::string("admitted").size());
-          take_all.emplace_back(k, kAnchored);
-          continue;
-        }
+        const StopVerdict& v = c.anchored;
+        j["end_gap_m"] = to_json(anchor_fit.end_gap_m);
+        j["compared_with"] = v.compared_with;
+        j["pole_rms_m"] = {v.pole_rms_compared_m, anchor_fit.pole_rms_m};
+        j["poles_seen"] = v.poles_seen;
+        j["poles_say"] = v.poles_say;
+        j["kept"] = v.kept;
+        j["why"] = v.why;
       }
-      if (!take) continue;
-      for (std::size_t slot = 0; slot < kRefits; ++slot) {
-        if (!admitted[slot]) continue;
-        nlohmann::json& j = stop_json[k][slot];
-        const std::string why = j["why"].get<std::string>().substr(std::string("admitted").size());
-        if (slot == *take) {
-          j["kept"] = true;
-          j["why"] = "kept" + why;
-        } else {
-          j["why"] = fmt::format("admitted, not kept: the order-{} refit meets its neighbours' fits more closely ({:.1f} mm){}",
-                                 stop_json[k][*take]["refit_order"].get<int>(), 1e3 * gap[*take], why);
-        }
-      }
-      take_all.emplace_back(k, *take);
+      if (c.kept != StopChoice::kFirst) take_all.emplace_back(k, c.kept);
     }
-    for (const auto& [k, slot] : take_all) fine[k] = std::move(slot == kAnchored ? *anchored[k] : *stop_refit[k][slot]);
+    for (const auto& [k, slot] : take_all) fine[k] = std::move(slot == StopChoice::kAnchored ? *anchored[k] : *stop_refit[k][slot]);
   }
   const double fine_s = since(t);
 

@@ -128,11 +128,6 @@ nlohmann::json registration_options_json(const RegisterOptions& opts);
 /// its covariances regularised as the drive's (gicp.plane_epsilon).
 reference::ReferenceOptions reference_options(const RegisterOptions& opts);
 
-/// Which of a stop's refits is kept (register_drive, fine.stop_refit_lower_order): of the admitted
-/// ones, the one whose fit meets its neighbours' more closely (`gap_m`, RMS over its joins; NaN
-/// without a neighbour, then the lower slot); none when none is admitted.
-std::optional<std::size_t> choose_stop_refit(const std::vector<bool>& admitted, const std::vector<double>& gap_m);
-
 /// Progress: (stage, done, total, points): `points` the points the stage has finished so far
 /// (fine and quality: those of the finished fragments), 0 where a stage does not count them.
 using Progress = std::function<void(const std::string& stage, std::size_t done, std::size_t total, std::size_t points)>;

@@ -3,8 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <limits>
+#include <string>
 
-#include "core/pipeline/register.hpp"
+#include "core/pipeline/stop_choice.hpp"
 
 namespace sscreg::pipeline {
 namespace {
@@ -22,6 +23,112 @@ TEST(StopRefit, TheAdmittedRefitMeetingItsNeighboursMoreCloselyIsKept) {
   EXPECT_EQ(choose_stop_refit({true, true}, {0.0100, 0.0100}), 0u) << "a tie keeps the first slot";
   EXPECT_EQ(choose_stop_refit({true}, {0.0100}), 0u) << "the lower order off: one refit";
   EXPECT_FALSE(choose_stop_refit({}, {}).has_value());
+}
+
+}  // namespace
+}  // namespace sscreg::pipeline
+
+namespace sscreg::pipeline {
+namespace {
+
+constexpr double kNoJoin = std::numeric_limits<double>::quiet_NaN();
+
+// A fit as the rule sees it: its poles (RMS of their offsets, how many) and its joins' gaps.
+StopFit fit(double pole_rms_mm, std::size_t poles, double gap_begin_mm, double gap_end_mm, int order = 0) {
+  StopFit f;
+  f.present = true;
+  f.order = order;
+  f.pole_rms_m = pole_rms_mm * 1e-3;
+  f.poles = poles;
+  f.end_gap_m = {gap_begin_mm * 1e-3, gap_end_mm * 1e-3};
+  return f;
+}
+
+bool starts_with(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
+
+// Coarse seed 7's stop (twenty-first session): the first fit's poles 14.1 mm from the
+// reference's, the anchored refit's 4.0 mm, held at both joins.
+TEST(StopChoice, AStopHeldAtBothEndsKeepsItsAnchoredRefitWhateverItsPolesSay) {
+  const StopFit first = fit(14.1, 6, 9.0, 8.0);
+  const std::array<StopFit, 2> refits = {StopFit{}, StopFit{}};  // left out: the stop could be held
+  for (double anchored_poles_mm : {4.0, 30.0}) {
+    const StopChoice c = choose_stop_fit(first, refits, fit(anchored_poles_mm, 6, 2.2, 1.8, 3), true, {});
+    EXPECT_EQ(c.kept, StopChoice::kAnchored) << "poles " << anchored_poles_mm << " mm";
+    EXPECT_TRUE(c.anchored.kept);
+    EXPECT_TRUE(starts_with(c.anchored.why, "kept: held to its neighbours at both ends")) << c.anchored.why;
+    EXPECT_EQ(c.anchored.compared_with, "first fit");
+    EXPECT_DOUBLE_EQ(c.anchored.pole_rms_compared_m, 0.0141);
+  }
+  // fine.stop_anchored_always off: the poles decide, 30 mm is no improvement on 14.1.
+  StopChoiceRules rules;
+  rules.anchored_always = false;
+  EXPECT_EQ(choose_stop_fit(first, refits, fit(30.0, 6, 2.2, 1.8, 3), true, rules).kept, StopChoice::kFirst);
+  EXPECT_EQ(choose_stop_fit(first, refits, fit(4.0, 6, 2.2, 1.8, 3), true, rules).kept, StopChoice::kAnchored);
+}
+
+TEST(StopChoice, AStopHeldAtOneEndKeepsItsAnchoredRefitOnlyWhenItsPolesLieCloser) {
+  const StopFit first = fit(14.1, 6, kNoJoin, 8.0);  // the stop opens the drive
+  const std::array<StopFit, 2> none = {StopFit{}, StopFit{}};
+  const StopChoice closer = choose_stop_fit(first, none, fit(4.0, 6, kNoJoin, 1.8, 3), false, {});
+  EXPECT_EQ(closer.kept, StopChoice::kAnchored);
+  EXPECT_TRUE(closer.anchored.poles_say);
+  EXPECT_EQ(closer.anchored.why, "kept: poles 4.0 mm (RMS) from the reference's, the first fit's 14.1 mm (at least 20 % closer)");
+  // 12.0 mm is closer, but not by the 20 % gain (11.28 mm).
+  const StopChoice short_of_gain = choose_stop_fit(first, none, fit(12.0, 6, kNoJoin, 1.8, 3), false, {});
+  EXPECT_EQ(short_of_gain.kept, StopChoice::kFirst);
+  EXPECT_FALSE(short_of_gain.anchored.kept);
+  EXPECT_EQ(short_of_gain.anchored.why, "not kept: poles 12.0 mm (RMS) from the reference's, the first fit's 14.1 mm (not 20 % closer)");
+  // A fit seeing a single pole says nothing: the first fit stays.
+  const StopChoice one_pole = choose_stop_fit(first, none, fit(1.0, 1, kNoJoin, 1.8, 3), false, {});
+  EXPECT_EQ(one_pole.kept, StopChoice::kFirst);
+  EXPECT_FALSE(one_pole.anchored.poles_seen);
+  EXPECT_EQ(one_pole.anchored.why, "not kept: fewer than 2 poles seen by a fit");
+}
+
+TEST(StopChoice, ARefitIsAdmittedByItsPolesOrItsJoinsAndTheAnchoredOneIsComparedWithTheRefitTaken) {
+  const StopFit first = fit(14.1, 6, 9.0, 8.0);
+  // The cubic: poles 12.0 mm (not 20 % closer than 14.1), joins 6 / 7 mm (closer than 9 / 8): admitted by its joins.
+  // The quadratic: poles 6.0 mm (closer), joins 10 / 12 mm: admitted by its poles.
+  const std::array<StopFit, 2> refits = {fit(12.0, 6, 6.0, 7.0, 3), fit(6.0, 6, 10.0, 12.0, 2)};
+  const StopChoice c = choose_stop_fit(first, refits, StopFit{}, false, {});
+  EXPECT_TRUE(c.refit[0].admitted);
+  EXPECT_TRUE(c.refit[0].ends_say);
+  EXPECT_FALSE(c.refit[0].poles_say);
+  EXPECT_TRUE(c.refit[1].admitted);
+  EXPECT_FALSE(c.refit[1].ends_say);
+  EXPECT_TRUE(c.refit[1].poles_say);
+  EXPECT_EQ(c.kept, 0u) << "of the two admitted, the one meeting its neighbours more closely";
+  EXPECT_TRUE(c.refit[0].kept);
+  EXPECT_FALSE(c.refit[1].kept);
+  EXPECT_TRUE(starts_with(c.refit[1].why, "admitted, not kept: the order-3 refit meets its neighbours' fits more closely (6.5 mm)"))
+      << c.refit[1].why;
+  // Only the poles asked: the cubic is out, the quadratic kept.
+  StopChoiceRules poles_only;
+  poles_only.ends_choose = false;
+  const StopChoice p = choose_stop_fit(first, refits, StopFit{}, false, poles_only);
+  EXPECT_FALSE(p.refit[0].admitted);
+  EXPECT_EQ(p.kept, 1u);
+  // Neither check asked: both admitted anyway.
+  StopChoiceRules neither = poles_only;
+  neither.poles_choose = false;
+  const StopChoice n = choose_stop_fit(first, refits, StopFit{}, false, neither);
+  EXPECT_TRUE(n.refit[0].admitted && n.refit[1].admitted);
+  EXPECT_EQ(n.kept, 0u);
+  // Neither better: the first fit stays.
+  const std::array<StopFit, 2> worse = {fit(14.0, 6, 10.0, 9.0, 3), StopFit{}};
+  const StopChoice w = choose_stop_fit(first, worse, StopFit{}, false, {});
+  EXPECT_EQ(w.kept, StopChoice::kFirst);
+  EXPECT_TRUE(starts_with(w.refit[0].why, "not kept: ")) << w.refit[0].why;
+  EXPECT_TRUE(w.refit[1].why.empty()) << "a refit not made gets no verdict";
+  // Held at one end, the anchored refit is compared with the cubic taken: 5.5 mm is more than 20 % closer than its 12.0.
+  const StopChoice a = choose_stop_fit(first, refits, fit(5.5, 6, kNoJoin, 1.0, 3), false, {});
+  EXPECT_EQ(a.kept, StopChoice::kAnchored);
+  EXPECT_EQ(a.anchored.compared_with, "order-3 refit");
+  EXPECT_DOUBLE_EQ(a.anchored.pole_rms_compared_m, 0.012);
+  EXPECT_TRUE(starts_with(a.refit[0].why, "admitted, not kept: the anchored refit replaced it")) << a.refit[0].why;
+  const StopChoice b = choose_stop_fit(first, refits, fit(10.5, 6, kNoJoin, 1.0, 3), false, {});
+  EXPECT_EQ(b.kept, 0u) << "10.5 mm is not 20 % closer than the cubic's 12.0";
+  EXPECT_FALSE(b.anchored.kept);
 }
 
 }  // namespace
