@@ -279,14 +279,15 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
       r.drift.mid.topRightCorner<3, 1>() += cu.level * u + cw.level * w;
       r.drift.rate.tail<3>() += h * (cu.slope * u + cw.slope * w);
       r.drift.curve.tail<3>() += h * h * (cu.curve * u + cw.curve * w);
-      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s, nullptr, opts.summary_from_s, opts.summary_to_s);
     } else if (r.drifting) {
       r.drift.mid.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
       r.drift.rate.tail<3>() += r.half_duration_s * (lu.slope * u + lw.slope * w);
-      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s, nullptr, opts.summary_from_s, opts.summary_to_s);
     } else {
       r.gicp.T_target_source.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
     }
+    // A moved drift gives the fragment a new rigid summary.
+    if (curved || r.drifting)
+      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s, nullptr, opts.summary_from_s, opts.summary_to_s);
     const Eigen::Vector3d moved = (r.gicp.T_target_source * centre_source.homogeneous()).head<3>() - centre;
     r.pole_applied = true;
     r.pole_shift_m = moved.dot(u);
