@@ -61,28 +61,6 @@ StopFit stop_fit(const fine::PvGicpResult& x, int order = 0) {
   return f;
 }
 
-// The pose a fit gives a point recorded at time t: a drifting fit's pose at t, held at the
-// ends of its span; a rigid fit's transform.
-Eigen::Matrix4d pose_at_time(const fine::PvGicpResult& r, double t) {
-  if (!r.drifting || !(r.half_duration_s > 0)) return r.gicp.T_target_source;
-  return r.drift.at(std::clamp((t - r.t_mid) / r.half_duration_s, -1.0, 1.0));
-}
-
-// The points of `lists` (drive indices, in order) recorded within window_s of time t, thinned
-// evenly to about `about` of them (every (count / about)-th).
-std::vector<std::uint32_t> recorded_near(std::initializer_list<const std::vector<std::uint32_t>*> lists, const std::vector<double>& time,
-                                         double t, double window_s, std::size_t about) {
-  std::vector<std::uint32_t> near;
-  for (const auto* list : lists)
-    for (auto i : *list)
-      if (std::abs(time[i] - t) <= window_s) near.push_back(i);
-  const std::size_t step = std::max<std::size_t>(1, near.size() / about);
-  if (step == 1) return near;
-  std::vector<std::uint32_t> thinned;
-  for (std::size_t j = 0; j < near.size(); j += step) thinned.push_back(near[j]);
-  return thinned;
-}
-
 // How far apart fits a and b put the points of `a_points` and `b_points` (drive indices)
 // recorded within window_s of time t (RMS, m; NaN without such points): where a fragment meets
 // its neighbour the drift is continuous, so the two fits should agree there.
@@ -630,32 +608,20 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
 
   // 4a'. The refit of each stop anchored to its neighbours' first fits (fine.stop_anchor_weight):
   // the points recorded within 1 s of a join with a fitted neighbour (the neighbour's, with
-  // fine.stop_anchor_neighbour_side, else the stop's own; a few thousand, thinned evenly) are
-  // held, with that information, where the neighbour's fit puts them. Standing, the scanner sees
+  // fine.stop_anchor_neighbour_side, else the stop's own; 2,000 per join, thinned evenly) are
+  // held, with that information, where the neighbour's fit puts them (stop_anchors, in
+  // stop_choice.hpp). Standing, the scanner sees
   // too little along the street to place its drift there; the drift is continuous, so its
   // neighbours, which moved, know where the stop's ends lie. A stop that cannot be held (no fitted
   // neighbour, or the held refit does not drift on its curve) gets the unanchored refits here
   // when fine.stop_anchored_always left them out.
   if (anchoring) {
-    constexpr double kAnchorWindowS = 1.0;
-    constexpr std::size_t kAnchorsPerJoin = 2000;
     tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
       if (stop.stop_requested() || stop_input[k].kept.empty()) return;
       StopInput& in = stop_input[k];
       const bool unanchored_done = !stop_json[k][0].is_null();  // made in the fragment's first pass
-      std::vector<fine::PoseAnchor> anchors;
-      int joins_held = 0;
-      for (std::size_t side = 0; side < 2; ++side) {
-        if (side == 0 ? k == 0 : k + 1 == frags.size()) continue;
-        const std::size_t n = side == 0 ? k - 1 : k + 1;
-        if (!fine[n].gicp.T_target_source.allFinite() || fine[n].source_points == 0) continue;
-        ++joins_held;
-        const double join = side == 0 ? frags[k].t_begin : frags[k].t_end;
-        const auto& held = opts.fine.stop_anchor_neighbour_side ? frags[n].indices : frags[k].indices;
-        for (const auto i : recorded_near({&held}, work.gps_time, join, kAnchorWindowS, kAnchorsPerJoin))
-          anchors.push_back({work.xyz[i], work.gps_time[i], (pose_at_time(fine[n], work.gps_time[i]) * work.xyz[i].cast<double>().homogeneous()).head<3>(),
-                             opts.fine.stop_anchor_weight});
-      }
+      auto [anchors, joins_held] =
+          stop_anchors(k, frags, fine, work.xyz, work.gps_time, opts.fine.stop_anchor_weight, opts.fine.stop_anchor_neighbour_side);
       if (!anchors.empty()) {
         anchored_json[k] =
             refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], in.prepared, &anchors);

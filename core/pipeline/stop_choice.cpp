@@ -1,10 +1,46 @@
 #include "core/pipeline/stop_choice.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include <fmt/format.h>
 
 namespace sscreg::pipeline {
+
+Eigen::Matrix4d pose_at_time(const fine::PvGicpResult& r, double t) {
+  if (!r.drifting || !(r.half_duration_s > 0)) return r.gicp.T_target_source;
+  return r.drift.at(std::clamp((t - r.t_mid) / r.half_duration_s, -1.0, 1.0));
+}
+
+std::vector<std::uint32_t> recorded_near(std::initializer_list<const std::vector<std::uint32_t>*> lists, const std::vector<double>& time,
+                                         double t, double window_s, std::size_t about) {
+  std::vector<std::uint32_t> near;
+  for (const auto* list : lists)
+    for (auto i : *list)
+      if (std::abs(time[i] - t) <= window_s) near.push_back(i);
+  const std::size_t step = std::max<std::size_t>(1, near.size() / about);
+  if (step == 1) return near;
+  std::vector<std::uint32_t> thinned;
+  for (std::size_t j = 0; j < near.size(); j += step) thinned.push_back(near[j]);
+  return thinned;
+}
+
+StopAnchors stop_anchors(std::size_t k, const std::vector<fragment::Fragment>& frags, const std::vector<fine::PvGicpResult>& fits,
+                         const std::vector<Eigen::Vector3f>& xyz, const std::vector<double>& time, double weight, bool neighbour_side,
+                         double window_s, std::size_t per_join) {
+  StopAnchors out;
+  for (std::size_t side = 0; side < 2; ++side) {
+    if (side == 0 ? k == 0 : k + 1 >= frags.size()) continue;
+    const std::size_t n = side == 0 ? k - 1 : k + 1;
+    if (!fits[n].gicp.T_target_source.allFinite() || fits[n].source_points == 0) continue;
+    ++out.joins_held;
+    const double join = side == 0 ? frags[k].t_begin : frags[k].t_end;
+    const auto& held = neighbour_side ? frags[n].indices : frags[k].indices;
+    for (const auto i : recorded_near({&held}, time, join, window_s, per_join))
+      out.anchors.push_back({xyz[i], time[i], (pose_at_time(fits[n], time[i]) * xyz[i].cast<double>().homogeneous()).head<3>(), weight});
+  }
+  return out;
+}
 
 bool poles_seen(const StopFit& than, const StopFit& fit) { return than.poles >= 2 && fit.poles >= 2; }
 

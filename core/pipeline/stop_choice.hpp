@@ -1,20 +1,47 @@
 #pragma once
-/// \file Which fit a stop's fragment keeps (register_drive, stage 4a): its first fit, one of its
+/// \file A stop's fragment: where its neighbours hold its ends (stage 4a') and which fit it keeps
+/// (stage 4a of register_drive): its first fit, one of its
 /// unanchored refits (a drift of fine.stop_drift_order and one order lower) or its refit held to
 /// its neighbours' fits at its joins. The rule sees each fit only through what it measured (its
 /// poles' offsets from the reference's, how far it lies from its neighbours' fits where their
 /// times join), so it is tested on those numbers alone (tests/unit/pipeline/stop_refit_test.cpp).
 
 #include <array>
+#include <cstdint>
+#include <initializer_list>
 #include <cstddef>
 #include <limits>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "core/fine/pv_gicp.hpp"
+#include "core/fragment/fragmenter.hpp"
 
 namespace sscreg::pipeline {
+
+/// The pose a fit gives a point recorded at time t: a drifting fit's pose at t, held at the ends
+/// of its span; a rigid fit's transform.
+Eigen::Matrix4d pose_at_time(const fine::PvGicpResult& r, double t);
+
+/// The points of `lists` (drive indices, in order) recorded within window_s of time t, thinned
+/// evenly to about `about` of them (every (count / about)-th).
+std::vector<std::uint32_t> recorded_near(std::initializer_list<const std::vector<std::uint32_t>*> lists, const std::vector<double>& time,
+                                         double t, double window_s, std::size_t about);
+
+/// Where fragment k's fitted neighbours hold its ends: at each join with a neighbour whose fit
+/// is usable (finite, with points), the points recorded within `window_s` of the join (the
+/// stop's own, or with `neighbour_side` the neighbour's), thinned to about `per_join`, each held
+/// where the neighbour's fit puts it at its time, with `weight`.
+struct StopAnchors {
+  std::vector<fine::PoseAnchor> anchors;
+  int joins_held = 0;  ///< joins with a fitted neighbour (0, 1 or 2)
+};
+StopAnchors stop_anchors(std::size_t k, const std::vector<fragment::Fragment>& frags, const std::vector<fine::PvGicpResult>& fits,
+                         const std::vector<Eigen::Vector3f>& xyz, const std::vector<double>& time, double weight, bool neighbour_side,
+                         double window_s = 1.0, std::size_t per_join = 2000);
 
 /// What the rule knows of one fit of a stop's fragment.
 struct StopFit {

@@ -133,3 +133,76 @@ TEST(StopChoice, ARefitIsAdmittedByItsPolesOrItsJoinsAndTheAnchoredOneIsCompared
 
 }  // namespace
 }  // namespace sscreg::pipeline
+
+namespace sscreg::pipeline {
+namespace {
+
+// A drive of three fragments, [0, 10), [10, 40) (the stop) and [40, 50) s, one point every
+// 0.1 ms along a line; each neighbour fitted as a pure shift.
+struct ThreeFragments {
+  std::vector<fragment::Fragment> frags{3};
+  std::vector<fine::PvGicpResult> fits{3};
+  std::vector<Eigen::Vector3f> xyz;
+  std::vector<double> time;
+  ThreeFragments() {
+    const double bounds[4] = {0.0, 10.0, 40.0, 50.0};
+    for (std::size_t k = 0; k < 3; ++k) {
+      frags[k].t_begin = bounds[k];
+      frags[k].t_end = bounds[k + 1];
+      fits[k].source_points = 1000;
+      fits[k].gicp.T_target_source = Eigen::Matrix4d::Identity();
+      fits[k].gicp.T_target_source(0, 3) = 0.01 * static_cast<double>(k + 1);  // 1, 2, 3 cm along x
+    }
+    for (int i = 0; i < 500000; ++i) {
+      const double t = 1e-4 * i;
+      const std::size_t k = t < 10.0 ? 0 : t < 40.0 ? 1 : 2;
+      frags[k].indices.push_back(static_cast<std::uint32_t>(xyz.size()));
+      xyz.emplace_back(static_cast<float>(t), 1.0f, 2.0f);
+      time.push_back(t);
+    }
+  }
+};
+
+TEST(StopAnchors, EachFittedNeighbourHoldsTheStopsSecondAtItsJoinWhereItsFitPutsIt) {
+  const ThreeFragments d;
+  const StopAnchors a = stop_anchors(1, d.frags, d.fits, d.xyz, d.time, 1000.0, false);
+  EXPECT_EQ(a.joins_held, 2);
+  std::size_t at_start = 0, at_end = 0;
+  for (const auto& p : a.anchors) {
+    const bool start = p.time < 25.0;
+    (start ? at_start : at_end)++;
+    // The stop's own points within 1 s of each join.
+    EXPECT_TRUE(start ? (p.time >= 10.0 && p.time <= 11.0) : (p.time >= 39.0 && p.time < 40.0)) << p.time;
+    // Held where the neighbour's fit puts them: [0, 10) shifts by 1 cm, [40, 50) by 3 cm.
+    EXPECT_NEAR(p.target.x() - p.point.x(), start ? 0.01 : 0.03, 1e-6);
+    EXPECT_EQ(p.weight, 1000.0);
+  }
+  // 10,000 points in each second, thinned evenly to about 2,000.
+  EXPECT_NEAR(static_cast<double>(at_start), 2000.0, 100.0);
+  EXPECT_NEAR(static_cast<double>(at_end), 2000.0, 100.0);
+
+  // On the neighbours' side: their own points of the second before and after the stop.
+  for (const auto& p : stop_anchors(1, d.frags, d.fits, d.xyz, d.time, 1000.0, true).anchors)
+    EXPECT_TRUE(p.time < 25.0 ? (p.time >= 9.0 && p.time < 10.0) : (p.time >= 40.0 && p.time <= 41.0)) << p.time;
+}
+
+TEST(StopAnchors, ANeighbourWithoutAUsableFitHoldsNothing) {
+  ThreeFragments d;
+  d.fits[2].gicp.T_target_source(0, 0) = std::numeric_limits<double>::quiet_NaN();  // the fit after the stop failed
+  StopAnchors a = stop_anchors(1, d.frags, d.fits, d.xyz, d.time, 1000.0, false);
+  EXPECT_EQ(a.joins_held, 1);
+  ASSERT_FALSE(a.anchors.empty());
+  for (const auto& p : a.anchors) EXPECT_LT(p.time, 25.0);
+  d.fits[0].source_points = 0;  // and the one before had nothing to fit
+  a = stop_anchors(1, d.frags, d.fits, d.xyz, d.time, 1000.0, false);
+  EXPECT_EQ(a.joins_held, 0);
+  EXPECT_TRUE(a.anchors.empty());
+  // A stop opening the drive is held at its end only.
+  const ThreeFragments e;
+  const StopAnchors first = stop_anchors(0, e.frags, e.fits, e.xyz, e.time, 1000.0, false);
+  EXPECT_EQ(first.joins_held, 1);
+  for (const auto& p : first.anchors) EXPECT_GE(p.time, 9.0);
+}
+
+}  // namespace
+}  // namespace sscreg::pipeline
