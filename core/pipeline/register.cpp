@@ -610,9 +610,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // the points recorded within 1 s of a join with a fitted neighbour (the neighbour's, with
   // fine.stop_anchor_neighbour_side, else the stop's own; 2,000 per join, thinned evenly) are
   // held, with that information, where the neighbour's fit puts them (stop_anchors, in
-  // stop_choice.hpp). Standing, the scanner sees
-  // too little along the street to place its drift there; the drift is continuous, so its
-  // neighbours, which moved, know where the stop's ends lie. A stop that cannot be held (no fitted
+  // stop_choice.hpp). Standing, the scanner sees too little along the street to place its drift
+  // there; the drift is continuous, so its neighbours, which moved, know where the stop's ends
+  // lie. A stop that cannot be held (no fitted
   // neighbour, or the held refit does not drift on its curve) gets the unanchored refits here
   // when fine.stop_anchored_always left them out.
   if (anchoring) {

@@ -116,6 +116,18 @@ StopRuns register_tiny_stop(const test::TempDir& tmp, double length_m, double st
   return r;
 }
 
+// Prints each stop fragment's excess above its floor, with and without the refits (the figures
+// BENCHMARKS quotes for the tiny drive).
+void print_stop_excess(const StopRuns& r) {
+  auto ev = sim::evaluate_report(r.sim_dir, r.rep), ev_plain = sim::evaluate_report(r.sim_dir, r.plain);
+  ASSERT_TRUE(ev.ok() && ev_plain.ok());
+  const auto& frags = r.rep["fragments"];
+  for (std::size_t k = 0; k < frags.size(); ++k)
+    if (frags[k]["ssc"]["holds_stop"].get<bool>())
+      std::printf("stop fragment %zu: %.2f mm above its floor, %.2f mm without the refit\n", k,
+                  1e3 * (*ev)["fragments"][k]["excess_m"].get<double>(), 1e3 * (*ev_plain)["fragments"][k]["excess_m"].get<double>());
+}
+
 TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursAndTheBetterFitIsKept) {
   // The tiny drive with a 25 s stop: the fragment that holds it is fitted again (without trees
   // and cars, on a cubic and on a quadratic drift), a refit admitted when its poles lie at least
@@ -214,12 +226,7 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursA
     EXPECT_EQ(fr["transform"] == plain_frags[k]["transform"], !kept[0] && !kept[1] && !anchored_kept);
   }
   EXPECT_GE(stops, 1) << "the tiny drive's stop lies inside a fragment";
-  auto ev = sim::evaluate_report(r.sim_dir, r.rep), ev_plain = sim::evaluate_report(r.sim_dir, r.plain);
-  ASSERT_TRUE(ev.ok() && ev_plain.ok());
-  for (std::size_t k = 0; k < frags.size(); ++k)
-    if (frags[k]["ssc"]["holds_stop"].get<bool>())
-      std::printf("stop fragment %zu: %.2f mm above its floor, %.2f mm without the refit\n", k,
-                  1e3 * (*ev)["fragments"][k]["excess_m"].get<double>(), 1e3 * (*ev_plain)["fragments"][k]["excess_m"].get<double>());
+  print_stop_excess(r);
 }
 
 TEST(Register, AStopHeldAtBothEndsIsKeptAndFittedThroughItsNeighboursSeconds) {
@@ -264,12 +271,7 @@ TEST(Register, AStopHeldAtBothEndsIsKeptAndFittedThroughItsNeighboursSeconds) {
     }
   }
   EXPECT_EQ(stops, 1);
-  auto ev = sim::evaluate_report(r.sim_dir, r.rep), ev_plain = sim::evaluate_report(r.sim_dir, r.plain);
-  ASSERT_TRUE(ev.ok() && ev_plain.ok());
-  for (std::size_t k = 0; k < frags.size(); ++k)
-    if (frags[k]["ssc"]["holds_stop"].get<bool>())
-      std::printf("stop fragment %zu: %.2f mm above its floor, %.2f mm without the refit\n", k,
-                  1e3 * (*ev)["fragments"][k]["excess_m"].get<double>(), 1e3 * (*ev_plain)["fragments"][k]["excess_m"].get<double>());
+  print_stop_excess(r);
 }
 
 TEST(Register, AStopHeldAtOneEndIsLeftToThePoles) {
