@@ -20,8 +20,9 @@ import sys
 import numpy as np
 
 
-def read_las(path):
-    """Positions (m, float64) and GPS times of a LAS 1.2-1.4 file, point formats 0-10."""
+def read_las(path, classes=False):
+    """Positions (m, float64) and GPS times of a LAS 1.2-1.4 file, point formats 0-10 (and, with
+    `classes`, the ASPRS classification)."""
     with open(path, "rb") as f:
         h = f.read(375)
         if h[:4] != b"LASF":
@@ -40,7 +41,10 @@ def read_las(path):
         raw = np.frombuffer(f.read(n * rec), dtype=np.uint8).reshape(n, rec)
     xyz = raw[:, :12].copy().view("<i4").reshape(n, 3).astype(np.float64) * scale + origin
     t_at = 22 if fmt >= 6 else 20
-    return xyz, raw[:, t_at:t_at + 8].copy().view("<f8").reshape(n)
+    t = raw[:, t_at:t_at + 8].copy().view("<f8").reshape(n)
+    if classes:
+        return xyz, t, (raw[:, 16] if fmt >= 6 else raw[:, 15] & 31).astype(int)
+    return xyz, t
 
 
 def stop_fragment(run):
@@ -109,9 +113,9 @@ def information(sim, run):
     a, b = f["gps_time"][0] - 2, f["gps_time"][1] + 2
     u = along_street(f)
     w = np.array([-u[1], u[0], 0.0])
-    truth, t = read_las(f"{sim}/truth.las")
+    truth, t, cls = read_las(f"{sim}/truth.las", classes=True)
     keep = (t >= a) & (t < b)
-    P, T = truth[keep][::5], t[keep][::5]  # every 5th point
+    P, T, C = truth[keep][::5], t[keep][::5], cls[keep][::5]  # every 5th point
     ref, _ = read_las(f"{sim}/reference.las")
     lo, hi = P.min(0) - 2, P.max(0) + 2
     R = ref[np.all((ref >= lo) & (ref <= hi), axis=1)]
@@ -167,6 +171,13 @@ def information(sim, run):
                           ("outside them, within 5 cm", standing & matched & ~in_planar & (dist < 0.05)),
                           ("all within 0.1 m", standing & near)]:
             print(f"  {name:28s} {sel.sum():8d} {info(sel):9.1f} {pull(sel):7.1f}")
+        # By what the points are (the truth's ASPRS classes): what the static filter keeps or drops.
+        print("  within 0.1 m, by the truth's class:")
+        names = {2: "ground", 3: "low vegetation", 4: "medium vegetation", 5: "high vegetation", 6: "building", 11: "road"}
+        for k in np.unique(C[standing & near]):
+            sel = standing & near & (C == k)
+            print(f"    {names.get(k, f'class {k}'):26s} {sel.sum():8d} {info(sel):9.1f} {pull(sel):7.1f}"
+                  f"  (planar voxels {info(sel & in_planar):7.1f})")
 
 
 if __name__ == "__main__":
