@@ -33,6 +33,7 @@ add_library(sscreg_core
   pipeline/config.cpp
   pipeline/register.cpp
   pipeline/stop_choice.cpp
+  pipeline/stop_refits.cpp
   quality/m3c2.cpp
   quality/stable_patches.cpp
   preprocess/outliers.cpp

@@ -164,6 +164,14 @@ void transform_cloud(Cloud& cloud, const Transform& T) {
   cloud.origin = new_origin;
 }
 
+std::vector<Eigen::Vector3f> placed_by(const Transform& T, const std::vector<Eigen::Vector3f>& pts) {
+  const Eigen::Matrix3f R = T.topLeftCorner<3, 3>().cast<float>();
+  const Eigen::Vector3f t = T.topRightCorner<3, 1>().cast<float>();
+  std::vector<Eigen::Vector3f> out(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) out[i] = R * pts[i] + t;
+  return out;
+}
+
 Transform local_to_absolute(const Transform& T, const Eigen::Vector3d& o) {
   Transform A = T;
   A.topRightCorner<3, 1>() = T.topRightCorner<3, 1>() + o - T.topLeftCorner<3, 3>() * o;

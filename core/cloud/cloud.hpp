@@ -141,6 +141,10 @@ using Transform = Eigen::Matrix4d;
 /// the local coordinates stay small. Normals are rotated.
 void transform_cloud(Cloud& cloud, const Transform& T);
 
+/// Local points where a transform of the same local frame puts them (float, as the local
+/// coordinates are).
+std::vector<Eigen::Vector3f> placed_by(const Transform& T_local, const std::vector<Eigen::Vector3f>& local);
+
 /// Picks an origin for data spanning `bounds`: the centre rounded to whole metres
 /// (zero for an empty box).
 Eigen::Vector3d origin_for(const Box& bounds);

@@ -1,11 +1,9 @@
 #include "core/pipeline/register.hpp"
 
 #include <algorithm>
-#include <array>
+#include <atomic>
 #include <chrono>
 #include <filesystem>
-#include <initializer_list>
-#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -22,7 +20,7 @@
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
 #include "core/pipeline/config.hpp"
-#include "core/pipeline/stop_choice.hpp"
+#include "core/pipeline/stop_refits.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -34,46 +32,6 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 bool static_class(std::uint8_t c) { return c == 0 || c == 1 || c == 2 || c == 6 || c == 11; }
-
-// The points where T puts them.
-std::vector<Eigen::Vector3f> placed_by(const Eigen::Matrix4d& T, const std::vector<Eigen::Vector3f>& pts) {
-  const Eigen::Matrix3f R = T.topLeftCorner<3, 3>().cast<float>();
-  const Eigen::Vector3f t = T.topRightCorner<3, 1>().cast<float>();
-  std::vector<Eigen::Vector3f> out(pts.size());
-  for (std::size_t i = 0; i < pts.size(); ++i) out[i] = R * pts[i] + t;
-  return out;
-}
-
-// The RMS of a fit's pole offsets (0 without poles).
-double pole_rms(const fine::PvGicpResult& x) {
-  double s2 = 0.0;
-  for (double o : x.pole_offsets_m) s2 += o * o;
-  return x.pole_offsets_m.empty() ? 0.0 : std::sqrt(s2 / static_cast<double>(x.pole_offsets_m.size()));
-}
-
-// What the stop rule (stop_choice.hpp) knows of a fit: its poles (the joins added by the caller).
-StopFit stop_fit(const fine::PvGicpResult& x, int order = 0) {
-  StopFit f;
-  f.present = true;
-  f.order = order;
-  f.pole_rms_m = pole_rms(x);
-  f.poles = x.pole_offsets_m.size();
-  return f;
-}
-
-// How far apart fits a and b put the points of `a_points` and `b_points` (drive indices)
-// recorded within window_s of time t (RMS, m; NaN without such points): where a fragment meets
-// its neighbour the drift is continuous, so the two fits should agree there.
-double disagreement_at(const fine::PvGicpResult& a, const fine::PvGicpResult& b, const std::vector<std::uint32_t>& a_points,
-                       const std::vector<std::uint32_t>& b_points, const std::vector<Eigen::Vector3f>& xyz,
-                       const std::vector<double>& time, double t, double window_s) {
-  const std::vector<std::uint32_t> near = recorded_near({&a_points, &b_points}, time, t, window_s, 4000);  // a few thousand do
-  if (near.empty()) return std::numeric_limits<double>::quiet_NaN();
-  double s2 = 0.0;
-  for (const auto i : near)
-    s2 += ((pose_at_time(a, time[i]) - pose_at_time(b, time[i])) * xyz[i].cast<double>().homogeneous()).squaredNorm();
-  return std::sqrt(s2 / static_cast<double>(near.size()));
-}
 
 // The fragment's motion model and, when it drifts, how much across the fragment: the pose
 // rate per second and the shift and turn between its start and end at its centroid.
@@ -404,7 +362,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   preprocess::StaticFilterStats filter_stats;
   if (!classified && opts.geometric_filter) {
     std::vector<Eigen::Vector3f> placed;  // only when the prior moves the drive
-    if (has_prior) placed = placed_by(prior, work.xyz);
+    if (has_prior) placed = cloud::placed_by(prior, work.xyz);
     keep_working(preprocess::geometric_static_mask(has_prior ? placed : work.xyz, ref->tree(), opts.static_filter, &filter_stats));
   }
 
@@ -423,103 +381,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<fine::PvGicpResult> fine(frags.size());
   std::vector<nlohmann::json> coarse_json(frags.size());
   std::vector<std::string> coarse_failure(frags.size());
-  // A fragment holding a stop, fitted again without trees and cars and with a drift of
-  // fine.stop_drift_order (and one order lower); a refit admitted (4a) when its poles lie closer
-  // to the reference's or it meets its neighbours' fits more closely, and of the admitted the one
-  // meeting them more closely kept (PvGicpOptions).
-  // Slot 0: the refit of fine.stop_drift_order; slot 1 (fine.stop_refit_lower_order): the one of
-  // an order lower (a quadratic beside the cubic).
-  constexpr std::size_t kRefits = 2;
-  std::vector<std::array<nlohmann::json, kRefits>> stop_json(frags.size());
-  std::vector<std::array<std::optional<fine::PvGicpResult>, kRefits>> stop_refit(frags.size());  // usable refits, chosen in 4a
-  // One refit of fragment k on its (filtered) points with a drift of `order`; a usable one in `into`.
-  auto refit_stop_at = [&](std::size_t k, const std::vector<Eigen::Vector3f>& kept, const std::vector<double>& kept_times,
-                           const Eigen::Matrix4d& initial, bool filter, const preprocess::StaticFilterStats& fs, int order,
-                           std::optional<fine::PvGicpResult>& into, std::shared_ptr<fine::PvGicpPrepared>& prepared,
-                           const std::vector<fine::PoseAnchor>* anchors = nullptr) -> nlohmann::json {
-    const fine::PvGicpResult& r = fine[k];
-    fine::PvGicpOptions fo = opts.fine;
-    fo.drift_order = order;
-    // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
-    // over max_drift_span_s).
-    fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts.fragmenter.max_duration_s) + 2.0 * fo.stop_neighbour_window_s;
-    if (fo.stop_neighbour_window_s > 0) {
-      fo.summary_from_s = frags[k].t_begin;
-      fo.summary_to_s = frags[k].t_end;
-    }
-    fine::PvGicpResult alt =
-        fine::pv_gicp(kept, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &kept_times, &ref->tree(), anchors, &prepared);
-    const StopFit first = stop_fit(r), refit = stop_fit(alt);
-    const double a = first.pole_rms_m, b = refit.pole_rms_m;
-    const bool usable = alt.drifting && alt.drift_order > 1 && alt.gicp.T_target_source.allFinite();
-    const bool seen = poles_seen(first, refit);
-    nlohmann::json j = {{"refit_order", order},
-                        {"first_model", r.drifting ? "linear" : "rigid"},
-                        {"filtered", filter},
-                        {"points", kept.size()},
-                        {"neighbour_window_s", fo.stop_neighbour_window_s},
-                        {"removed_far_from_reference", fs.far_from_reference},
-                        {"removed_scattered", fs.scattered},
-                        {"pole_rms_m", {a, b}},
-                        {"poles_seen", seen},
-                        {"poles_say", poles_closer(first, refit, opts.fine.stop_pole_gain)},
-                        {"kept", false},
-                        {"why", usable ? "" : "the refit did not drift on a curve (" + alt.motion_note + ")"}};
-    if (usable) into = std::move(alt);
-    return j;
-  };
-  // With fine.stop_anchor_weight, each stop's (filtered) points are kept for the refit anchored
-  // to its neighbours' fits, made once every first fit is in (4a); its record and result.
-  struct StopInput {
-    std::vector<Eigen::Vector3f> kept;
-    std::vector<double> times;
-    Eigen::Matrix4d initial = Eigen::Matrix4d::Identity();
-    preprocess::StaticFilterStats fs;
-    bool filter = false;
-    std::shared_ptr<fine::PvGicpPrepared> prepared;  // the refits' working points, normals and covariances
-  };
-  const bool anchoring = opts.fine.stop_anchor_weight > 0;
-  std::vector<StopInput> stop_input(frags.size());
-  std::vector<nlohmann::json> anchored_json(frags.size());
-  std::vector<std::optional<fine::PvGicpResult>> anchored(frags.size());
-  // The unanchored refits of fragment k on its kept points (slot 0: fine.stop_drift_order, 1: an
-  // order lower).
-  auto refit_unanchored = [&](std::size_t k, const std::vector<Eigen::Vector3f>& kept, const std::vector<double>& kept_times,
-                              const Eigen::Matrix4d& initial, bool filter, const preprocess::StaticFilterStats& fs,
-                              std::shared_ptr<fine::PvGicpPrepared>& prepared) {
-    const int order = opts.fine.stop_drift_order;
-    for (std::size_t slot = 0; slot < kRefits; ++slot) {
-      if (slot == 1 && !(opts.fine.stop_refit_lower_order && order > 2)) break;
-      stop_json[k][slot] =
-          refit_stop_at(k, kept, kept_times, initial, filter, fs, slot == 0 ? order : order - 1, stop_refit[k][slot], prepared);
-    }
-  };
-  // With the anchored refit kept whenever it holds both ends (fine.stop_anchored_always), a stop's
-  // fragment between two neighbours leaves the unanchored refits to 4a', for when it cannot be
-  // held there. Held at one end only, its other end is free (extrapolated): the poles choose.
-  const bool anchored_first = anchoring && opts.fine.stop_anchored_always;
-  std::vector<char> held_both(frags.size(), 0);
-  auto refit_stop = [&](std::size_t k, const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times,
-                        const Eigen::Matrix4d& initial, bool filter) {
-    std::vector<Eigen::Vector3f> kept = pts;
-    std::vector<double> kept_times = times;
-    preprocess::StaticFilterStats fs;
-    if (filter) {
-      const std::vector<bool> mask = preprocess::geometric_static_mask(placed_by(initial, pts), ref->tree(), opts.static_filter, &fs);
-      kept.clear();
-      kept_times.clear();
-      for (std::size_t i = 0; i < pts.size(); ++i)
-        if (mask[i]) {
-          kept.push_back(pts[i]);
-          kept_times.push_back(times[i]);
-        }
-    }
-    std::shared_ptr<fine::PvGicpPrepared> prepared;  // made by the first refit, shared by the others
-    const bool between = k > 0 && k + 1 < frags.size();
-    if (!(anchored_first && between)) refit_unanchored(k, kept, kept_times, initial, filter, fs, prepared);
-    if (anchoring) stop_input[k] = {std::move(kept), std::move(kept_times), initial, fs, filter, std::move(prepared)};
-  };
-
+  // A fragment holding a stop is fitted again (stop_refits.hpp): in this pass unanchored, once
+  // every first fit is in held to its neighbours' (4a'), then the rule picks the fit it keeps (4a).
+  StopRefits stops(opts, frags, work, *ref, fine, !classified && !opts.geometric_filter);
   std::atomic<std::size_t> done{0}, fine_points{0};
   const std::string prior_name = has_prior ? "drive-prior" : "identity";
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
@@ -586,122 +450,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     fine::PvGicpOptions fo = opts.fine;
     fo.drift_order = 1;
     fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &times, &ref->tree());
-    if (frags[k].holds_stop && opts.fine.stop_drift_order > 1 && fine[k].gicp.T_target_source.allFinite() && fine[k].source_points > 0) {
-      // With fine.stop_neighbour_window_s, the refits also fit what the neighbours recorded
-      // within that window of each join.
-      const double w = opts.fine.stop_neighbour_window_s;
-      auto add_recorded = [&](std::size_t n, double from, double to) {
-        for (auto i : frags[n].indices)
-          if (work.gps_time[i] >= from && work.gps_time[i] < to) {
-            pts.push_back(work.xyz[i]);
-            times.push_back(work.gps_time[i]);
-          }
-      };
-      if (w > 0 && k > 0) add_recorded(k - 1, frags[k].t_begin - w, frags[k].t_begin);
-      if (w > 0 && k + 1 < frags.size()) add_recorded(k + 1, frags[k].t_end, frags[k].t_end + w);
-      refit_stop(k, pts, times, initial, !classified && !opts.geometric_filter);
-    }
+    if (stops.wants(k)) stops.refit(k, std::move(pts), std::move(times), initial);
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);
   });
   if (stop.stop_requested()) return cancelled;
 
-  // 4a'. The refit of each stop anchored to its neighbours' first fits (fine.stop_anchor_weight):
-  // the points recorded within 1 s of a join with a fitted neighbour (the neighbour's, with
-  // fine.stop_anchor_neighbour_side, else the stop's own; 2,000 per join, thinned evenly) are
-  // held, with that information, where the neighbour's fit puts them (stop_anchors, in
-  // stop_choice.hpp). Standing, the scanner sees too little along the street to place its drift
-  // there; the drift is continuous, so its neighbours, which moved, know where the stop's ends
-  // lie. A stop that cannot be held (no fitted
-  // neighbour, or the held refit does not drift on its curve) gets the unanchored refits here
-  // when fine.stop_anchored_always left them out.
-  if (anchoring) {
-    tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
-      if (stop.stop_requested() || stop_input[k].kept.empty()) return;
-      StopInput& in = stop_input[k];
-      const bool unanchored_done = !stop_json[k][0].is_null();  // made in the fragment's first pass
-      auto [anchors, joins_held] =
-          stop_anchors(k, frags, fine, work.xyz, work.gps_time, opts.fine.stop_anchor_weight, opts.fine.stop_anchor_neighbour_side);
-      if (!anchors.empty()) {
-        anchored_json[k] =
-            refit_stop_at(k, in.kept, in.times, in.initial, in.filter, in.fs, opts.fine.stop_drift_order, anchored[k], in.prepared, &anchors);
-        anchored_json[k]["anchors"] = anchors.size();
-        anchored_json[k]["anchor_weight"] = opts.fine.stop_anchor_weight;
-        anchored_json[k]["anchors_on"] = opts.fine.stop_anchor_neighbour_side ? "the neighbours' points" : "the stop's points";
-        if (!anchored[k]) anchored_json[k]["poles_say"] = false;  // not a candidate (its `why` says so)
-      }
-      held_both[k] = anchored[k] && joins_held == 2;
-      if (!held_both[k] && !unanchored_done) refit_unanchored(k, in.kept, in.times, in.initial, in.filter, in.fs, in.prepared);
-      in = {};  // done with its points
-    });
-    if (stop.stop_requested()) return cancelled;
-  }
-
-  // 4a. The stops' refits: how far each fit lies from its neighbours' where they meet (the
-  // drift is continuous in time), then the choice (stop_choice.hpp).
-  {
-    constexpr double kWindowS = 1.0;
-    // Per join (start, end): NaN without a fitted neighbour.
-    auto ends = [&](std::size_t k, const fine::PvGicpResult& r) {
-      std::array<double, 2> e{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
-      for (std::size_t side = 0; side < 2; ++side) {
-        if (side == 0 ? k == 0 : k + 1 == frags.size()) continue;
-        const std::size_t n = side == 0 ? k - 1 : k + 1;
-        if (fine[n].gicp.T_target_source.allFinite() && fine[n].source_points > 0)
-          e[side] = disagreement_at(r, fine[n], frags[k].indices, frags[n].indices, work.xyz, work.gps_time,
-                                    side == 0 ? frags[k].t_begin : frags[k].t_end, kWindowS);
-      }
-      return e;
-    };
-    auto to_json = [](const std::array<double, 2>& e) {
-      nlohmann::json j = nlohmann::json::array();
-      for (double g : e) j.push_back(std::isfinite(g) ? nlohmann::json(g) : nlohmann::json(nullptr));
-      return j;
-    };
-    const StopChoiceRules rules = StopChoiceRules::from(opts.fine);
-    // (fragment, choice) of the kept refits, applied after every choice is made: each measures its
-    // joins against the neighbours' first fits.
-    std::vector<std::pair<std::size_t, std::size_t>> take_all;
-    for (std::size_t k = 0; k < frags.size(); ++k) {
-      if (!stop_refit[k][0] && !stop_refit[k][1] && !anchored[k]) continue;
-      StopFit first = stop_fit(fine[k]), anchor_fit;
-      first.end_gap_m = ends(k, fine[k]);
-      std::array<StopFit, kRefits> refits;
-      for (std::size_t slot = 0; slot < kRefits; ++slot)
-        if (stop_refit[k][slot]) {
-          refits[slot] = stop_fit(*stop_refit[k][slot], stop_json[k][slot]["refit_order"].get<int>());
-          refits[slot].end_gap_m = ends(k, *stop_refit[k][slot]);
-        }
-      if (anchored[k]) {
-        anchor_fit = stop_fit(*anchored[k], opts.fine.stop_drift_order);
-        anchor_fit.end_gap_m = ends(k, *anchored[k]);
-      }
-      const StopChoice c = choose_stop_fit(first, refits, anchor_fit, held_both[k], rules);
-      for (std::size_t slot = 0; slot < kRefits; ++slot) {
-        if (!refits[slot].present) continue;
-        nlohmann::json& j = stop_json[k][slot];
-        const StopVerdict& v = c.refit[slot];
-        j["end_gap_m"] = {{"first", to_json(first.end_gap_m)}, {"refit", to_json(refits[slot].end_gap_m)}};
-        j["ends_say"] = v.ends_say;
-        j["admitted"] = v.admitted;
-        j["kept"] = v.kept;
-        j["why"] = v.why;
-      }
-      if (anchored[k]) {
-        nlohmann::json& j = anchored_json[k];
-        const StopVerdict& v = c.anchored;
-        j["end_gap_m"] = to_json(anchor_fit.end_gap_m);
-        j["compared_with"] = v.compared_with;
-        j["pole_rms_m"] = {v.pole_rms_compared_m, anchor_fit.pole_rms_m};
-        j["poles_seen"] = v.poles_seen;
-        j["poles_say"] = v.poles_say;
-        j["kept"] = v.kept;
-        j["why"] = v.why;
-      }
-      if (c.kept != StopChoice::kFirst) take_all.emplace_back(k, c.kept);
-    }
-    for (const auto& [k, slot] : take_all) fine[k] = std::move(slot == StopChoice::kAnchored ? *anchored[k] : *stop_refit[k][slot]);
-  }
+  if (!stops.finish(stop)) return cancelled;
   const double fine_s = since(t);
 
   // 5. Status, transforms (failed fragments take their neighbours' blend), report.
@@ -927,9 +682,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"seconds", r.seconds_selection + r.seconds_gicp},
            {"seconds_selection", r.seconds_selection},
            {"seconds_gicp", r.seconds_gicp}}}});
-    if (!stop_json[k][0].is_null()) fragments.back()["fine"]["stop_refit"] = stop_json[k][0];
-    if (!stop_json[k][1].is_null()) fragments.back()["fine"]["stop_refit_lower_order"] = stop_json[k][1];
-    if (!anchored_json[k].is_null()) fragments.back()["fine"]["stop_refit_anchored"] = anchored_json[k];
+    stops.add_records(k, fragments.back()["fine"]);
   }
   nlohmann::json quality_summary = {{"computed", opts.quality}};
   if (opts.quality) {
