@@ -31,6 +31,7 @@ add_library(sscreg_core
   io/text_io.cpp
   io/trajectory.cpp
   pipeline/config.cpp
+  pipeline/initial_pose.cpp
   pipeline/register.cpp
   pipeline/stop_choice.cpp
   pipeline/stop_refits.cpp

@@ -5,7 +5,6 @@
 #include <chrono>
 #include <filesystem>
 #include <map>
-#include <mutex>
 #include <optional>
 
 #include <Eigen/Eigenvalues>
@@ -20,6 +19,7 @@
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
 #include "core/pipeline/config.hpp"
+#include "core/pipeline/initial_pose.hpp"
 #include "core/pipeline/stop_refits.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
@@ -314,47 +314,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // The drive prior, when the drive as a whole is off the reference (before the geometric
   // filter, whose test "near the reference" needs the drive where the reference is).
   t = Clock::now();
-  const auto& cs = opts.coarse;
-  const Eigen::Matrix4d I = Eigen::Matrix4d::Identity();
-  Eigen::Matrix4d prior = I;
-  bool has_prior = false;
-  nlohmann::json drive_coarse = {{"applied", false}};
-  if (cs.mode != CoarseStageOptions::Mode::kOff) {
-    report("coarse", 0, 1);
-    const auto& d = cs.drive;
-    // The centroids first: their tree and normals only when the overlap asks for a coarse search.
-    std::vector<Eigen::Vector3f> drive_centroids = preprocess::voxel_centroids(work.xyz, d.voxel_m);
-    const double ov = coarse::overlap(drive_centroids, ref->tree(), I, d.overlap_voxels * d.voxel_m);
-    drive_coarse["identity_overlap"] = ov;
-    if (ov < cs.accept_overlap) {
-      const coarse::Thinned drive_thin = coarse::prepare(std::move(drive_centroids));
-      Eigen::Vector3f lo, hi;
-      coarse::placed_bounds(drive_thin.points, I, lo, hi);
-      lo.array() -= static_cast<float>(cs.drive_margin_m);
-      hi.array() += static_cast<float>(cs.drive_margin_m);
-      std::vector<Eigen::Vector3f> near;
-      for (const auto& p : ref->points())
-        if ((p.array() >= lo.array()).all() && (p.array() <= hi.array()).all()) near.push_back(p);
-      const coarse::Thinned rt = coarse::thin(near, d.voxel_m);
-      const coarse::CoarseResult cr = coarse::coarse_register(drive_thin, rt, d);
-      std::vector<coarse::Candidate> cands = {{"identity", I}};
-      if (cr.found) cands.push_back({"coarse", cr.T_target_source});
-      const coarse::Choice ch = coarse::choose_initial(drive_thin, rt, cands, d);
-      prior = ch.candidates[ch.winner].refined;
-      has_prior = ch.candidates[ch.winner].name != "identity";
-      drive_coarse = {{"applied", true},
-                      {"identity_overlap", ov},
-                      {"found", cr.found},
-                      {"reason", cr.reason},
-                      {"keypoints", {cr.source_keypoints, cr.target_keypoints}},
-                      {"correspondences", cr.gror.correspondences},
-                      {"inliers", cr.gror.inliers},
-                      {"chosen", ch.candidates[ch.winner].name},
-                      {"why", ch.why},
-                      {"prior", cloud::to_row_major(cloud::local_to_absolute(prior, work.origin))},
-                      {"seconds", cr.seconds}};
-    }
-  }
+  if (opts.coarse.mode != CoarseStageOptions::Mode::kOff) report("coarse", 0, 1);
+  const DrivePrior prior = drive_prior(work.xyz, *ref, opts.coarse, work.origin);
   const double drive_coarse_s = since(t);
 
   // Without classes, the geometric filter (not in the reference; foliage scatter), on the drive
@@ -362,8 +323,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   preprocess::StaticFilterStats filter_stats;
   if (!classified && opts.geometric_filter) {
     std::vector<Eigen::Vector3f> placed;  // only when the prior moves the drive
-    if (has_prior) placed = cloud::placed_by(prior, work.xyz);
-    keep_working(preprocess::geometric_static_mask(has_prior ? placed : work.xyz, ref->tree(), opts.static_filter, &filter_stats));
+    if (prior.moved) placed = cloud::placed_by(prior.T, work.xyz);
+    keep_working(preprocess::geometric_static_mask(prior.moved ? placed : work.xyz, ref->tree(), opts.static_filter, &filter_stats));
   }
 
   // 3. Fragments.
@@ -376,8 +337,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
 
   // 4. Per fragment: check the prior; coarse where it fails; then PV-GICP from the winner.
   t = Clock::now();
-  std::once_flag ref_thin_once;
-  coarse::Thinned ref_thin;
+  const FragmentStarts start_of(*ref, opts.coarse, prior, work.origin);
   std::vector<fine::PvGicpResult> fine(frags.size());
   std::vector<nlohmann::json> coarse_json(frags.size());
   std::vector<std::string> coarse_failure(frags.size());
@@ -385,7 +345,6 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // every first fit is in held to its neighbours' (4a'), then the rule picks the fit it keeps (4a).
   StopRefits stops(opts, frags, work, *ref, fine, !classified && !opts.geometric_filter);
   std::atomic<std::size_t> done{0}, fine_points{0};
-  const std::string prior_name = has_prior ? "drive-prior" : "identity";
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
     if (stop.stop_requested()) return;
     std::vector<Eigen::Vector3f> pts;
@@ -396,57 +355,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       pts.push_back(work.xyz[i]);
       times.push_back(work.gps_time[i]);
     }
-    Eigen::Matrix4d initial = prior;
-    nlohmann::json& cj = coarse_json[k];
-    if (cs.mode == CoarseStageOptions::Mode::kOff) {
-      cj = {{"method", "identity"}, {"why", "coarse stage off"}};
-    } else {
-      const auto& fo = cs.fragment;
-      const double tol = fo.overlap_voxels * fo.voxel_m;
-      std::vector<Eigen::Vector3f> centroids = preprocess::voxel_centroids(pts, fo.voxel_m);  // prepared only for a coarse search
-      const double ov = coarse::overlap(centroids, ref->tree(), prior, tol);
-      cj = {{"check_overlap", ov}, {"accept_overlap", cs.accept_overlap}};
-      if (cs.mode == CoarseStageOptions::Mode::kAuto && ov >= cs.accept_overlap) {
-        cj["method"] = prior_name;
-        cj["why"] = fmt::format("{} kept: {:.2f} of the fragment lies within {:.2f} m of the reference (accepted at {:.2f})",
-                                prior_name, ov, tol, cs.accept_overlap);
-      } else {
-        const coarse::Thinned ft = coarse::prepare(std::move(centroids));
-        std::call_once(ref_thin_once, [&] { ref_thin = coarse::thin(ref->points(), fo.voxel_m); });
-        Eigen::Vector3f lo, hi;
-        coarse::placed_bounds(ft.points, prior, lo, hi);
-        lo.array() -= static_cast<float>(cs.search_margin_m);
-        hi.array() += static_cast<float>(cs.search_margin_m);
-        const coarse::Thinned rc = coarse::crop(ref_thin, lo, hi);
-        const coarse::CoarseResult cr = coarse::coarse_register(ft, rc, fo);
-        std::vector<coarse::Candidate> cands = {{prior_name, prior}};
-        if (has_prior) cands.push_back({"identity", I});
-        if (cr.found) cands.push_back({"coarse", cr.T_target_source});
-        const coarse::Choice ch = coarse::choose_initial(ft, rc, cands, fo);
-        const auto& win = ch.candidates[ch.winner];
-        initial = win.refined;
-        nlohmann::json cl = nlohmann::json::array();
-        for (const auto& c : ch.candidates)
-          cl.push_back({{"name", c.name}, {"overlap_initial", c.overlap_initial}, {"overlap_refined", c.overlap_refined}});
-        cj.update({{"method", win.name},
-                   {"why", ch.why},
-                   {"candidates", cl},
-                   {"coarse",
-                    {{"found", cr.found},
-                     {"reason", cr.reason},
-                     {"voxel_m", cr.voxel_m},
-                     {"keypoints", {cr.source_keypoints, cr.target_keypoints}},
-                     {"correspondences", cr.gror.correspondences},
-                     {"gror_kept", cr.gror.kept},
-                     {"inliers", cr.gror.inliers},
-                     {"overlap", cr.overlap},
-                     {"seconds", cr.seconds}}}});
-        if (win.overlap_refined < cs.min_overlap)
-          coarse_failure[k] = fmt::format("no initial pose: the best ({}) leaves overlap {:.2f} below {:.2f}", win.name,
-                                          win.overlap_refined, cs.min_overlap);
-      }
-    }
-    cj["initial_transform"] = cloud::to_row_major(cloud::local_to_absolute(initial, work.origin));
+    FragmentStart start = start_of(pts);
+    const Eigen::Matrix4d initial = start.initial;
+    coarse_json[k] = std::move(start.record);
+    coarse_failure[k] = std::move(start.failure);
     fine::PvGicpOptions fo = opts.fine;
     fo.drift_order = 1;
     fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &times, &ref->tree());
@@ -723,7 +635,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                            {{"applied", !classified && opts.geometric_filter},
                             {"removed_far_from_reference", filter_stats.far_from_reference},
                             {"removed_scattered", filter_stats.scattered}}},
-                          {"drive_coarse", drive_coarse},
+                          {"drive_coarse", prior.record},
                           {"quality", quality_summary},
                           {"reference_points", ref->input_points()},
                           {"reference_working_points", ref->points().size()}}},
