@@ -127,6 +127,138 @@ Eigen::Matrix4d rigid_summary(const WorkingPoints& w, const DriftingPose& pose, 
   return T;
 }
 
+// The pole correction at the end of a fit (PvGicpOptions::poles): the working points placed where
+// the fit puts them (at their own times when the pose drifts), the poles both clouds see, and
+// the fit moved along its weakest horizontal direction by the poles' offsets along it. `work`:
+// the fragment's working points (their normals `src_normals`), `sliced` their time slices;
+// `tgt`, `tgt_n`: the reference crop; `drifting`: the fit has times.
+void correct_by_poles(PvGicpResult& r, const WorkingPoints& work, const WorkingPoints& sliced,
+                      const std::vector<Eigen::Vector3f>& src_normals, const std::vector<Eigen::Vector3f>& tgt,
+                      const std::vector<Eigen::Vector3f>& tgt_n, bool drifting, const PvGicpOptions& opts) {
+  const std::vector<Eigen::Vector3f>& src = work.xyz;
+  const std::vector<double>& times = work.times;
+  const double slice_s = opts.drift_time_slice_s;
+  if (!opts.poles || !r.gicp.T_target_source.allFinite()) return;
+  const Eigen::Matrix4d& T = r.gicp.T_target_source;
+  // The drifting pose at 512 steps of its time span (the pose moves some micrometres from one
+  // to the next) rather than an exponential per point.
+  constexpr int kSteps = 512;
+  std::vector<Eigen::Matrix4d> steps;
+  if (r.drifting)
+    for (int k = 0; k <= kSteps; ++k) steps.push_back(r.drift.at(-1.0 + 2.0 * k / kSteps));
+  std::vector<Eigen::Vector3f> at(src.size()), at_normals(src.size());
+  tbb::parallel_for(std::size_t(0), src.size(), [&](std::size_t i) {
+    const Eigen::Matrix4d& P =
+        r.drifting ? steps[static_cast<std::size_t>(std::clamp(
+                         std::lround(0.5 * ((times[i] - r.t_mid) / r.half_duration_s + 1.0) * kSteps), 0L, static_cast<long>(kSteps)))]
+                   : T;
+    at[i] = (P * src[i].cast<double>().homogeneous()).head<3>().cast<float>();
+    at_normals[i] = (P.topLeftCorner<3, 3>() * src_normals[i].cast<double>()).cast<float>();
+  });
+  r.poles = find_poles(at, at_normals, tgt, tgt_n, opts.pole, drifting ? &times : nullptr);
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const auto& p : at) centre += p.cast<double>();
+  centre /= static_cast<double>(std::max<std::size_t>(1, at.size()));
+  Eigen::Vector3d weakest;
+  translation_information_ratio(r.gicp.hessian, centre, &weakest);
+  Eigen::Vector3d u(weakest.x(), weakest.y(), 0.0);
+  if (u.norm() < 0.5) {
+    r.pole_note = "the weakest direction is not horizontal";
+    return;
+  }
+  u.normalize();
+  r.pole_direction = u;
+  for (const auto& p : r.poles) r.pole_offsets_m.push_back((p.target_centre - p.source_centre).dot(u.head<2>()));
+  if (r.poles.size() < opts.min_poles) {
+    r.pole_note = fmt::format("{} poles seen by both clouds, {} needed", r.poles.size(), opts.min_poles);
+    return;
+  }
+  // The poles must have been seen when most of the fragment's points were recorded: a fit
+  // is a mean over its points, and the poles say nothing about the points of a stop between
+  // them (its 20 s of standing hold most of its points and move with the drift on their own).
+  // (The points the drifting fit and its rigid summary use.)
+  const WorkingPoints& timed = slice_s > 0 ? sliced : work;
+  std::vector<double> seen_at;
+  for (const auto& p : r.poles) seen_at.push_back(p.time);
+  if (drifting && !timed.times.empty()) {
+    r.pole_coverage = time_coverage(seen_at, timed.times, timed.counts, opts.pole_time_reach_s);
+    if (r.pole_coverage < opts.min_pole_coverage) {
+      r.pole_note = fmt::format("the poles were seen within {:.1f} s of {:.0f} % of the points, {:.0f} % needed", opts.pole_time_reach_s,
+                                100.0 * r.pole_coverage, 100.0 * opts.min_pole_coverage);
+      return;
+    }
+  }
+  // Per direction (u, and with pole_across the horizontal one across it), the offsets follow
+  // the drift rate's error: a line in time when the pose drifts and the poles were seen over
+  // most of its span (fit_offset_line), else their median. A drifting pose moves by the line (its middle and
+  // its rate), its rigid summary is taken again; a rigid fit moves by the median.
+  // A line only where the poles cover the fragment's time: extrapolated over a stop they did
+  // not see, a slope moves the fit by centimetres.
+  const auto [t_lo, t_hi] = std::minmax_element(seen_at.begin(), seen_at.end());
+  const bool with_slope = r.drifting && *t_hi - *t_lo >= opts.min_pole_time_cover * 2.0 * r.half_duration_s;
+  auto fit_line = [&](const std::vector<double>& o) {
+    return fit_offset_line(o, seen_at, r.drifting ? r.t_mid : 0.0, with_slope, opts.min_pole_time_gap_s);
+  };
+  const Eigen::Vector3d w(-u.y(), u.x(), 0.0);
+  std::vector<double> across;
+  for (const auto& p : r.poles) across.push_back((p.target_centre - p.source_centre).dot(w.head<2>()));
+  const OffsetLine lu = fit_line(r.pole_offsets_m);
+  const OffsetLine lw = opts.pole_across ? fit_line(across) : OffsetLine{};
+  // Scattered about a line, the offsets may lie on a parabola: a drift that bends within the
+  // fragment (a 20 s one over half a period of the drift). Then the pose bends by it too. (A
+  // median scatter: with few poles, most of them near the bend's bottom, the line's stays
+  // under the spread, hence the comparison of the two.)
+  OffsetCurve cu, cw;
+  bool curved = false;
+  const double line_mad = std::max(lu.mad, lw.mad);
+  if (line_mad > 0.5 * opts.max_pole_spread_m && with_slope && opts.pole_curve && r.poles.size() >= opts.min_poles_for_curve) {
+    cu = fit_offset_curve(r.pole_offsets_m, seen_at, r.t_mid, opts.min_pole_time_gap_s);
+    if (opts.pole_across) cw = fit_offset_curve(across, seen_at, r.t_mid, opts.min_pole_time_gap_s);
+    const double curve_mad = std::max(cu.mad, cw.mad);
+    curved = curve_mad <= opts.max_pole_spread_m && (line_mad > opts.max_pole_spread_m || curve_mad < 0.5 * line_mad);
+  }
+  if (line_mad > opts.max_pole_spread_m && !curved) {
+    r.pole_note = fmt::format("the poles disagree: median absolute deviation {:.1f} mm above {:.1f} mm", 1e3 * line_mad,
+                              1e3 * opts.max_pole_spread_m);
+    if (cu.mad > 0 || cw.mad > 0) r.pole_note += fmt::format(" (about a parabola in time {:.1f} mm)", 1e3 * std::max(cu.mad, cw.mad));
+    return;
+  }
+  // How far the fragment's centre moves (a changed drift rate turns the rigid summary a little,
+  // so its translation alone would mislead).
+  const Eigen::Vector3d centre_source = (r.gicp.T_target_source.inverse() * centre.homogeneous()).head<3>();
+  if (curved) {
+    const double h = r.half_duration_s;
+    r.drift.mid.topRightCorner<3, 1>() += cu.level * u + cw.level * w;
+    r.drift.rate.tail<3>() += h * (cu.slope * u + cw.slope * w);
+    r.drift.curve.tail<3>() += h * h * (cu.curve * u + cw.curve * w);
+  } else if (r.drifting) {
+    r.drift.mid.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
+    r.drift.rate.tail<3>() += r.half_duration_s * (lu.slope * u + lw.slope * w);
+  } else {
+    r.gicp.T_target_source.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
+  }
+  // A moved drift gives the fragment a new rigid summary.
+  if (curved || r.drifting)
+    r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s, nullptr, opts.summary_from_s, opts.summary_to_s);
+  const Eigen::Vector3d moved = (r.gicp.T_target_source * centre_source.homogeneous()).head<3>() - centre;
+  r.pole_applied = true;
+  r.pole_shift_m = moved.dot(u);
+  r.pole_rate_m_per_s = curved ? cu.slope : lu.slope;
+  r.pole_across_shift_m = moved.dot(w);
+  r.pole_across_rate_m_per_s = curved ? cw.slope : lw.slope;
+  r.pole_curve_m_per_s2 = cu.curve;
+  r.pole_across_curve_m_per_s2 = cw.curve;
+  r.pole_note = curved ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift bent: the parabolas through {} poles "
+                                     "({:.2f} mm/s^2, {:.2f} across; median absolute deviation {:.1f} mm, {:.1f} about lines)",
+                                     1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), r.poles.size(), 1e3 * cu.curve, 1e3 * cw.curve,
+                                     1e3 * std::max(cu.mad, cw.mad), 1e3 * line_mad)
+              : r.drifting ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift rate {:.2f} mm/s ({:.2f} across): the lines through {} poles",
+                                         1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), 1e3 * lu.slope, 1e3 * lw.slope, r.poles.size())
+                           : fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across): the median of {} poles", 1e3 * r.pole_shift_m, u.x(),
+                                         u.y(), 1e3 * moved.dot(w), r.poles.size());
+  return;
+}
+
 }  // namespace
 
 PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
@@ -182,128 +314,8 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     tgt[k] = target[crop[k]];
     tgt_n[k] = target_normals[crop[k]];
   }
-  // The pole correction at the end of the fit (opts.poles): the working points placed where the
-  // fit puts them (at their own times when the pose drifts), the poles both clouds see, and
-  // the fit moved along its weakest horizontal direction by the poles' offsets along it.
   auto finish = [&](PvGicpResult& r) -> PvGicpResult& {
-    if (!opts.poles || !r.gicp.T_target_source.allFinite()) return r;
-    const Eigen::Matrix4d& T = r.gicp.T_target_source;
-    // The drifting pose at 512 steps of its time span (the pose moves some micrometres from one
-    // to the next) rather than an exponential per point.
-    constexpr int kSteps = 512;
-    std::vector<Eigen::Matrix4d> steps;
-    if (r.drifting)
-      for (int k = 0; k <= kSteps; ++k) steps.push_back(r.drift.at(-1.0 + 2.0 * k / kSteps));
-    std::vector<Eigen::Vector3f> at(src.size()), at_normals(src.size());
-    tbb::parallel_for(std::size_t(0), src.size(), [&](std::size_t i) {
-      const Eigen::Matrix4d& P =
-          r.drifting ? steps[static_cast<std::size_t>(std::clamp(
-                           std::lround(0.5 * ((times[i] - r.t_mid) / r.half_duration_s + 1.0) * kSteps), 0L, static_cast<long>(kSteps)))]
-                     : T;
-      at[i] = (P * src[i].cast<double>().homogeneous()).head<3>().cast<float>();
-      at_normals[i] = (P.topLeftCorner<3, 3>() * src_normals[i].cast<double>()).cast<float>();
-    });
-    r.poles = find_poles(at, at_normals, tgt, tgt_n, opts.pole, drifting ? &times : nullptr);
-    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
-    for (const auto& p : at) centre += p.cast<double>();
-    centre /= static_cast<double>(std::max<std::size_t>(1, at.size()));
-    Eigen::Vector3d weakest;
-    translation_information_ratio(r.gicp.hessian, centre, &weakest);
-    Eigen::Vector3d u(weakest.x(), weakest.y(), 0.0);
-    if (u.norm() < 0.5) {
-      r.pole_note = "the weakest direction is not horizontal";
-      return r;
-    }
-    u.normalize();
-    r.pole_direction = u;
-    for (const auto& p : r.poles) r.pole_offsets_m.push_back((p.target_centre - p.source_centre).dot(u.head<2>()));
-    if (r.poles.size() < opts.min_poles) {
-      r.pole_note = fmt::format("{} poles seen by both clouds, {} needed", r.poles.size(), opts.min_poles);
-      return r;
-    }
-    // The poles must have been seen when most of the fragment's points were recorded: a fit
-    // is a mean over its points, and the poles say nothing about the points of a stop between
-    // them (its 20 s of standing hold most of its points and move with the drift on their own).
-    // (The points the drifting fit and its rigid summary use.)
-    const WorkingPoints& timed = slice_s > 0 ? sliced : work;
-    std::vector<double> seen_at;
-    for (const auto& p : r.poles) seen_at.push_back(p.time);
-    if (drifting && !timed.times.empty()) {
-      r.pole_coverage = time_coverage(seen_at, timed.times, timed.counts, opts.pole_time_reach_s);
-      if (r.pole_coverage < opts.min_pole_coverage) {
-        r.pole_note = fmt::format("the poles were seen within {:.1f} s of {:.0f} % of the points, {:.0f} % needed", opts.pole_time_reach_s,
-                                  100.0 * r.pole_coverage, 100.0 * opts.min_pole_coverage);
-        return r;
-      }
-    }
-    // Per direction (u, and with pole_across the horizontal one across it), the offsets follow
-    // the drift rate's error: a line in time when the pose drifts and the poles were seen over
-    // most of its span (fit_offset_line), else their median. A drifting pose moves by the line (its middle and
-    // its rate), its rigid summary is taken again; a rigid fit moves by the median.
-    // A line only where the poles cover the fragment's time: extrapolated over a stop they did
-    // not see, a slope moves the fit by centimetres.
-    const auto [t_lo, t_hi] = std::minmax_element(seen_at.begin(), seen_at.end());
-    const bool with_slope = r.drifting && *t_hi - *t_lo >= opts.min_pole_time_cover * 2.0 * r.half_duration_s;
-    auto fit_line = [&](const std::vector<double>& o) {
-      return fit_offset_line(o, seen_at, r.drifting ? r.t_mid : 0.0, with_slope, opts.min_pole_time_gap_s);
-    };
-    const Eigen::Vector3d w(-u.y(), u.x(), 0.0);
-    std::vector<double> across;
-    for (const auto& p : r.poles) across.push_back((p.target_centre - p.source_centre).dot(w.head<2>()));
-    const OffsetLine lu = fit_line(r.pole_offsets_m);
-    const OffsetLine lw = opts.pole_across ? fit_line(across) : OffsetLine{};
-    // Scattered about a line, the offsets may lie on a parabola: a drift that bends within the
-    // fragment (a 20 s one over half a period of the drift). Then the pose bends by it too. (A
-    // median scatter: with few poles, most of them near the bend's bottom, the line's stays
-    // under the spread, hence the comparison of the two.)
-    OffsetCurve cu, cw;
-    bool curved = false;
-    const double line_mad = std::max(lu.mad, lw.mad);
-    if (line_mad > 0.5 * opts.max_pole_spread_m && with_slope && opts.pole_curve && r.poles.size() >= opts.min_poles_for_curve) {
-      cu = fit_offset_curve(r.pole_offsets_m, seen_at, r.t_mid, opts.min_pole_time_gap_s);
-      if (opts.pole_across) cw = fit_offset_curve(across, seen_at, r.t_mid, opts.min_pole_time_gap_s);
-      const double curve_mad = std::max(cu.mad, cw.mad);
-      curved = curve_mad <= opts.max_pole_spread_m && (line_mad > opts.max_pole_spread_m || curve_mad < 0.5 * line_mad);
-    }
-    if (line_mad > opts.max_pole_spread_m && !curved) {
-      r.pole_note = fmt::format("the poles disagree: median absolute deviation {:.1f} mm above {:.1f} mm", 1e3 * line_mad,
-                                1e3 * opts.max_pole_spread_m);
-      if (cu.mad > 0 || cw.mad > 0) r.pole_note += fmt::format(" (about a parabola in time {:.1f} mm)", 1e3 * std::max(cu.mad, cw.mad));
-      return r;
-    }
-    // How far the fragment's centre moves (a changed drift rate turns the rigid summary a little,
-    // so its translation alone would mislead).
-    const Eigen::Vector3d centre_source = (r.gicp.T_target_source.inverse() * centre.homogeneous()).head<3>();
-    if (curved) {
-      const double h = r.half_duration_s;
-      r.drift.mid.topRightCorner<3, 1>() += cu.level * u + cw.level * w;
-      r.drift.rate.tail<3>() += h * (cu.slope * u + cw.slope * w);
-      r.drift.curve.tail<3>() += h * h * (cu.curve * u + cw.curve * w);
-    } else if (r.drifting) {
-      r.drift.mid.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
-      r.drift.rate.tail<3>() += r.half_duration_s * (lu.slope * u + lw.slope * w);
-    } else {
-      r.gicp.T_target_source.topRightCorner<3, 1>() += lu.level * u + lw.level * w;
-    }
-    // A moved drift gives the fragment a new rigid summary.
-    if (curved || r.drifting)
-      r.gicp.T_target_source = rigid_summary(timed, r.drift, r.t_mid, r.half_duration_s, nullptr, opts.summary_from_s, opts.summary_to_s);
-    const Eigen::Vector3d moved = (r.gicp.T_target_source * centre_source.homogeneous()).head<3>() - centre;
-    r.pole_applied = true;
-    r.pole_shift_m = moved.dot(u);
-    r.pole_rate_m_per_s = curved ? cu.slope : lu.slope;
-    r.pole_across_shift_m = moved.dot(w);
-    r.pole_across_rate_m_per_s = curved ? cw.slope : lw.slope;
-    r.pole_curve_m_per_s2 = cu.curve;
-    r.pole_across_curve_m_per_s2 = cw.curve;
-    r.pole_note = curved ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift bent: the parabolas through {} poles "
-                                       "({:.2f} mm/s^2, {:.2f} across; median absolute deviation {:.1f} mm, {:.1f} about lines)",
-                                       1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), r.poles.size(), 1e3 * cu.curve, 1e3 * cw.curve,
-                                       1e3 * std::max(cu.mad, cw.mad), 1e3 * line_mad)
-                : r.drifting ? fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across), the drift rate {:.2f} mm/s ({:.2f} across): the lines through {} poles",
-                                           1e3 * r.pole_shift_m, u.x(), u.y(), 1e3 * moved.dot(w), 1e3 * lu.slope, 1e3 * lw.slope, r.poles.size())
-                             : fmt::format("shifted {:.1f} mm along ({:.2f}, {:.2f}) ({:.1f} across): the median of {} poles", 1e3 * r.pole_shift_m, u.x(),
-                                           u.y(), 1e3 * moved.dot(w), r.poles.size());
+    correct_by_poles(r, work, sliced, src_normals, tgt, tgt_n, drifting, opts);
     return r;
   };
   // The planar voxels where `pose` puts the fragment.
