@@ -161,7 +161,11 @@ Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string
   std::vector<double> err;
   std::vector<double> frag_sq(begins.size(), 0.0);
   std::vector<std::size_t> frag_n(begins.size(), 0);
-  // Boundary windows: sums of the correction before/after each boundary.
+  // Boundary windows: sums of the error (corrected minus true position) in the 0.05 s before
+  // and after each boundary. Not of the correction itself: under a drive-wide turn (the coarse
+  // preset's 25 degrees) the correction grows with the distance from the turn's centre, and the
+  // points recorded just before and just after a boundary lie decimetres apart, so their mean
+  // corrections differ where the corrected cloud has no step at all.
   const std::size_t nb = begins.empty() ? 0 : begins.size() - 1;
   std::vector<Eigen::Vector3d> before(nb, Eigen::Vector3d::Zero()), after(nb, Eigen::Vector3d::Zero());
   std::vector<std::size_t> nbef(nb, 0), naft(nb, 0);
@@ -169,13 +173,13 @@ Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string
     const double t = rec.gps_time[i];
     const auto it = std::upper_bound(begins.begin(), begins.end(), t);
     const std::size_t k = it == begins.begin() ? 0 : static_cast<std::size_t>(it - begins.begin() - 1);
-    const Eigen::Vector3d corr = reg.absolute(i) - rec.absolute(i);
+    const Eigen::Vector3d miss = reg.absolute(i) - tru.absolute(i);
     if (k + 1 < begins.size() && t >= begins[k + 1] - 0.05) {
-      before[k] += corr;
+      before[k] += miss;
       ++nbef[k];
     }
     if (k > 0 && t < begins[k] + 0.05) {
-      after[k - 1] += corr;
+      after[k - 1] += miss;
       ++naft[k - 1];
     }
     const std::uint8_t c = tru.classification[i];

@@ -27,8 +27,9 @@ Result<nlohmann::json> evaluate_report(const SimTruth& sim, const nlohmann::json
 
 /// The corrected cloud itself (`registered`, same points and order as source.las) against
 /// the truth: RMS / mean / p90 / max of the static points' errors, per fragment RMS, and the
-/// largest step of the correction at a fragment boundary (mean correction of the points in
-/// the 0.05 s before the boundary versus the 0.05 s after).
+/// largest step of the corrected cloud at a fragment boundary (the mean error, corrected minus
+/// true position, of the points recorded in the 0.05 s before the boundary against that of the
+/// 0.05 s after).
 Result<nlohmann::json> evaluate_corrected(const std::string& sim_dir, const std::string& registered, const nlohmann::json& report);
 Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string& registered, const nlohmann::json& report);
 

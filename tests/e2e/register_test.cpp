@@ -366,6 +366,12 @@ TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
     EXPECT_GT(r["identity_m"].get<double>(), 10.0);
     EXPECT_LT(r["error_m"].get<double>(), 0.05) << ev->dump(2);
   }
+  // The corrected cloud has no step at the fragments' boundaries, turned 25 deg as it came: the
+  // step compares the errors either side, not the corrections (which grow with the distance
+  // from the turn's centre, and read decimetres apart here).
+  auto corrected = sim::evaluate_corrected(sim_dir, in.out_dir + "/registered.las", *rep);
+  ASSERT_TRUE(corrected.ok()) << corrected.status().to_string();
+  EXPECT_LT((*corrected)["max_boundary_step_m"].get<double>(), 0.002) << corrected->dump();
 
   // The drift the report states does not depend on how far off the drive arrived: the same
   // drive georeferenced drifts at the same rate (the shift rate is taken at the fragment's
