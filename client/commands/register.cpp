@@ -24,7 +24,7 @@ struct RegisterArgs {
   bool plain_gicp = false;
   bool static_filter = false;
   std::string coarse = "auto";
-  std::string apply = "smooth";
+  std::string apply = "drift";
   double compare_fixed = 0;
   std::string output_format;  ///< "las", "laz" or "" (as the source)
   std::string motion = "linear";
@@ -58,7 +58,7 @@ int run_register(const RegisterArgs& a) {
   }
   if (a.has("--static-filter")) opts.geometric_filter = a.static_filter;
   const std::string apply = a.has("--apply") || cfg.apply.empty() ? a.apply : cfg.apply;
-  opts.apply = apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
+  opts.apply = *drift::apply_mode_from(apply);  // checked by the option and the config
   opts.compare_fixed_s = a.compare_fixed;
   if (a.has("--drift-rate-prior")) opts.fine.rate_prior = a.rate_prior;
   // A drive delivered as LAZ comes back as LAZ unless asked otherwise.
@@ -125,8 +125,10 @@ Command add_register(CLI::App& app) {
                   "(default); always: coarse for every fragment, the better pose by overlap; off")
       ->check(CLI::IsMember({"auto", "always", "off"}));
   a->given["--apply"] = sub->add_option("--apply", a->apply,
-                  "smooth: the correction interpolated in time between fragment centres (default); piecewise: by fragment")
-      ->check(CLI::IsMember({"smooth", "piecewise"}));
+                  "drift: each point by its fragment's fitted drift at its own time, blended with the neighbour's over 2 s at "
+                  "each join, the smooth correction where a fragment has no drift (default); smooth: the correction "
+                  "interpolated in time between fragment centres; piecewise: by fragment")
+      ->check(CLI::IsMember({"smooth", "piecewise", "drift"}));
   sub->add_option("--compare-fixed", a->compare_fixed,
                   "Also register with fixed fragments of SECONDS and report their drift beside SSC's (the paper's comparison)")
       ->check(CLI::PositiveNumber);
@@ -177,7 +179,7 @@ Command add_config(CLI::App& app) {
               print_error(st.message());
               return static_cast<int>(kBadInput);
             }
-            opts.apply = cfg.apply == "piecewise" ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
+            if (!cfg.apply.empty()) opts.apply = *drift::apply_mode_from(cfg.apply);
             std::printf("%s\n", pipeline::registration_options_json(opts).dump(2).c_str());
             return static_cast<int>(kOk);
           }};

@@ -14,9 +14,29 @@ Eigen::Matrix4d interpolate(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b, 
   return T;
 }
 
+const char* apply_mode_name(ApplyMode m) {
+  switch (m) {
+    case ApplyMode::kPiecewise: return "piecewise";
+    case ApplyMode::kSmooth: return "smooth";
+    case ApplyMode::kDrift: return "drift";
+  }
+  return "smooth";
+}
+
+std::optional<ApplyMode> apply_mode_from(const std::string& name) {
+  for (ApplyMode m : {ApplyMode::kPiecewise, ApplyMode::kSmooth, ApplyMode::kDrift})
+    if (name == apply_mode_name(m)) return m;
+  return std::nullopt;
+}
+
 Correction::Correction(std::vector<double> begin, std::vector<double> end, const std::vector<Eigen::Matrix4d>& T_abs,
-                       const Eigen::Vector3d& frame, ApplyMode mode)
-    : begin_(std::move(begin)), end_(std::move(end)), frame_(frame), mode_(mode) {
+                       const Eigen::Vector3d& frame, ApplyMode mode, PoseInTime pose_in_time, double blend_s)
+    : begin_(std::move(begin)),
+      end_(std::move(end)),
+      frame_(frame),
+      mode_(mode == ApplyMode::kDrift && !pose_in_time ? ApplyMode::kSmooth : mode),
+      pose_in_time_(std::move(pose_in_time)),
+      blend_s_(blend_s) {
   for (std::size_t k = 0; k < T_abs.size(); ++k) {
     T_local_.push_back(cloud::absolute_to_local(T_abs[k], frame));
     centre_.push_back(0.5 * (begin_[k] + end_[k]));
@@ -30,7 +50,29 @@ std::size_t Correction::fragment_of(double t) const {
 
 Eigen::Matrix4d Correction::local_at(double t) const {
   if (T_local_.empty()) return Eigen::Matrix4d::Identity();
-  if (mode_ == ApplyMode::kPiecewise || T_local_.size() == 1) return T_local_[fragment_of(t)];
+  if (mode_ == ApplyMode::kPiecewise || (mode_ == ApplyMode::kSmooth && T_local_.size() == 1)) return T_local_[fragment_of(t)];
+  if (mode_ == ApplyMode::kDrift) {
+    // Its own fragment's pose, and within blend_s of a join the mean of both sides' at the join
+    // itself, ramping to its own at blend_s inside.
+    const std::size_t k = fragment_of(t);
+    const Eigen::Matrix4d own = pose_at(k, t);
+    if (blend_s_ <= 0) return own;
+    if (k > 0 && t - begin_[k] < blend_s_)
+      return interpolate(pose_at(k - 1, t), own, 0.5 + 0.5 * std::max(0.0, t - begin_[k]) / blend_s_);
+    if (k + 1 < T_local_.size() && end_[k] - t < blend_s_)
+      return interpolate(own, pose_at(k + 1, t), 0.5 - 0.5 * std::max(0.0, end_[k] - t) / blend_s_);
+    return own;
+  }
+  return smooth_at(t);
+}
+
+Eigen::Matrix4d Correction::pose_at(std::size_t k, double t) const {
+  if (std::optional<Eigen::Matrix4d> p = pose_in_time_(k, t)) return *p;
+  return smooth_at(t);
+}
+
+Eigen::Matrix4d Correction::smooth_at(double t) const {
+  if (T_local_.size() == 1) return T_local_.front();
   if (t <= centre_.front()) return T_local_.front();
   if (t >= centre_.back()) return T_local_.back();
   const auto it = std::upper_bound(centre_.begin(), centre_.end(), t);

@@ -228,8 +228,8 @@ Status parse_register_config(const std::string& text, const std::string& name, R
       return invalid_argument("{}: unknown key, expected one of: {}", where, known);
     }
   }
-  if (!c.apply.empty() && c.apply != "smooth" && c.apply != "piecewise")
-    return invalid_argument("{}: 'apply' must be 'smooth' or 'piecewise', got '{}'", name, c.apply);
+  if (!c.apply.empty() && !drift::apply_mode_from(c.apply))
+    return invalid_argument("{}: 'apply' must be 'smooth', 'piecewise' or 'drift', got '{}'", name, c.apply);
   // The flags' values are checked where they are applied; check them now so that a bad file
   // fails here, naming the file.
   RegisterOptions probe = o;

@@ -20,6 +20,7 @@
 #include "core/io/trajectory.hpp"
 #include "core/pipeline/config.hpp"
 #include "core/pipeline/initial_pose.hpp"
+#include "core/pipeline/stop_choice.hpp"
 #include "core/pipeline/stop_refits.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
@@ -151,7 +152,7 @@ nlohmann::json registration_options_json(const RegisterOptions& opts) {
   j["motion"] = opts.fine.motion == fine::PvGicpOptions::Motion::kLinear ? "linear" : "rigid";
   j["stops"] = opts.fragmenter.stationary_frame_m > 0 ? "join" : "off";
   j["plain_gicp"] = !opts.fine.planar_only;
-  j["apply"] = opts.apply == drift::ApplyMode::kSmooth ? "smooth" : "piecewise";
+  j["apply"] = drift::apply_mode_name(opts.apply);
   return j;
 }
 
@@ -487,12 +488,18 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     starts.push_back(f.t_begin);
     ends.push_back(f.t_end);
   }
-  const drift::Correction correction(starts, ends, T_abs, work.origin, opts.apply);
+  // With --apply drift, a drifting fragment's fitted pose at the point's time (held at the ends
+  // of its span); a rigid or failed one has none (the smooth correction there).
+  auto pose_in_time = [&](std::size_t k, double time) -> std::optional<Eigen::Matrix4d> {
+    if (!ok[k] || !fine[k].drifting) return std::nullopt;
+    return pose_at_time(fine[k], time);
+  };
+  const drift::Correction correction(starts, ends, T_abs, work.origin, opts.apply, pose_in_time, opts.drift_blend_s);
   // All drive points per fragment, counted while writing (registration used the static
   // subset in `indices`).
   std::vector<std::size_t> all_points(frags.size(), 0);
 
-  // 6. registered.las: every input point, corrected (smooth or piecewise).
+  // 6. registered.las: every input point, corrected (drift, smooth or piecewise).
   t = Clock::now();
   report("write", 0, 1);
   if (!opts.write_cloud) {
@@ -614,7 +621,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                         {"source", in.source},
                         {"references", in.references},
                         {"fragments", fragments},
-                        {"apply", opts.apply == drift::ApplyMode::kSmooth ? "smooth" : "piecewise"},
+                        {"apply", drift::apply_mode_name(opts.apply)},
                         {"options", registration_options_json(opts)},
                         {"outputs", {{"cloud", opts.write_cloud ? nlohmann::json(cloud_name(opts)) : nlohmann::json()}}},
                         {"drift", drift_json},

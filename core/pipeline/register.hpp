@@ -77,7 +77,14 @@ struct RegisterOptions {
   double weak_translation_ratio = 0.003;  ///< the same as fine.min_information_for_drift
   /// How registered.las is corrected: smooth (interpolated in time between fragment
   /// centres, no steps at boundaries) or piecewise (each point by its fragment).
-  drift::ApplyMode apply = drift::ApplyMode::kSmooth;
+  /// How registered.las is corrected (drift::ApplyMode). kDrift, the default: on 28 simulated
+  /// drives of the street and coarse presets its static points' mean error is 5.4 mm against the
+  /// smooth correction's 11.1 (docs/BENCHMARKS.md, "The corrected cloud follows each fragment's
+  /// drift").
+  drift::ApplyMode apply = drift::ApplyMode::kDrift;
+  /// With apply kDrift: over this many seconds on either side of a join, a point's correction
+  /// blends its fragment's pose with its neighbour's (drift::Correction); 1 and 4 s were no better.
+  double drift_blend_s = 2.0;
   /// Also register with fixed-interval fragments of this many seconds (0: not) and put its
   /// drift beside SSC's in the report ("drift.fixed"), failed fixed fragments interpolated
   /// from their neighbours and marked.

@@ -135,7 +135,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
                                             (o.is_object() && o.value("plain_gicp", false)) || base.plain_gicp,
                                             flag("motion", base.motion), flag("stops", base.stops)},
                                            opts);
-    if (job_cfg.apply == "piecewise") opts.apply = drift::ApplyMode::kPiecewise;
+    if (const auto m = drift::apply_mode_from(job_cfg.apply)) opts.apply = *m;
     opts.compress_cloud = o.is_object() && o.value("compress_output", false);
   }
   if (!options_ok.ok()) result = options_ok;

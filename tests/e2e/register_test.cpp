@@ -619,10 +619,11 @@ TEST(Register, SmoothCorrectionHasNoStepsAtFragmentBoundaries) {
   pipeline::RegisterOptions opts;
   opts.fragmenter.max_duration_s = 20.0;
   opts.quality = false;
-  nlohmann::json cc[2];
-  for (int m = 0; m < 2; ++m) {
-    opts.apply = m == 0 ? drift::ApplyMode::kPiecewise : drift::ApplyMode::kSmooth;
-    const std::string out = tmp.path(m == 0 ? "piecewise" : "smooth");
+  nlohmann::json cc[3];
+  const drift::ApplyMode modes[3] = {drift::ApplyMode::kPiecewise, drift::ApplyMode::kSmooth, drift::ApplyMode::kDrift};
+  for (int m = 0; m < 3; ++m) {
+    opts.apply = modes[m];
+    const std::string out = tmp.path(drift::apply_mode_name(modes[m]));
     pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out, {}};
     auto rep = pipeline::register_drive(in, opts);
     ASSERT_TRUE(rep.ok()) << rep.status().to_string();
@@ -635,6 +636,44 @@ TEST(Register, SmoothCorrectionHasNoStepsAtFragmentBoundaries) {
   EXPECT_LT(cc[1]["max_boundary_step_m"].get<double>(), 0.001) << cc[1].dump();
   // Following the drift in time is at least as accurate as holding each fragment rigid.
   EXPECT_LT(cc[1]["rms_m"].get<double>(), 1.02 * cc[0]["rms_m"].get<double>()) << cc[0].dump() << cc[1].dump();
+  // The drift correction blends each fragment's pose with its neighbour's at the joins: no step
+  // either. (This sparse drive's fragments see too little along the street to drift, all but
+  // one stay rigid and take the smooth correction: the same accuracy.)
+  EXPECT_LT(cc[2]["max_boundary_step_m"].get<double>(), 0.001) << cc[2].dump();
+  EXPECT_LT(cc[2]["rms_m"].get<double>(), 1.02 * cc[1]["rms_m"].get<double>()) << cc[1].dump() << cc[2].dump();
+}
+
+TEST(Register, TheCorrectedCloudFollowsEachFragmentsDrift) {
+  // The street preset (seed 2, one of the drives docs/BENCHMARKS.md measures): its fragments fit
+  // a drift, and the default correction, each point by its fragment's drift at its own time,
+  // leaves less than 60 % of the smooth correction's error (over 28 street and coarse drives
+  // 5.4 mm against 11.1 mean).
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("street", 2), sim_dir).ok());
+  pipeline::RegisterOptions opts;
+  opts.quality = false;
+  EXPECT_EQ(opts.apply, drift::ApplyMode::kDrift) << "the default";
+  nlohmann::json cc[2];
+  for (int m = 0; m < 2; ++m) {
+    opts.apply = m == 0 ? drift::ApplyMode::kSmooth : drift::ApplyMode::kDrift;
+    const std::string out = tmp.path(drift::apply_mode_name(opts.apply));
+    pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out, {}};
+    auto rep = pipeline::register_drive(in, opts);
+    ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+    int drifting = 0;
+    for (const auto& f : (*rep)["fragments"]) drifting += f["fine"]["motion"]["model"] != "rigid";
+    EXPECT_GE(drifting, 3) << "fragments that fit a drift";
+    auto c = sim::evaluate_corrected(sim_dir, out + "/registered.las", *rep);
+    ASSERT_TRUE(c.ok()) << c.status().to_string();
+    cc[m] = *c;
+  }
+  std::printf("corrected cloud, static points: smooth mean %.1f / p90 %.1f mm, drift mean %.1f / p90 %.1f mm, step %.2f mm\n",
+              1e3 * cc[0]["mean_m"].get<double>(), 1e3 * cc[0]["p90_m"].get<double>(), 1e3 * cc[1]["mean_m"].get<double>(),
+              1e3 * cc[1]["p90_m"].get<double>(), 1e3 * cc[1]["max_boundary_step_m"].get<double>());
+  EXPECT_LT(cc[1]["mean_m"].get<double>(), 0.6 * cc[0]["mean_m"].get<double>()) << cc[0].dump() << cc[1].dump();
+  EXPECT_LT(cc[1]["p90_m"].get<double>(), 0.6 * cc[0]["p90_m"].get<double>());
+  EXPECT_LT(cc[1]["max_boundary_step_m"].get<double>(), 0.002) << cc[1].dump();
 }
 
 TEST(Register, BadInputsAreNamed) {

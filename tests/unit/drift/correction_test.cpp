@@ -61,6 +61,44 @@ TEST(Correction, PiecewiseHoldsAndSmoothInterpolatesBetweenCentres) {
   EXPECT_NEAR(b.xyz[1].y(), 2.0, 1e-5);
 }
 
+TEST(Correction, DriftFollowsEachFragmentsPoseInTimeAndBlendsItWithTheNeighboursAtTheJoins) {
+  const Eigen::Vector3d o(5e5, 5e6, 0);
+  const std::vector<Eigen::Matrix4d> rigid(2, Eigen::Matrix4d::Identity());
+  // Fragment 0 drifts at 1 cm/s along x, fragment 1 at -2 cm/s from 0.12 m at its start: they
+  // meet 2 cm apart at t = 10 (two independent fits never meet exactly).
+  auto pose = [](std::size_t k, double t) -> std::optional<Eigen::Matrix4d> {
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+    T(0, 3) = k == 0 ? 0.01 * t : 0.12 - 0.02 * (t - 10.0);
+    return T;
+  };
+  const Correction d({0, 10}, {10, 20}, rigid, o, ApplyMode::kDrift, pose, 1.0);
+  EXPECT_NEAR(d.local_at(4.0)(0, 3), 0.04, 1e-12) << "inside a fragment: its own pose at the time";
+  EXPECT_NEAR(d.local_at(15.0)(0, 3), 0.02, 1e-12);
+  EXPECT_NEAR(d.local_at(8.9)(0, 3), 0.089, 1e-12) << "more than blend_s from the join: its own";
+  // At the join both sides give the mean of the two poses there: no step.
+  const double left = d.local_at(std::nextafter(10.0, 0.0))(0, 3), right = d.local_at(10.0)(0, 3);
+  EXPECT_NEAR(left, 0.11, 1e-9);
+  EXPECT_NEAR(right, 0.11, 1e-9);
+  // Half a second before the join: 3/4 its own (0.095), 1/4 the neighbour's (0.13).
+  EXPECT_NEAR(d.local_at(9.5)(0, 3), 0.75 * 0.095 + 0.25 * 0.13, 1e-9);
+  EXPECT_NEAR(d.local_at(11.0)(0, 3), 0.10, 1e-12) << "blend_s after the join: its own again";
+  // Without a pose in time it is the smooth correction; so is a fragment without one (rigid),
+  // blended at its join with its neighbour's pose.
+  Eigen::Matrix4d A = Eigen::Matrix4d::Identity(), B = Eigen::Matrix4d::Identity();
+  A(0, 3) = 0.10;
+  B(0, 3) = 0.30;
+  const Correction fallback({0, 10}, {10, 20}, {A, B}, o, ApplyMode::kDrift);
+  EXPECT_NEAR(fallback.local_at(12.5)(0, 3), 0.25, 1e-9);
+  auto first_only = [&](std::size_t k, double t) { return k == 0 ? pose(k, t) : std::nullopt; };
+  const Correction mixed({0, 10}, {10, 20}, {A, B}, o, ApplyMode::kDrift, first_only, 1.0);
+  EXPECT_NEAR(mixed.local_at(4.0)(0, 3), 0.04, 1e-9);
+  EXPECT_NEAR(mixed.local_at(12.5)(0, 3), 0.25, 1e-9) << "fragment 1: between the centres";
+  EXPECT_NEAR(mixed.local_at(10.0)(0, 3), 0.5 * 0.10 + 0.5 * 0.20, 1e-9) << "at the join: fragment 0's 0.10, the smooth 0.20";
+  EXPECT_EQ(apply_mode_from("drift"), ApplyMode::kDrift);
+  EXPECT_STREQ(apply_mode_name(ApplyMode::kPiecewise), "piecewise");
+  EXPECT_FALSE(apply_mode_from("smoothed").has_value());
+}
+
 }  // namespace
 }  // namespace sscreg::drift
 

@@ -53,7 +53,7 @@ TEST(RegisterConfig, BadFilesAreRefusedNamingTheKeyAndNothingIsHalfApplied) {
       {"fine: 3\n", "'fine' (line 1): expected a mapping"},
       {"finer: {a: 1}\n", "'finer' (line 1): unknown key, expected one of: fragmentation,"},
       {"gicp: {max_iterations: 20}\nmotion: curvy\n", "motion must be 'linear' or 'rigid', got 'curvy'"},
-      {"gicp: {max_iterations: 20}\napply: sideways\n", "'apply' must be 'smooth' or 'piecewise'"},
+      {"gicp: {max_iterations: 20}\napply: sideways\n", "'apply' must be 'smooth', 'piecewise' or 'drift'"},
       {"gicp: [1, 2\n", "not valid YAML"},
       {"- a\n- b\n", "expected a mapping of sections and keys"},
       {"gicp: {max_iterations: 20}\n? [a, b]\n: 1\n", "line 2: a key must be a name"},
