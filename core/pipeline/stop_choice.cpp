@@ -32,7 +32,7 @@ StopAnchors stop_anchors(std::size_t k, const std::vector<fragment::Fragment>& f
   for (std::size_t side = 0; side < 2; ++side) {
     if (side == 0 ? k == 0 : k + 1 >= frags.size()) continue;
     const std::size_t n = side == 0 ? k - 1 : k + 1;
-    if (!fits[n].gicp.T_target_source.allFinite() || fits[n].source_points == 0) continue;
+    if (!usable_fit(fits[n])) continue;
     ++out.joins_held;
     const double join = side == 0 ? frags[k].t_begin : frags[k].t_end;
     const auto& held = neighbour_side ? frags[n].indices : frags[k].indices;

@@ -26,6 +26,10 @@ namespace sscreg::pipeline {
 /// of its span; a rigid fit's transform.
 Eigen::Matrix4d pose_at_time(const fine::PvGicpResult& r, double t);
 
+/// A fit a neighbour can lean on: a finite transform from some points (its stop's anchors, its
+/// joins' gaps).
+inline bool usable_fit(const fine::PvGicpResult& r) { return r.gicp.T_target_source.allFinite() && r.source_points > 0; }
+
 /// The points of `lists` (drive indices, in order) recorded within window_s of time t, thinned
 /// evenly to about `about` of them (every (count / about)-th).
 std::vector<std::uint32_t> recorded_near(std::initializer_list<const std::vector<std::uint32_t>*> lists, const std::vector<double>& time,

@@ -51,8 +51,6 @@ nlohmann::json gaps_json(const std::array<double, 2>& e) {
   return j;
 }
 
-bool usable(const fine::PvGicpResult& r) { return r.gicp.T_target_source.allFinite() && r.source_points > 0; }
-
 }  // namespace
 
 StopRefits::StopRefits(const RegisterOptions& opts, const std::vector<fragment::Fragment>& frags, const cloud::Cloud& work,
@@ -73,7 +71,7 @@ StopRefits::StopRefits(const RegisterOptions& opts, const std::vector<fragment::
       held_both_(frags.size(), 0) {}
 
 bool StopRefits::wants(std::size_t k) const {
-  return frags_[k].holds_stop && opts_.fine.stop_drift_order > 1 && usable(fits_[k]);
+  return frags_[k].holds_stop && opts_.fine.stop_drift_order > 1 && usable_fit(fits_[k]);
 }
 
 nlohmann::json StopRefits::refit_at(std::size_t k, Input& in, int order, std::optional<fine::PvGicpResult>& into,
@@ -184,7 +182,7 @@ std::array<double, 2> StopRefits::end_gaps(std::size_t k, const fine::PvGicpResu
   for (std::size_t side = 0; side < 2; ++side) {
     if (side == 0 ? k == 0 : k + 1 == frags_.size()) continue;
     const std::size_t n = side == 0 ? k - 1 : k + 1;
-    if (usable(fits_[n]))
+    if (usable_fit(fits_[n]))
       e[side] = disagreement_at(r, fits_[n], frags_[k].indices, frags_[n].indices, work_.xyz, work_.gps_time,
                                 side == 0 ? frags_[k].t_begin : frags_[k].t_end, kWindowS);
   }
