@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include <Eigen/Geometry>
 
@@ -19,6 +20,75 @@ double percentile(std::vector<double> v, double q) {
   const double w = pos - static_cast<double>(i);
   return i + 1 < v.size() ? (1 - w) * v[i] + w * v[i + 1] : v[i];
 }
+
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0.0 : s / static_cast<double>(v.size());
+}
+
+// The quality check against the truth: at each stable patch of a fragment's `quality`, the true
+// error of the fragment's points where they were put (`moved`; `truth` their true positions, both
+// in the frame of `o`) along the patch normal (their mean in the M3C2 cylinder), beside the M3C2
+// distance the report measured there. Nothing when the report has no patches or none holds a
+// point.
+std::optional<nlohmann::json> quality_check(const nlohmann::json& q, const std::vector<Eigen::Vector3d>& moved,
+                                            const std::vector<Eigen::Vector3d>& truth, const Eigen::Vector3d& o) {
+  if (!q.is_object() || !q.contains("patch_list")) return std::nullopt;
+  const double R = q["m3c2"]["projection_radius_m"], H = q["m3c2"]["max_depth_m"];
+  double sum_true = 0, sum_m3c2 = 0, sum_diff = 0;
+  std::size_t n = 0;
+  for (const auto& p : q["patch_list"]) {
+    const Eigen::Vector3d c = Eigen::Vector3d(p["centre"][0], p["centre"][1], p["centre"][2]) - o;
+    const Eigen::Vector3d nn(p["normal"][0], p["normal"][1], p["normal"][2]);
+    double e = 0;
+    std::size_t m = 0;
+    for (std::size_t i = 0; i < moved.size(); ++i) {
+      const Eigen::Vector3d d = moved[i] - c;
+      const double along = d.dot(nn);
+      if (std::abs(along) > H || (d - along * nn).squaredNorm() > R * R) continue;
+      e += (moved[i] - truth[i]).dot(nn);
+      ++m;
+    }
+    if (m == 0) continue;
+    const double tru_e = e / static_cast<double>(m), d_m3c2 = p["distance_m"].get<double>();
+    sum_true += std::abs(tru_e);
+    sum_m3c2 += std::abs(d_m3c2);
+    sum_diff += std::abs(d_m3c2 - tru_e);
+    ++n;
+  }
+  if (n == 0) return std::nullopt;
+  const double mt = sum_true / static_cast<double>(n), mm = sum_m3c2 / static_cast<double>(n);
+  return nlohmann::json{{"patches", n},
+                        {"m3c2_mean_abs_m", mm},
+                        {"true_mean_abs_m", mt},
+                        {"agreement_m", std::abs(mm - mt)},
+                        {"patch_disagreement_mean_m", sum_diff / static_cast<double>(n)}};
+}
+
+// quality_check for each fragment of a report on its static points (`points[k]`, indices into
+// both clouds) where `placed` put them; null where it has none. The agreements in `agreement`.
+nlohmann::json delivered_quality_checks(const nlohmann::json& fragments, const std::vector<std::vector<std::size_t>>& points,
+                                        const cloud::Cloud& placed, const cloud::Cloud& truth, std::vector<double>& agreement) {
+  const Eigen::Vector3d o = truth.origin;
+  nlohmann::json checks = nlohmann::json::array();
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    std::vector<Eigen::Vector3d> moved, tru;
+    moved.reserve(points[k].size());
+    tru.reserve(points[k].size());
+    for (std::size_t i : points[k]) {
+      moved.push_back(placed.absolute(i) - o);
+      tru.push_back(truth.absolute(i) - o);
+    }
+    std::optional<nlohmann::json> check;
+    if (k < fragments.size() && fragments[k].contains("quality")) check = quality_check(fragments[k]["quality"], moved, tru, o);
+    if (check) agreement.push_back((*check)["agreement_m"].get<double>());
+    checks.push_back(check ? *check : nlohmann::json());
+  }
+  return checks;
+}
+
+bool static_class(std::uint8_t c) { return c == 2 || c == 6 || c == 11; }  // static surfaces (docs/SIMULATOR.md)
 }  // namespace
 
 Result<SimTruth> load_truth(const std::string& sim_dir) {
@@ -45,6 +115,7 @@ Result<nlohmann::json> evaluate_report(const SimTruth& sim, const nlohmann::json
   const Eigen::Vector3d o = tru.origin;
   nlohmann::json rows = nlohmann::json::array();
   std::vector<double> excess, errors, floors, agreement;
+  const bool rigid_quality = report.value("apply", std::string("piecewise")) == "piecewise";
   for (const auto& f : report.at("fragments")) {
     const double t0 = f.at("gps_time")[0], t1 = f.at("gps_time")[1];
     std::array<double, 16> m{};
@@ -53,8 +124,7 @@ Result<nlohmann::json> evaluate_report(const SimTruth& sim, const nlohmann::json
     std::vector<Eigen::Vector3d> a, b;
     for (std::size_t i = 0; i < rec.size(); ++i) {
       if (rec.gps_time[i] < t0 || rec.gps_time[i] >= t1) continue;
-      const std::uint8_t c = tru.classification[i];
-      if (c != 2 && c != 6 && c != 11) continue;  // static surfaces (docs/SIMULATOR.md)
+      if (!static_class(tru.classification[i])) continue;
       a.push_back(rec.absolute(i) - o);
       b.push_back(tru.absolute(i) - o);
     }
@@ -88,52 +158,19 @@ Result<nlohmann::json> evaluate_report(const SimTruth& sim, const nlohmann::json
       row["excess_shift_m"] = {off.x(), off.y(), off.z()};
       row["excess_rotation_deg"] = Eigen::AngleAxisd(dR).angle() * 180.0 / M_PI;
     }
-    // The quality check against the truth: at each stable patch, the true error of the
-    // corrected points along the patch normal (their mean in the M3C2 cylinder) beside the
-    // M3C2 distance the report measured there.
-    if (f.contains("quality") && f["quality"].is_object() && f["quality"].contains("patch_list")) {
-      const auto& q = f["quality"];
+    // The report's quality was measured on the fragment moved by its own transform only when
+    // the corrected cloud applies that transform as it is (piecewise); otherwise it describes
+    // the cloud as delivered, which evaluate_corrected checks.
+    if (rigid_quality && f.contains("quality")) {
       std::vector<Eigen::Vector3d> moved(a.size());
       for (std::size_t i = 0; i < a.size(); ++i) moved[i] = (To * a[i].homogeneous()).head<3>();
-      const double R = q["m3c2"]["projection_radius_m"], H = q["m3c2"]["max_depth_m"];
-      double sum_true = 0, sum_m3c2 = 0, sum_diff = 0;
-      std::size_t n = 0;
-      for (const auto& p : q["patch_list"]) {
-        const Eigen::Vector3d c = Eigen::Vector3d(p["centre"][0], p["centre"][1], p["centre"][2]) - o;
-        const Eigen::Vector3d nn(p["normal"][0], p["normal"][1], p["normal"][2]);
-        double e = 0;
-        std::size_t m = 0;
-        for (std::size_t i = 0; i < a.size(); ++i) {
-          const Eigen::Vector3d d = moved[i] - c;
-          const double along = d.dot(nn);
-          if (std::abs(along) > H || (d - along * nn).squaredNorm() > R * R) continue;
-          e += (moved[i] - b[i]).dot(nn);
-          ++m;
-        }
-        if (m == 0) continue;
-        const double tru_e = e / static_cast<double>(m), d_m3c2 = p["distance_m"].get<double>();
-        sum_true += std::abs(tru_e);
-        sum_m3c2 += std::abs(d_m3c2);
-        sum_diff += std::abs(d_m3c2 - tru_e);
-        ++n;
-      }
-      if (n > 0) {
-        const double mt = sum_true / static_cast<double>(n), mm = sum_m3c2 / static_cast<double>(n);
-        row["quality_check"] = {{"patches", n},
-                                {"m3c2_mean_abs_m", mm},
-                                {"true_mean_abs_m", mt},
-                                {"agreement_m", std::abs(mm - mt)},
-                                {"patch_disagreement_mean_m", sum_diff / static_cast<double>(n)}};
-        agreement.push_back(std::abs(mm - mt));
+      if (auto check = quality_check(f["quality"], moved, b, o)) {
+        agreement.push_back((*check)["agreement_m"].get<double>());
+        row["quality_check"] = std::move(*check);
       }
     }
     rows.push_back(row);
   }
-  auto mean = [](const std::vector<double>& v) {
-    double s = 0;
-    for (double x : v) s += x;
-    return v.empty() ? 0.0 : s / static_cast<double>(v.size());
-  };
   return nlohmann::json{{"fragments", rows},
                         {"summary",
                          {{"error_mean_m", mean(errors)},
@@ -161,6 +198,7 @@ Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string
   std::vector<double> err;
   std::vector<double> frag_sq(begins.size(), 0.0);
   std::vector<std::size_t> frag_n(begins.size(), 0);
+  std::vector<std::vector<std::size_t>> frag_points(begins.size());  // the static points
   // Boundary windows: sums of the error (corrected minus true position) in the 0.05 s before
   // and after each boundary. Not of the correction itself: under a drive-wide turn (the coarse
   // preset's 25 degrees) the correction grows with the distance from the turn's centre, and the
@@ -182,13 +220,17 @@ Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string
       after[k - 1] += miss;
       ++naft[k - 1];
     }
-    const std::uint8_t c = tru.classification[i];
-    if (c != 2 && c != 6 && c != 11) continue;
+    if (!static_class(tru.classification[i])) continue;
     const double e = (reg.absolute(i) - tru.absolute(i)).norm();
     err.push_back(e);
     frag_sq[k] += e * e;
     ++frag_n[k];
+    frag_points[k].push_back(i);
   }
+  // The report's quality against the truth where the cloud put the points (the quality stage
+  // measures the fragments as delivered, whatever --apply).
+  std::vector<double> agreement;
+  const nlohmann::json checks = delivered_quality_checks(report.at("fragments"), frag_points, reg, tru, agreement);
   double sq = 0, sum = 0;
   for (double e : err) {
     sq += e * e;
@@ -208,7 +250,10 @@ Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string
                         {"p90_m", percentile(err, 0.9)},
                         {"max_m", err.empty() ? 0.0 : *std::max_element(err.begin(), err.end())},
                         {"fragment_rms_m", per},
-                        {"max_boundary_step_m", max_step}};
+                        {"max_boundary_step_m", max_step},
+                        {"fragment_quality_check", checks},
+                        {"quality_agreement_max_m", agreement.empty() ? 0.0 : *std::max_element(agreement.begin(), agreement.end())},
+                        {"quality_agreement_mean_m", mean(agreement)}};
 }
 
 }  // namespace sscreg::sim

@@ -429,28 +429,46 @@ TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
   }
 }
 
-TEST(Register, QualityAgreesWithTheTruthAndFlagsAnUnregisteredFragment) {
+TEST(Register, QualityAgreesWithTheTruthOfTheDeliveredCloudAndFlagsAnUnregisteredFragment) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
   auto cfg = *sim::preset("tiny", 6);
   cfg.max_translation_m = 0.15;  // drift large enough that an uncorrected fragment is visibly off
   ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
-  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
-  pipeline::RegisterOptions opts;
-  opts.fragmenter.max_duration_s = 20.0;
-  auto rep = pipeline::register_drive(in, opts);
-  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
-  auto ev = sim::evaluate_report(sim_dir, *rep);
-  ASSERT_TRUE(ev.ok());
-  std::size_t checked = 0;
-  for (const auto& r : (*ev)["fragments"]) {
-    ASSERT_TRUE(r.contains("quality_check")) << r.dump();
-    EXPECT_GE(r["quality_check"]["patches"].get<int>(), 20);
-    EXPECT_LT(r["quality_check"]["agreement_m"].get<double>(), 0.003) << r.dump();
-    ++checked;
+  auto sim = sim::load_truth(sim_dir);
+  ASSERT_TRUE(sim.ok()) << sim.status().to_string();
+  // The quality describes the cloud as written: each fragment moved by its drifting pose (the
+  // default), or by its transform as it is (piecewise). Checked against the truth of the
+  // points as registered.las holds them.
+  nlohmann::json rep;
+  for (const auto mode : {drift::ApplyMode::kDrift, drift::ApplyMode::kPiecewise}) {
+    SCOPED_TRACE(drift::apply_mode_name(mode));
+    const std::string out = tmp.path(std::string("out-") + drift::apply_mode_name(mode));
+    pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", out, {}};
+    pipeline::RegisterOptions opts;
+    opts.fragmenter.max_duration_s = 20.0;
+    opts.apply = mode;
+    auto r = pipeline::register_drive(in, opts);
+    ASSERT_TRUE(r.ok()) << r.status().to_string();
+    auto corrected = sim::evaluate_corrected(*sim, out + "/registered.las", *r);
+    ASSERT_TRUE(corrected.ok()) << corrected.status().to_string();
+    const auto& checks = (*corrected)["fragment_quality_check"];
+    ASSERT_EQ(checks.size(), (*r)["fragments"].size());
+    for (const auto& c : checks) {
+      ASSERT_TRUE(c.is_object()) << corrected->dump();
+      EXPECT_GE(c["patches"].get<int>(), 20);
+      EXPECT_LT(c["agreement_m"].get<double>(), 0.003) << c.dump();
+    }
+    EXPECT_GE(checks.size(), 2u);
+    for (const auto& f : (*r)["fragments"]) EXPECT_EQ(f["quality"]["verdict"], "good") << f["quality"]["why"];
+    // The rigid transforms' check (evaluate_report) only where they are what was written.
+    auto ev = sim::evaluate_report(*sim, *r);
+    ASSERT_TRUE(ev.ok());
+    for (const auto& f : (*ev)["fragments"]) EXPECT_EQ(f.contains("quality_check"), mode == drift::ApplyMode::kPiecewise);
+    if (mode == drift::ApplyMode::kDrift) rep = std::move(*r);
   }
-  EXPECT_GE(checked, 2u);
-  for (const auto& f : (*rep)["fragments"]) EXPECT_EQ(f["quality"]["verdict"], "good") << f["quality"]["why"];
+  auto ev = sim::evaluate_report(*sim, rep);
+  ASSERT_TRUE(ev.ok());
 
   // The fragment the drive put farthest off, left there (identity): flagged bad.
   std::size_t worst = 0;
@@ -462,7 +480,7 @@ TEST(Register, QualityAgreesWithTheTruthAndFlagsAnUnregisteredFragment) {
   auto src = io::read_cloud(sim_dir + "/source.las");
   ASSERT_TRUE(ref.ok() && src.ok());
   src->rebase((*ref)->origin());
-  const auto& f0 = (*rep)["fragments"][(*ev)["fragments"][worst]["index"].get<std::size_t>()];
+  const auto& f0 = rep["fragments"][(*ev)["fragments"][worst]["index"].get<std::size_t>()];
   std::vector<Eigen::Vector3f> pts;
   for (std::size_t i = 0; i < src->size(); ++i)
     if (src->gps_time[i] >= f0["gps_time"][0].get<double>() && src->gps_time[i] < f0["gps_time"][1].get<double>() &&
