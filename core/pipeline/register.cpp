@@ -446,7 +446,21 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   }
   nlohmann::json drift_json = {{"ssc", drift::analyse(poses, work.origin)}};
 
-  // 5b. Quality: M3C2 on stable patches between each corrected fragment and the reference.
+  // The correction of every point: its fragment's transform, or interpolated in time.
+  std::vector<double> starts, ends;
+  for (const auto& f : frags) {
+    starts.push_back(f.t_begin);
+    ends.push_back(f.t_end);
+  }
+  // With --apply drift, a drifting fragment's fitted pose at the point's time (held at the ends
+  // of its span); a rigid or failed one has none (the smooth correction there).
+  auto pose_in_time = [&](std::size_t k, double time) -> std::optional<Eigen::Matrix4d> {
+    if (!ok[k] || !fine[k].drifting) return std::nullopt;
+    return pose_at_time(fine[k], time);
+  };
+  const drift::Correction correction(starts, ends, T_abs, work.origin, opts.apply, pose_in_time, opts.drift_blend_s);
+  // 5b. Quality: M3C2 on stable patches between each fragment as registered.las delivers it (the
+  // correction above at each point's own time) and the reference.
   t = Clock::now();
   std::vector<nlohmann::json> quality_json(frags.size());
   if (opts.quality) {
@@ -460,7 +474,19 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       const Eigen::Vector3f tt = Tl.topRightCorner<3, 1>().cast<float>();
       std::vector<Eigen::Vector3f> pts;
       pts.reserve(frags[k].indices.size());
-      for (auto i : frags[k].indices) pts.push_back(R * work.xyz[i] + tt);
+      double last_t = std::numeric_limits<double>::quiet_NaN();
+      Eigen::Matrix3d Rp = Eigen::Matrix3d::Identity();
+      Eigen::Vector3d tp = Eigen::Vector3d::Zero();
+      for (auto i : frags[k].indices) {
+        const double time = work.gps_time[i];
+        if (!(time == last_t)) {  // a profile's points share their time
+          const Eigen::Matrix4d P = correction.local_at(time);
+          Rp = P.topLeftCorner<3, 3>();
+          tp = P.topRightCorner<3, 1>();
+          last_t = time;
+        }
+        pts.push_back((Rp * work.xyz[i].cast<double>() + tp).cast<float>());
+      }
       const fine::KdTree tree(pts);
       // The street direction: the path of the platform (the 0.5 s slice centroids of 5a,
       // corrected; the profilers see both sides of the vehicle); the points' main axis when
@@ -482,19 +508,6 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   const double quality_s = since(t);
   if (stop.stop_requested()) return cancelled;
 
-  // The correction of every point: its fragment's transform, or interpolated in time.
-  std::vector<double> starts, ends;
-  for (const auto& f : frags) {
-    starts.push_back(f.t_begin);
-    ends.push_back(f.t_end);
-  }
-  // With --apply drift, a drifting fragment's fitted pose at the point's time (held at the ends
-  // of its span); a rigid or failed one has none (the smooth correction there).
-  auto pose_in_time = [&](std::size_t k, double time) -> std::optional<Eigen::Matrix4d> {
-    if (!ok[k] || !fine[k].drifting) return std::nullopt;
-    return pose_at_time(fine[k], time);
-  };
-  const drift::Correction correction(starts, ends, T_abs, work.origin, opts.apply, pose_in_time, opts.drift_blend_s);
   // All drive points per fragment, counted while writing (registration used the static
   // subset in `indices`).
   std::vector<std::size_t> all_points(frags.size(), 0);

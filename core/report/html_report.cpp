@@ -350,13 +350,13 @@ tr.failed{background:#fde0e0}.chart{margin:4px;background:#fff}.title{font-size:
                    esc(r.value("apply", "piecewise")));
   const json q = s.value("quality", json::object());
   h += fmt::format(
-      "<table><tr><th>fragments</th><th>ok</th><th>failed</th><th>source points</th><th>mean |M3C2| (mm)</th><th>fragments with a bad fit</th>"
+      "<table><tr><th>fragments</th><th>ok</th><th>failed</th><th>source points</th><th>mean |M3C2| (mm)</th><th>fragments off the reference (bad)</th>"
       "<th>total time (s)</th></tr><tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1f}</td></tr></table>",
       s.value("fragments", 0), s.value("ok", 0), s.value("failed", 0), s.value("source_points", 0),
       q.contains("mean_abs_m3c2_m") ? fmt::format("{:.1f}", 1000.0 * q["mean_abs_m3c2_m"].get<double>()) : "-",
       q.value("fragments_bad", 0), r.value("timing", json::object()).value("total_s", 0.0));
   h += "<h2>Fragment layout</h2>" + plan_view(frags);
-  h += "<h2>Quality: M3C2 on stable patches</h2><p>X: facades along the street (across-street error), Y: facades across it "
+  h += "<h2>Quality: M3C2 on stable patches</h2><p>Of each fragment as the corrected cloud holds it. X: facades along the street (across-street error), Y: facades across it "
        "(along-street error), Z: ground (height). Signed means per axis; dots: mean |M3C2| per fragment; dashed: overall.</p>" +
        m3c2_bars(frags);
   h += "<h2>Drift</h2><p>Each fragment's correction (drive to reference: the negative of the drift) at its centroid.</p><div class='grid6'>";

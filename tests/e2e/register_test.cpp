@@ -661,7 +661,7 @@ TEST(Register, SmoothCorrectionHasNoStepsAtFragmentBoundaries) {
   EXPECT_LT(cc[2]["rms_m"].get<double>(), 1.02 * cc[1]["rms_m"].get<double>()) << cc[1].dump() << cc[2].dump();
 }
 
-TEST(Register, TheCorrectedCloudFollowsEachFragmentsDrift) {
+TEST(Register, TheCorrectedCloudFollowsEachFragmentsDriftAndTheQualityDescribesItAsWritten) {
   // The street preset (seed 2, one of the drives docs/BENCHMARKS.md measures): its fragments fit
   // a drift, and the default correction, each point by its fragment's drift at its own time,
   // leaves less than 60 % of the smooth correction's error (over 28 street and coarse drives
@@ -669,8 +669,10 @@ TEST(Register, TheCorrectedCloudFollowsEachFragmentsDrift) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
   ASSERT_TRUE(sim::write_drive(*sim::preset("street", 2), sim_dir).ok());
+  // The report's quality (M3C2 at stable patches) describes the cloud as written in either mode:
+  // it agrees with the true error of the written points there (measured: 1.1 / 0.9 mm at most,
+  // 5.6 / 3.7 when it was measured on the fragments' rigid transforms).
   pipeline::RegisterOptions opts;
-  opts.quality = false;
   EXPECT_EQ(opts.apply, drift::ApplyMode::kDrift) << "the default";
   nlohmann::json cc[2];
   for (int m = 0; m < 2; ++m) {
@@ -685,10 +687,13 @@ TEST(Register, TheCorrectedCloudFollowsEachFragmentsDrift) {
     auto c = sim::evaluate_corrected(sim_dir, out + "/registered.las", *rep);
     ASSERT_TRUE(c.ok()) << c.status().to_string();
     cc[m] = *c;
+    EXPECT_LT(c->at("quality_agreement_max_m").get<double>(), 0.002) << c->at("fragment_quality_check").dump();
   }
-  std::printf("corrected cloud, static points: smooth mean %.1f / p90 %.1f mm, drift mean %.1f / p90 %.1f mm, step %.2f mm\n",
+  std::printf("corrected cloud, static points: smooth mean %.1f / p90 %.1f mm, drift mean %.1f / p90 %.1f mm, step %.2f mm; "
+              "quality against the truth at most %.2f / %.2f mm off\n",
               1e3 * cc[0]["mean_m"].get<double>(), 1e3 * cc[0]["p90_m"].get<double>(), 1e3 * cc[1]["mean_m"].get<double>(),
-              1e3 * cc[1]["p90_m"].get<double>(), 1e3 * cc[1]["max_boundary_step_m"].get<double>());
+              1e3 * cc[1]["p90_m"].get<double>(), 1e3 * cc[1]["max_boundary_step_m"].get<double>(),
+              1e3 * cc[0]["quality_agreement_max_m"].get<double>(), 1e3 * cc[1]["quality_agreement_max_m"].get<double>());
   EXPECT_LT(cc[1]["mean_m"].get<double>(), 0.6 * cc[0]["mean_m"].get<double>()) << cc[0].dump() << cc[1].dump();
   EXPECT_LT(cc[1]["p90_m"].get<double>(), 0.6 * cc[0]["p90_m"].get<double>());
   EXPECT_LT(cc[1]["max_boundary_step_m"].get<double>(), 0.002) << cc[1].dump();
