@@ -44,6 +44,7 @@ find_package(SQLite3 REQUIRED)
 find_package(OpenSSL REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
+find_package(PROJ CONFIG REQUIRED)  # the units of the CRS a LAS file declares (core/io/crs)
 # cpp-httplib (the dashboard): Debian ships it compiled, with OpenSSL/zlib/brotli support
 # switched on by its pkg-config flags, which every includer must share.
 find_package(PkgConfig REQUIRED)

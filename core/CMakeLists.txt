@@ -17,6 +17,7 @@ add_library(sscreg_core
   io/atomic_file.cpp
   io/byte_source.cpp
   io/field_map.cpp
+  io/crs.cpp
   io/info.cpp
   io/las_header.cpp
   io/las_io.cpp
@@ -51,4 +52,4 @@ add_library(sscreg_core
 target_include_directories(sscreg_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sscreg_core
   PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json
-  PRIVATE TBB::tbb spdlog::spdlog yaml-cpp Threads::Threads)
+  PRIVATE TBB::tbb spdlog::spdlog yaml-cpp Threads::Threads PROJ::proj)

@@ -24,6 +24,7 @@ sscreg_add_test(cloud unit/cloud/cloud_test.cpp)
 sscreg_add_test(io
   unit/io/las_test.cpp
   unit/io/real_data_test.cpp
+  unit/io/crs_test.cpp
   unit/io/formats_test.cpp
   unit/io/bad_input_test.cpp
   unit/io/trajectory_test.cpp

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 
+#include "core/io/crs.hpp"
+
 namespace sscreg::io {
 
 namespace {
@@ -88,6 +90,7 @@ Result<nlohmann::json> file_info(const std::string& path, const ReadOptions& opt
     const auto epsg = h.geotiff_epsg();
     if (epsg[0] || epsg[1] || epsg[2])
       j["geotiff_epsg"] = {{"projected", epsg[0]}, {"geographic", epsg[1]}, {"vertical", epsg[2]}};
+    j["crs_units"] = las_crs_units(h).to_json();
     if (h.point_count != count) j["warning"] = fmt::format("header declares {} points, read {}", h.point_count, count);
   } else if (info.point_count && *info.point_count != count + info.skipped_invalid) {
     j["warning"] = fmt::format("header declares {} points, read {}", *info.point_count, count);

@@ -110,23 +110,23 @@ std::string LasHeader::crs_wkt() const {
   return {};
 }
 
-std::array<int, 3> LasHeader::geotiff_epsg() const {
-  std::array<int, 3> epsg{0, 0, 0};
+std::optional<std::uint16_t> LasHeader::geo_key(std::uint16_t wanted) const {
   for (const auto& v : vlrs) {
     if (v.user_id != "LASF_Projection" || v.record_id != 34735 || v.data.size() < 8) continue;
     const std::size_t keys = load_le<std::uint16_t>(v.data.data() + 6);
     for (std::size_t k = 0; k < keys && 8 + 8 * (k + 1) <= v.data.size(); ++k) {
       const std::byte* e = v.data.data() + 8 + 8 * k;
-      const auto id = load_le<std::uint16_t>(e);
-      const auto location = load_le<std::uint16_t>(e + 2);
-      const auto value = load_le<std::uint16_t>(e + 6);
-      if (location != 0) continue;  // value stored elsewhere: not a code
-      if (id == 3072) epsg[0] = value;       // ProjectedCSTypeGeoKey
-      if (id == 2048) epsg[1] = value;       // GeographicTypeGeoKey
-      if (id == 4096) epsg[2] = value;       // VerticalCSTypeGeoKey
+      if (load_le<std::uint16_t>(e) != wanted) continue;
+      if (load_le<std::uint16_t>(e + 2) != 0) return std::nullopt;  // value stored elsewhere: not a code
+      return load_le<std::uint16_t>(e + 6);
     }
   }
-  return epsg;
+  return std::nullopt;
+}
+
+std::array<int, 3> LasHeader::geotiff_epsg() const {
+  // ProjectedCSTypeGeoKey, GeographicTypeGeoKey, VerticalCSTypeGeoKey
+  return {geo_key(3072).value_or(0), geo_key(2048).value_or(0), geo_key(4096).value_or(0)};
 }
 
 Result<LasHeader> read_header(const ByteSource& src) {

@@ -74,6 +74,9 @@ struct LasHeader {
   std::string crs_wkt() const;
   /// EPSG codes from the GeoTIFF key directory (projected, geographic, vertical), 0 if absent.
   std::array<int, 3> geotiff_epsg() const;
+  /// A GeoTIFF key's value when the key directory holds it as a code (stored in the directory
+  /// itself), e.g. 3076 ProjLinearUnitsGeoKey, 4099 VerticalUnitsGeoKey.
+  std::optional<std::uint16_t> geo_key(std::uint16_t id) const;
 };
 
 /// Standard record length of a point format, 0 when the format is unknown (> 10).
