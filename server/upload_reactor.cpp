@@ -7,6 +7,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "core/io/crs.hpp"
 #include "core/io/point_io.hpp"
 #include "core/pipeline/config.hpp"
 #include "core/pipeline/register.hpp"
@@ -112,6 +113,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       SSCREG_TRY(pipeline::parse_register_config(s.options().settings(), "JobSpec.options.settings", probe, cfg));
       SSCREG_TRY(pipeline::check_reference_settings(core_.scheduler.defaults(), probe, "JobSpec.options.settings"));
     }
+    check_crs_units_ = probe.check_crs_units;
     if (!v1::FileFormat_IsValid(s.format())) return invalid_argument("JobSpec.format: unknown value {}", static_cast<int>(s.format()));
     if (s.sha256().size() != 64 || s.sha256().find_first_not_of("0123456789abcdef") != std::string::npos)
       return invalid_argument("JobSpec.sha256: expected 64 lower-case hex digits, got '{}'", s.sha256());
@@ -221,6 +223,8 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       return invalid_argument("the uploaded drive is not readable: {}", m);
     }
     const auto& info = (*reader)->info();
+    if (check_crs_units_)
+      if (Status st = io::require_metres("upload '" + spec_.name() + "'", info); !st.ok()) return st;
     if (!(info.attrs & cloud::kGpsTime)) return invalid_argument("the uploaded drive ({}) has no GPS time: registration needs it",
                                                                  io::format_name(info.format));
     if (info.point_count && *info.point_count > core_.limits.max_points)
@@ -257,6 +261,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   v1::Job* response_;
   v1::SubmitRequest req_;
   v1::JobSpec spec_;
+  bool check_crs_units_ = true;  // the job's settings: refuse a drive declared in feet or degrees
   std::string id_;
   std::size_t messages_ = 0;
   std::unique_ptr<UploadWriter> file_;

@@ -7,6 +7,7 @@
 #include "client/commands/commands.hpp"
 #include "core/coarse/coarse.hpp"
 #include "core/fine/gicp.hpp"
+#include "core/io/crs.hpp"
 #include "core/io/point_io.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -19,6 +20,7 @@ struct AlignArgs {
   double coarse_voxel_m = 0.0;
   std::string coarse = "auto";
   std::vector<double> schedule = {2.0, 1.0, 0.5, 0.25};
+  bool ignore_crs_units = false;
 };
 
 // Median nearest-neighbour spacing of a cloud (sampled): the density the defaults follow.
@@ -34,6 +36,16 @@ double spacing(const std::vector<Eigen::Vector3f>& p, const fine::KdTree& tree) 
 }
 
 int run_align(const AlignArgs& a) {
+  // Metres, as every length here (the voxels, the schedule) and the transform are.
+  for (const std::string& f : {a.source, a.target}) {
+    if (a.ignore_crs_units) break;
+    auto reader = io::open_reader(f);
+    const Status st = reader.ok() ? io::require_metres(f, (*reader)->info()) : reader.status();
+    if (!st.ok()) {
+      print_error(st.message());
+      return kBadInput;
+    }
+  }
   auto src = io::read_cloud(a.source);
   auto tgt = io::read_cloud(a.target);
   if (!src.ok() || !tgt.ok()) {
@@ -106,6 +118,8 @@ Command add_align(CLI::App& app) {
   auto a = std::make_shared<AlignArgs>();
   sub->add_option("--source", a->source, "Scan A")->required();
   sub->add_option("--target", a->target, "Scan B")->required();
+  sub->add_flag("--ignore-crs-units", a->ignore_crs_units,
+                "Align files whose CRS declares feet or degrees as if their coordinates were metres (a wrong declaration)");
   sub->add_option("--voxel", a->voxel_m, "Working resolution, m (default: twice the median spacing of B, >= 5 cm)");
   sub->add_option("--coarse", a->coarse,
                   "auto: choose between identity and ISS+FPFH+GROR by overlap (default); force: the coarse pose when found; off")

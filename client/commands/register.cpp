@@ -23,6 +23,7 @@ struct RegisterArgs {
   std::string fragmentation = "ssc";
   bool plain_gicp = false;
   bool static_filter = false;
+  bool ignore_crs_units = false;
   std::string coarse = "auto";
   std::string apply = "drift";
   double compare_fixed = 0;
@@ -57,6 +58,7 @@ int run_register(const RegisterArgs& a) {
     return kUsage;
   }
   if (a.has("--static-filter")) opts.geometric_filter = a.static_filter;
+  if (a.has("--ignore-crs-units")) opts.check_crs_units = !a.ignore_crs_units;
   const std::string apply = a.has("--apply") || cfg.apply.empty() ? a.apply : cfg.apply;
   opts.apply = *drift::apply_mode_from(apply);  // checked by the option and the config
   opts.compare_fixed_s = a.compare_fixed;
@@ -120,6 +122,9 @@ Command add_register(CLI::App& app) {
   a->given["--plain-gicp"] = sub->add_flag("--plain-gicp", a->plain_gicp, "GICP on all points instead of planar voxels (comparison)");
   a->given["--static-filter"] = sub->add_flag("--static-filter", a->static_filter,
                 "Without ASPRS classes, drop points far from the reference and foliage scatter (geometric filter)");
+  a->given["--ignore-crs-units"] = sub->add_flag("--ignore-crs-units", a->ignore_crs_units,
+                "Register files whose CRS declares feet or degrees as if their coordinates were metres (for a wrong "
+                "declaration; registration works in metres and refuses such files otherwise)");
   a->given["--coarse"] = sub->add_option("--coarse", a->coarse,
                   "auto: keep each fragment's georeference when it lies on the reference, else ISS+FPFH+GROR "
                   "(default); always: coarse for every fragment, the better pose by overlap; off")

@@ -105,6 +105,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"coarse_drive", "voxel_m", &cs.drive.voxel_m, 0, kInf, true},
       {"coarse_drive", "max_keypoints", &cs.drive.max_keypoints, 3, kInf},
       {"coarse_drive", "top_k", &cs.drive.top_k, 3, kInf},
+      {"input", "check_crs_units", &o.check_crs_units},
       {"outliers", "enabled", &o.remove_outliers},
       {"outliers", "global_test", &o.outliers_global_test},
       {"outliers", "neighbors", &o.outliers.neighbors, 1, 1000},

@@ -16,6 +16,7 @@
 #include "core/io/atomic_file.hpp"
 #include "core/report/html_report.hpp"
 #include "core/io/las_header.hpp"
+#include "core/io/crs.hpp"
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
 #include "core/pipeline/config.hpp"
@@ -199,6 +200,7 @@ Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts) {
 reference::ReferenceOptions reference_options(const RegisterOptions& opts) {
   reference::ReferenceOptions ro = opts.reference;
   ro.plane_epsilon = opts.fine.covariance.plane_epsilon;  // both clouds' covariances alike
+  ro.check_crs_units = opts.check_crs_units;
   return ro;
 }
 
@@ -219,6 +221,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   auto t = Clock::now();
   report("read", 0, 1);
   SSCREG_ASSIGN_OR_RETURN(auto source_reader, io::open_reader(in.source));
+  if (opts.check_crs_units) SSCREG_TRY(io::require_metres(in.source, source_reader->info()));
   if (!(source_reader->info().attrs & cloud::kGpsTime))
     return invalid_argument("{}: the source has no GPS time; registration by distance frames is not available yet", in.source);
   const bool has_classes = (source_reader->info().attrs & cloud::kClassification) != 0;

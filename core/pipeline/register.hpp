@@ -51,6 +51,9 @@ struct RegisterOptions {
   fragment::FragmenterOptions fragmenter;
   fine::PvGicpOptions fine;
   reference::ReferenceOptions reference;
+  /// Refuse a drive or a reference whose CRS declares coordinates in other units than metres
+  /// (feet, degrees: core/io/crs.hpp); off when a file's declaration is known to be wrong.
+  bool check_crs_units = true;
   /// Use the ASPRS classification, when the file has one, to keep only static classes
   /// (ground 2, building 6, road 11, and unclassified 0/1).
   bool use_classification = true;

@@ -12,6 +12,7 @@
 #include "core/fine/gicp.hpp"
 #include "core/io/atomic_file.hpp"
 #include "core/io/byte_source.hpp"
+#include "core/io/crs.hpp"
 #include "core/io/point_io.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -34,6 +35,7 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
   all.resize(0, cloud::kNone);
   for (const auto& f : files) {
     SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
+    if (opts.check_crs_units) SSCREG_TRY(io::require_metres(f, reader->info()));
     if (const auto count = io::trusted_point_count(f, *reader)) all.xyz.reserve(all.xyz.size() + *count);
     cloud::Cloud batch;
     while (true) {

@@ -23,6 +23,7 @@ struct ReferenceOptions {
   double voxel_size_m = 0.05;  ///< working resolution (centroids)
   int normal_neighbors = 20;
   double plane_epsilon = fine::CovarianceOptions{}.plane_epsilon;  ///< of the prebuilt covariances
+  bool check_crs_units = true;  ///< refuse a file whose CRS declares other units than metres
 };
 
 /// Threading: immutable after build(); shared by const pointer.

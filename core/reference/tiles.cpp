@@ -14,6 +14,7 @@
 #include "core/fine/kdtree.hpp"
 #include "core/io/atomic_file.hpp"
 #include "core/io/byte_source.hpp"
+#include "core/io/crs.hpp"
 #include "core/io/point_io.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 #include "core/reference/reference_index.hpp"
@@ -127,6 +128,7 @@ Status TileStore::build(const std::vector<std::string>& files, const std::string
   };
   for (const auto& f : files) {
     SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
+    if (ref.check_crs_units) SSCREG_TRY(io::require_metres(f, reader->info()));
     cloud::Cloud batch;
     while (true) {
       SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));

@@ -47,6 +47,29 @@ TEST(Cli, InfoPrintsJsonAndExitsZero) {
   EXPECT_TRUE(ok.err.empty()) << "no progress noise when stderr is not a terminal: " << ok.err;
 }
 
+TEST(Cli, InfoGivesTheCrsUnitsAndRegisterAndAlignRefuseFeet) {
+  SSCREG_REQUIRE_REAL_DATA();
+  const std::string feet = sscreg::test::real_data("mls_certainty3d/certainty3d-color-utm-feet-navd88.las");
+  const CliRun info = run("info " + feet);
+  ASSERT_EQ(info.code, 0) << info.err;
+  const auto j = nlohmann::json::parse(info.out);
+  EXPECT_EQ(j["crs_units"]["horizontal"]["unit"], "US survey foot") << j["crs_units"].dump();
+  EXPECT_EQ(j["crs_units"]["vertical"]["unit"], "US survey foot");
+  sscreg::test::TempDir tmp;
+  const CliRun reg = run("register --source " + feet + " --reference " + feet + " --out " + tmp.path("out"));
+  EXPECT_EQ(reg.code, 3);
+  EXPECT_THAT(reg.err, ::testing::HasSubstr("US survey foot"));
+  const std::string metric_height_feet = sscreg::test::real_data("pdal_las/autzen-bmx-2010.las");
+  const CliRun align = run("align --source " + metric_height_feet + " --target " + sscreg::test::real_data("pdal_las/autzen-bmx-2023.las"));
+  EXPECT_EQ(align.code, 3);
+  EXPECT_THAT(align.err, ::testing::HasSubstr("heights in US survey foot"));
+  EXPECT_TRUE(align.out.empty()) << align.out;
+  const CliRun forced = run("align --ignore-crs-units --source " + metric_height_feet + " --target " +
+                            sscreg::test::real_data("pdal_las/autzen-bmx-2023.las"));
+  EXPECT_EQ(forced.code, 0) << forced.err;
+  EXPECT_TRUE(nlohmann::json::parse(forced.out).contains("transform"));
+}
+
 TEST(Cli, InfoOnBadInputExitsNonZeroNamingTheFile) {
   sscreg::test::TempDir tmp;
   sscreg::test::write_file(tmp.path("bad.las"), "LASF but far too short");

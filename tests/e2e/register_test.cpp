@@ -708,5 +708,33 @@ TEST(Register, BadInputsAreNamed) {
   EXPECT_NE(r.status().message().find("bad.las"), std::string::npos);
 }
 
+TEST(Register, ADriveOrAReferenceInFeetIsRefusedByName) {
+  // Every length registration uses is in metres: a real MLS delivery in US survey feet (its
+  // GeoTIFF keys declare EPSG:2229), as drive or as reference, is refused before any work,
+  // naming the file and its unit; with the check off the unit is not what stops it.
+  SSCREG_REQUIRE_REAL_DATA();
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 1), sim_dir).ok());
+  const std::string feet = test::real_data("mls_certainty3d/certainty3d-color-utm-feet-navd88.las");
+  const pipeline::RegisterInput as_drive{feet, {sim_dir + "/reference.las"}, "", tmp.path("out1"), {}};
+  const pipeline::RegisterInput as_reference{sim_dir + "/source.las", {feet}, "", tmp.path("out2"), {}};
+  for (const auto* in : {&as_drive, &as_reference}) {
+    auto r = pipeline::register_drive(*in);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    for (const char* needle : {"certainty3d-color-utm-feet-navd88.las", "US survey foot", "EPSG:2229"})
+      EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
+    EXPECT_FALSE(std::filesystem::exists(in->out_dir + "/report.json"));
+  }
+  pipeline::RegisterOptions unchecked;
+  unchecked.check_crs_units = false;
+  auto r = pipeline::register_drive(as_reference, unchecked);
+  // Feet taken for metres: the reference lies 5,600 km from the drive, refused for that.
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().message().find("US survey foot"), std::string::npos) << r.status().message();
+  EXPECT_NE(r.status().message().find("from the job frame's origin"), std::string::npos) << r.status().message();
+}
+
 }  // namespace
 }  // namespace sscreg

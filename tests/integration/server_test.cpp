@@ -512,6 +512,18 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("no GPS time"), std::string::npos) << r.status().message();
   }
+  // A real MLS delivery whose CRS is in US survey feet (EPSG:2229): refused at upload, its unit
+  // named, before it becomes a job.
+  if (test::have_real_data()) {
+    client::SubmitArgs a;
+    a.file = test::real_data("mls_certainty3d/certainty3d-color-utm-feet-navd88.las");
+    a.name = "feet.las";
+    auto r = c->submit(a);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    EXPECT_NE(r.status().message().find("upload 'feet.las'"), std::string::npos) << r.status().message();
+    EXPECT_NE(r.status().message().find("US survey foot"), std::string::npos) << r.status().message();
+  }
   // Bad options.
   {
     auto a = drive();
