@@ -4,7 +4,7 @@
 FROM debian:12 AS build
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       g++ cmake ninja-build pkgconf ca-certificates \
-      libeigen3-dev libtbb-dev libfmt-dev libspdlog-dev nlohmann-json3-dev libcli11-dev libnanoflann-dev \
+      libeigen3-dev libtbb-dev libfmt-dev libspdlog-dev nlohmann-json3-dev libcli11-dev libnanoflann-dev libproj-dev \
       libgtest-dev libgmock-dev libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libssl-dev libsqlite3-dev libyaml-cpp-dev prometheus-cpp-dev grpc-proto libcpp-httplib-dev libpqxx-dev \
     && rm -rf /var/lib/apt/lists/*
@@ -18,7 +18,7 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release \
 FROM debian:12-slim
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       libgrpc++1.51 libgrpc29 libprotobuf32 libtbb12 libsqlite3-0 libyaml-cpp0.7 \
-      libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libspdlog1.10 libfmt9 libssl3 libcpp-httplib0.11 libpqxx-6.4 libpq5 ca-certificates \
+      libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libspdlog1.10 libfmt9 libssl3 libcpp-httplib0.11 libpqxx-6.4 libpq5 libproj25 proj-data ca-certificates \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --uid 10001 --home-dir /var/lib/sscreg --create-home sscreg
 COPY --from=build /out/ /
