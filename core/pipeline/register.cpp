@@ -23,6 +23,7 @@
 #include "core/pipeline/initial_pose.hpp"
 #include "core/pipeline/stop_choice.hpp"
 #include "core/pipeline/stop_refits.hpp"
+#include "core/pipeline/trajectory_check.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -260,11 +261,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   }
   if (served) work.rebase(served->origin());
   std::optional<io::Trajectory> traj;
+  TrajectoryFit traj_fit;
   if (!in.trajectory.empty()) {
     SSCREG_ASSIGN_OR_RETURN(io::Trajectory tr, io::read_trajectory(in.trajectory));
     io::project_to_utm(tr);
     for (auto& p : tr.poses) p.position -= work.origin;
     traj = std::move(tr);
+    cloud::Box local = work.bounds();  // absolute: into the frame of the poses
+    local.min -= work.origin;
+    local.max -= work.origin;
+    traj_fit = trajectory_fit(*traj, work.gps_time, local);
+    SSCREG_TRY(check_trajectory(in.trajectory, traj_fit));
   }
   const bool classified = opts.use_classification && has_classes &&
                           std::any_of(work_class.begin(), work_class.end(), [](std::uint8_t c) { return c > 1; });
@@ -647,6 +654,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"failed", frags.size() - n_ok},
                           {"source_points", source_points},
                           {"static_points", work.size()},
+                          {"trajectory", traj ? traj_fit.to_json() : nlohmann::json()},
                           {"classification_filter", classified},
                           {"outliers",
                            {{"applied", opts.remove_outliers},

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/io/point_io.hpp"
+#include "core/io/trajectory.hpp"
 #include "core/fine/kdtree.hpp"
 #include "core/pipeline/register.hpp"
 #include "core/quality/stable_patches.hpp"
@@ -706,6 +707,33 @@ TEST(Register, BadInputsAreNamed) {
   auto r = pipeline::register_drive(in);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("bad.las"), std::string::npos);
+}
+
+TEST(Register, ATrajectoryOfAnotherTimeConventionIsRefusedByName) {
+  // The tiny drive's trajectory with its times moved into adjusted standard GPS time (10^9 s
+  // from the drive's week seconds): before the check it was taken, measured no distance and
+  // the drive became a single fragment.
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 1), sim_dir).ok());
+  auto traj = io::read_trajectory(sim_dir + "/trajectory.csv");
+  ASSERT_TRUE(traj.ok());
+  for (auto& p : traj->poses) p.time_s += 3.1e8;
+  ASSERT_TRUE(io::write_trajectory_csv(tmp.path("shifted.csv"), *traj).ok());
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, tmp.path("shifted.csv"), tmp.path("out"), {}};
+  auto r = pipeline::register_drive(in);
+  ASSERT_FALSE(r.ok());
+  for (const char* needle : {"shifted.csv", "week seconds", "adjusted standard GPS time"})
+    EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
+  EXPECT_FALSE(std::filesystem::exists(in.out_dir + "/report.json"));
+  // Its own trajectory is taken, and the report says how it covers the drive.
+  in.trajectory = sim_dir + "/trajectory.csv";
+  pipeline::RegisterOptions fast;
+  fast.quality = false;
+  auto ok = pipeline::register_drive(in, fast);
+  ASSERT_TRUE(ok.ok()) << ok.status().to_string();
+  EXPECT_GT((*ok)["summary"]["trajectory"]["time_coverage"].get<double>(), 0.99);
+  EXPECT_EQ((*ok)["summary"]["trajectory"]["near_drive_share"].get<double>(), 1.0);
 }
 
 TEST(Register, ADriveOrAReferenceInFeetIsRefusedByName) {

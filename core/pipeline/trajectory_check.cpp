@@ -1,0 +1,69 @@
+#include "core/pipeline/trajectory_check.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+namespace sscreg::pipeline {
+
+namespace {
+// What a GPS time looks like: week seconds lie within one week; adjusted standard time (GPS
+// seconds minus 10^9) within a few 10^8 s of zero since 2011; GPS seconds near 10^9 and more.
+std::string convention(double t) {
+  if (t >= 0 && t < 604800.0) return "week seconds";
+  if (std::abs(t) < 1e9 - 604800.0) return "adjusted standard GPS time";
+  return "GPS seconds";
+}
+}  // namespace
+
+nlohmann::json TrajectoryFit::to_json() const {
+  return {{"drive_gps_time", {drive_t0, drive_t1}},
+          {"trajectory_gps_time", {traj_t0, traj_t1}},
+          {"time_coverage", time_coverage},
+          {"near_drive_share", near_share}};
+}
+
+TrajectoryFit trajectory_fit(const io::Trajectory& traj, const std::vector<double>& times, const cloud::Box& drive_box,
+                             double max_offset_m) {
+  TrajectoryFit f;
+  if (times.empty() || traj.poses.empty()) return f;
+  const auto [lo, hi] = std::minmax_element(times.begin(), times.end());
+  f.drive_t0 = *lo;
+  f.drive_t1 = *hi;
+  f.traj_t0 = traj.poses.front().time_s;
+  f.traj_t1 = traj.poses.back().time_s;
+  const double a = std::max(f.drive_t0, f.traj_t0), b = std::min(f.drive_t1, f.traj_t1);
+  const double span = f.drive_t1 - f.drive_t0;
+  f.time_coverage = span > 0 ? std::clamp((b - a) / span, 0.0, 1.0) : (a <= b ? 1.0 : 0.0);
+  if (a > b) return f;
+  std::size_t near = 0, n = 0;
+  for (double t = a; t <= b; t += 1.0, ++n) {
+    const Eigen::Vector3d p = traj.position_at(t);
+    const double dx = std::max({drive_box.min.x() - p.x(), 0.0, p.x() - drive_box.max.x()});
+    const double dy = std::max({drive_box.min.y() - p.y(), 0.0, p.y() - drive_box.max.y()});
+    near += std::hypot(dx, dy) <= max_offset_m;
+  }
+  f.near_share = n ? static_cast<double>(near) / static_cast<double>(n) : 0.0;
+  return f;
+}
+
+Status check_trajectory(const std::string& file, const TrajectoryFit& f) {
+  if (f.time_coverage < 0.5) {
+    const std::string d = convention(f.drive_t0), t = convention(f.traj_t0);
+    return invalid_argument(
+        "{}: its times [{:.3f}, {:.3f}] s cover {:.0f} % of the drive's [{:.3f}, {:.3f}] s; expected the drive's GPS "
+        "time{}",
+        file, f.traj_t0, f.traj_t1, 100.0 * f.time_coverage, f.drive_t0, f.drive_t1,
+        d == t ? std::string(" (a trajectory of another drive?)")
+               : fmt::format(" (the drive's look like {}, the trajectory's like {}: convert one to the other's)", d, t));
+  }
+  if (f.near_share < 0.5)
+    return invalid_argument(
+        "{}: at the drive's times only {:.0f} % of its positions lie within 100 m of the drive's points; expected the "
+        "platform's path in the drive's coordinates (the same projection and zone)",
+        file, 100.0 * f.near_share);
+  return Status::ok_status();
+}
+
+}  // namespace sscreg::pipeline

@@ -1,0 +1,37 @@
+#pragma once
+/// \file Whether a trajectory file belongs to the drive it came with. A trajectory in another
+/// GPS time convention (week seconds against adjusted standard time, 10^9 s apart) or from
+/// another drive would not fail anywhere: the fragmenter would measure no distance travelled and
+/// cut the drive into one fragment. So its times and places are checked against the drive's.
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "core/base/status.hpp"
+#include "core/cloud/cloud.hpp"
+#include "core/io/trajectory.hpp"
+
+namespace sscreg::pipeline {
+
+/// How `traj` (in the frame of the drive's points) covers the drive: `time_coverage`, the share
+/// of the drive's time span [t0, t1] the trajectory's times cover; `near_share`, of the poses in
+/// that span (sampled every second), the share within `max_offset_m` of the drive's bounding
+/// box, horizontally. Both in the report (`summary.trajectory`).
+struct TrajectoryFit {
+  double drive_t0 = 0, drive_t1 = 0, traj_t0 = 0, traj_t1 = 0;
+  double time_coverage = 0.0;
+  double near_share = 0.0;
+  nlohmann::json to_json() const;
+};
+TrajectoryFit trajectory_fit(const io::Trajectory& traj, const std::vector<double>& times, const cloud::Box& drive_box,
+                             double max_offset_m = 100.0);
+
+/// OK when the trajectory covers at least half the drive's time and its poses lie by the drive;
+/// otherwise an error naming `file`, both time ranges (and the GPS time conventions they look
+/// like) or the offset, and what is expected.
+Status check_trajectory(const std::string& file, const TrajectoryFit& fit);
+
+}  // namespace sscreg::pipeline

@@ -1,0 +1,80 @@
+// A trajectory is checked against the drive it came with (core/pipeline/trajectory_check): its
+// GPS times must cover the drive's and its positions lie by the drive's points.
+#include <gtest/gtest.h>
+
+#include "core/pipeline/trajectory_check.hpp"
+
+namespace sscreg::pipeline {
+namespace {
+
+// A straight 100 s drive along x at 10 m/s from t0, with points recorded every 0.1 s beside it.
+struct Drive {
+  io::Trajectory traj;
+  std::vector<double> times;
+  cloud::Box box;
+};
+Drive straight(double t0, double traj_shift_s = 0.0, double traj_offset_m = 0.0, double traj_span_s = 100.0) {
+  Drive d;
+  for (int i = 0; i <= 1000; ++i) {
+    const double t = t0 + 0.1 * i;
+    d.times.push_back(t);
+    d.box.add(Eigen::Vector3d(10.0 * (t - t0), 8.0, 3.0));
+    d.box.add(Eigen::Vector3d(10.0 * (t - t0), -8.0, -1.0));
+  }
+  for (int i = 0; i <= static_cast<int>(traj_span_s * 10); ++i) {
+    const double t = t0 + 0.1 * i;
+    io::Pose p;
+    p.time_s = t + traj_shift_s;
+    p.position = {10.0 * (t - t0) + traj_offset_m, 0.0, 2.0};
+    d.traj.poses.push_back(p);
+  }
+  return d;
+}
+
+TEST(TrajectoryCheck, TheDrivesOwnTrajectoryPassesAndAPartOfItToo) {
+  Drive d = straight(302400.0);
+  TrajectoryFit f = trajectory_fit(d.traj, d.times, d.box);
+  EXPECT_DOUBLE_EQ(f.time_coverage, 1.0);
+  EXPECT_DOUBLE_EQ(f.near_share, 1.0);
+  EXPECT_TRUE(check_trajectory("t.csv", f).ok());
+  EXPECT_EQ(f.to_json()["trajectory_gps_time"][0].get<double>(), 302400.0);
+  // 70 s of the 100: still the drive's (the ends fall back on the nearest pose).
+  d = straight(302400.0, 0.0, 0.0, 70.0);
+  f = trajectory_fit(d.traj, d.times, d.box);
+  EXPECT_NEAR(f.time_coverage, 0.7, 1e-9);
+  EXPECT_TRUE(check_trajectory("t.csv", f).ok());
+}
+
+TEST(TrajectoryCheck, TimesInAnotherConventionAreRefusedNamingBoth) {
+  // The drive in week seconds, the trajectory in adjusted standard GPS time (a 2020 date).
+  const Drive d = straight(302400.0, 3.1e8);
+  const TrajectoryFit f = trajectory_fit(d.traj, d.times, d.box);
+  EXPECT_EQ(f.time_coverage, 0.0);
+  const Status st = check_trajectory("traj.csv", f);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.code(), Code::kInvalidArgument);
+  for (const char* needle : {"traj.csv", "cover 0 %", "week seconds", "adjusted standard GPS time", "302400.000"})
+    EXPECT_NE(st.message().find(needle), std::string::npos) << needle << " in " << st.message();
+  // The same convention but no overlap: another drive's.
+  const Drive other = straight(302400.0, 5000.0);
+  const Status st2 = check_trajectory("traj.csv", trajectory_fit(other.traj, other.times, other.box));
+  EXPECT_NE(st2.message().find("another drive"), std::string::npos) << st2.message();
+  // A third of the drive: refused too.
+  const Drive third = straight(302400.0, 0.0, 0.0, 30.0);
+  EXPECT_FALSE(check_trajectory("traj.csv", trajectory_fit(third.traj, third.times, third.box)).ok());
+}
+
+TEST(TrajectoryCheck, PositionsAwayFromTheDriveAreRefused) {
+  // 5 km off (another zone or projection): refused; 50 m off (a lever arm, a datum shift) is not.
+  Drive d = straight(302400.0, 0.0, 5000.0);
+  TrajectoryFit f = trajectory_fit(d.traj, d.times, d.box);
+  EXPECT_LT(f.near_share, 0.5);
+  const Status st = check_trajectory("traj.csv", f);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.message().find("within 100 m of the drive's points"), std::string::npos) << st.message();
+  d = straight(302400.0, 0.0, 50.0);
+  EXPECT_TRUE(check_trajectory("traj.csv", trajectory_fit(d.traj, d.times, d.box)).ok());
+}
+
+}  // namespace
+}  // namespace sscreg::pipeline
