@@ -36,7 +36,7 @@ add_library(sscreg_core
   pipeline/register.cpp
   pipeline/stop_choice.cpp
   pipeline/stop_refits.cpp
-  pipeline/trajectory_check.cpp
+  pipeline/input_checks.cpp
   quality/m3c2.cpp
   quality/stable_patches.cpp
   preprocess/outliers.cpp

@@ -23,7 +23,7 @@
 #include "core/pipeline/initial_pose.hpp"
 #include "core/pipeline/stop_choice.hpp"
 #include "core/pipeline/stop_refits.hpp"
-#include "core/pipeline/trajectory_check.hpp"
+#include "core/pipeline/input_checks.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -260,6 +260,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     assemble_s = since(ta);
   }
   if (served) work.rebase(served->origin());
+  SSCREG_TRY(check_drive_times(in.source, work.gps_time));
   std::optional<io::Trajectory> traj;
   TrajectoryFit traj_fit;
   if (!in.trajectory.empty()) {

@@ -709,6 +709,24 @@ TEST(Register, BadInputsAreNamed) {
   EXPECT_NE(r.status().message().find("bad.las"), std::string::npos);
 }
 
+TEST(Register, ADriveWithoutItsRecordingTimesIsRefusedByName) {
+  // The tiny drive as an export that writes zeros for GPS time: before the check it became one
+  // fragment and registered "ok".
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 1), sim_dir).ok());
+  auto drive = io::read_cloud(sim_dir + "/source.las");
+  ASSERT_TRUE(drive.ok());
+  std::fill(drive->gps_time.begin(), drive->gps_time.end(), 0.0);
+  ASSERT_TRUE(io::write_cloud(tmp.path("zeros.las"), *drive).ok());
+  pipeline::RegisterInput in{tmp.path("zeros.las"), {sim_dir + "/reference.las"}, "", tmp.path("out"), {}};
+  auto r = pipeline::register_drive(in);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+  for (const char* needle : {"zeros.las", "GPS times within 0.000 s"})
+    EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
+}
+
 TEST(Register, ATrajectoryOfAnotherTimeConventionIsRefusedByName) {
   // The tiny drive's trajectory with its times moved into adjusted standard GPS time (10^9 s
   // from the drive's week seconds): before the check it was taken, measured no distance and

@@ -1,5 +1,8 @@
 #pragma once
-/// \file Whether a trajectory file belongs to the drive it came with. A trajectory in another
+/// \file Whether a drive's GPS times can cut it, and whether a trajectory file belongs to the
+/// drive it came with. An export that writes zeros for the times, or a few points with times
+/// from elsewhere, would not fail anywhere either: the drive would become one fragment, or
+/// thousands of empty frames. A trajectory in another
 /// GPS time convention (week seconds against adjusted standard time, 10^9 s apart) or from
 /// another drive would not fail anywhere: the fragmenter would measure no distance travelled and
 /// cut the drive into one fragment. So its times and places are checked against the drive's.
@@ -28,6 +31,12 @@ struct TrajectoryFit {
 };
 TrajectoryFit trajectory_fit(const io::Trajectory& traj, const std::vector<double>& times, const cloud::Box& drive_box,
                              double max_offset_m = 100.0);
+
+/// OK when the drive's times advance (they span more than 0.01 s) and form one run, without a
+/// gap of more than an hour; otherwise an error naming `file`, the runs (their points and time
+/// ranges) and what is expected. Fragments cut the drive by recording time: it needs the points'
+/// GPS times, of one drive.
+Status check_drive_times(const std::string& file, const std::vector<double>& times);
 
 /// OK when the trajectory covers at least half the drive's time and its poses lie by the drive;
 /// otherwise an error naming `file`, both time ranges (and the GPS time conventions they look

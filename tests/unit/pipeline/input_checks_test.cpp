@@ -1,8 +1,9 @@
-// A trajectory is checked against the drive it came with (core/pipeline/trajectory_check): its
-// GPS times must cover the drive's and its positions lie by the drive's points.
+// The drive's own GPS times must advance, and a trajectory is checked against the drive it came
+// with (core/pipeline/input_checks): its times must cover the drive's and its positions lie by the
+// drive's points.
 #include <gtest/gtest.h>
 
-#include "core/pipeline/trajectory_check.hpp"
+#include "core/pipeline/input_checks.hpp"
 
 namespace sscreg::pipeline {
 namespace {
@@ -29,6 +30,29 @@ Drive straight(double t0, double traj_shift_s = 0.0, double traj_offset_m = 0.0,
     d.traj.poses.push_back(p);
   }
   return d;
+}
+
+TEST(DriveTimes, TimesThatDoNotAdvanceOrComeFromElsewhereAreRefused) {
+  std::vector<double> t;
+  for (int i = 0; i < 100000; ++i) t.push_back(302400.0 + 1e-3 * i);  // 100 s
+  EXPECT_TRUE(check_drive_times("d.las", t).ok());
+  // A pause of half an hour in the recording: still one drive.
+  std::vector<double> paused = t;
+  for (auto& x : paused)
+    if (x > 302450.0) x += 1800.0;
+  EXPECT_TRUE(check_drive_times("d.las", paused).ok());
+  // An export that wrote zeros.
+  const Status zeros = check_drive_times("d.las", std::vector<double>(5000, 0.0));
+  ASSERT_FALSE(zeros.ok());
+  EXPECT_NE(zeros.message().find("all 5000 points carry GPS times within 0.000 s"), std::string::npos) << zeros.message();
+  // 2 % of the points without their times, and a handful with times of another week.
+  std::vector<double> mixed = t;
+  for (int i = 0; i < 2000; ++i) mixed[static_cast<std::size_t>(50 * i)] = 0.0;
+  for (int i = 0; i < 3; ++i) mixed[static_cast<std::size_t>(777 + i)] = 302400.0 + 7 * 86400.0;
+  const Status st = check_drive_times("d.las", mixed);
+  ASSERT_FALSE(st.ok());
+  for (const char* needle : {"d.las", "3 runs", "2000 points in [0.000, 0.000] s", "97997 points in [302400.001", "3 points in [907200.000, 907200.000] s"})
+    EXPECT_NE(st.message().find(needle), std::string::npos) << needle << " in " << st.message();
 }
 
 TEST(TrajectoryCheck, TheDrivesOwnTrajectoryPassesAndAPartOfItToo) {

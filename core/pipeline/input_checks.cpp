@@ -1,4 +1,4 @@
-#include "core/pipeline/trajectory_check.hpp"
+#include "core/pipeline/input_checks.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -46,6 +46,46 @@ TrajectoryFit trajectory_fit(const io::Trajectory& traj, const std::vector<doubl
   }
   f.near_share = n ? static_cast<double>(near) / static_cast<double>(n) : 0.0;
   return f;
+}
+
+Status check_drive_times(const std::string& file, const std::vector<double>& times) {
+  if (times.size() < 2) return Status::ok_status();
+  const auto [lo, hi] = std::minmax_element(times.begin(), times.end());
+  if (*hi - *lo <= 0.01)
+    return invalid_argument("{}: all {} points carry GPS times within {:.3f} s ([{:.3f}, {:.3f}]); fragments cut the drive "
+                            "by recording time, so each point needs the time it was recorded (an export without them "
+                            "writes zeros)",
+                            file, times.size(), *hi - *lo, *lo, *hi);
+  // Runs of times with no gap over an hour, from a sorted sample of up to 200,000 of them; the
+  // extremes of all times beside them.
+  constexpr double kGap = 3600.0;
+  const std::size_t step = std::max<std::size_t>(1, times.size() / 200000);
+  std::vector<double> s;
+  for (std::size_t i = 0; i < times.size(); i += step) s.push_back(times[i]);
+  s.push_back(*lo);
+  s.push_back(*hi);
+  std::sort(s.begin(), s.end());
+  std::vector<std::pair<double, double>> runs = {{s.front(), s.front()}};
+  for (double t : s) {
+    if (t - runs.back().second > kGap) runs.push_back({t, t});
+    runs.back().second = t;
+  }
+  if (runs.size() == 1) return Status::ok_status();
+  // Points per run, counted on all times.
+  std::vector<std::size_t> count(runs.size(), 0);
+  for (double t : times) {
+    std::size_t r = 0;
+    while (r + 1 < runs.size() && t >= runs[r + 1].first) ++r;
+    ++count[r];
+  }
+  std::string parts;
+  for (std::size_t r = 0; r < runs.size() && r < 4; ++r)
+    parts += fmt::format("{}{} points in [{:.3f}, {:.3f}] s", r ? ", " : "", count[r], runs[r].first, runs[r].second);
+  if (runs.size() > 4) parts += fmt::format(" and {} more runs", runs.size() - 4);
+  return invalid_argument("{}: its GPS times fall in {} runs more than an hour apart ({}); fragments cut the drive by "
+                          "recording time: expected one drive's times (points with times from elsewhere, or several "
+                          "drives in one file: register each on its own)",
+                          file, runs.size(), parts);
 }
 
 Status check_trajectory(const std::string& file, const TrajectoryFit& f) {
