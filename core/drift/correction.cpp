@@ -1,6 +1,7 @@
 #include "core/drift/correction.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 #include <Eigen/Geometry>
 
@@ -41,6 +42,16 @@ Correction::Correction(std::vector<double> begin, std::vector<double> end, const
     T_local_.push_back(cloud::absolute_to_local(T_abs[k], frame));
     centre_.push_back(0.5 * (begin_[k] + end_[k]));
   }
+  if (mode_ == ApplyMode::kPiecewise) return;
+  samples_.resize(T_local_.size());
+  for (std::size_t k = 0; k < T_local_.size(); ++k) {
+    const double span = std::max(0.0, end_[k] - begin_[k]);
+    const auto n = static_cast<std::size_t>(std::ceil(span / kSampleStepS)) + 2;  // the last at or past end
+    samples_[k].first = begin_[k];
+    samples_[k].poses.reserve(n);
+    for (std::size_t j = 0; j < n; ++j)
+      samples_[k].poses.push_back(in_fragment(k, begin_[k] + static_cast<double>(j) * kSampleStepS).topRows<3>());
+  }
 }
 
 std::size_t Correction::fragment_of(double t) const {
@@ -50,11 +61,25 @@ std::size_t Correction::fragment_of(double t) const {
 
 Eigen::Matrix4d Correction::local_at(double t) const {
   if (T_local_.empty()) return Eigen::Matrix4d::Identity();
-  if (mode_ == ApplyMode::kPiecewise || (mode_ == ApplyMode::kSmooth && T_local_.size() == 1)) return T_local_[fragment_of(t)];
+  return in_fragment(fragment_of(t), t);
+}
+
+Eigen::Matrix<double, 3, 4> Correction::point_transform(double t) const {
+  if (samples_.empty()) return local_at(t).topRows<3>();
+  const std::size_t k = fragment_of(t);
+  const Samples& s = samples_[k];
+  const double u = (t - s.first) / kSampleStepS;
+  if (!(u >= 0.0) || u > static_cast<double>(s.poses.size() - 1)) return local_at(t).topRows<3>();  // outside the drive
+  const auto i = std::min(static_cast<std::size_t>(u), s.poses.size() - 2);
+  const double w = u - static_cast<double>(i);
+  return (1.0 - w) * s.poses[i] + w * s.poses[i + 1];
+}
+
+Eigen::Matrix4d Correction::in_fragment(std::size_t k, double t) const {
+  if (mode_ == ApplyMode::kPiecewise || (mode_ == ApplyMode::kSmooth && T_local_.size() == 1)) return T_local_[k];
   if (mode_ == ApplyMode::kDrift) {
     // Its own fragment's pose, and within blend_s of a join the mean of both sides' at the join
     // itself, ramping to its own at blend_s inside.
-    const std::size_t k = fragment_of(t);
     const Eigen::Matrix4d own = pose_at(k, t);
     if (blend_s_ <= 0) return own;
     if (k > 0 && t - begin_[k] < blend_s_)
@@ -84,18 +109,15 @@ void Correction::apply(cloud::Cloud& batch) const {
   const Eigen::Vector3d shift = batch.origin - frame_;  // batch local -> correction frame
   // Consecutive points share their time closely: reuse the transform while t repeats.
   double last_t = std::numeric_limits<double>::quiet_NaN();
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d tr = Eigen::Vector3d::Zero();
+  Eigen::Matrix<double, 3, 4> T = Eigen::Matrix<double, 3, 4>::Identity();
   for (std::size_t i = 0; i < batch.size(); ++i) {
     const double t = batch.gps_time[i];
     if (!(t == last_t)) {
-      const Eigen::Matrix4d T = local_at(t);
-      R = T.topLeftCorner<3, 3>();
-      tr = T.topRightCorner<3, 1>();
+      T = point_transform(t);
       last_t = t;
     }
     const Eigen::Vector3d p = batch.xyz[i].cast<double>() + shift;
-    batch.xyz[i] = (R * p + tr - shift).cast<float>();
+    batch.xyz[i] = (T.leftCols<3>() * p + T.col(3) - shift).cast<float>();
   }
 }
 

@@ -48,12 +48,28 @@ class Correction {
   std::size_t fragment_of(double t) const;
   /// The transform at time t, in the local frame.
   Eigen::Matrix4d local_at(double t) const;
-  /// Corrects a batch in place (needs GPS time).
+  /// The same, as every point is corrected: for kDrift and kSmooth read off poses sampled every
+  /// kSampleStepS within each fragment and interpolated linearly, without evaluating a drifting
+  /// pose per point; exactly local_at for kPiecewise. Off local_at most at a corner of a blend
+  /// (its start or end between two samples), by up to a quarter of the blend's rate times a step:
+  /// micrometres where neighbouring fits meet within a centimetre.
+  Eigen::Matrix<double, 3, 4> point_transform(double t) const;
+  /// Corrects a batch in place (needs GPS time), by point_transform.
   void apply(cloud::Cloud& batch) const;
+
+  static constexpr double kSampleStepS = 0.01;
 
  private:
   Eigen::Matrix4d smooth_at(double t) const;
   Eigen::Matrix4d pose_at(std::size_t k, double t) const;  // kDrift: fragment k's own
+  Eigen::Matrix4d in_fragment(std::size_t k, double t) const;  // local_at as if t lay in fragment k
+
+  // Per fragment: poses at first, first + step, ... covering [begin, end] (kDrift, kSmooth).
+  struct Samples {
+    double first = 0.0;
+    std::vector<Eigen::Matrix<double, 3, 4>> poses;
+  };
+  std::vector<Samples> samples_;
 
   std::vector<double> begin_, end_, centre_;
   std::vector<Eigen::Matrix4d> T_local_;

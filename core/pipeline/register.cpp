@@ -486,17 +486,14 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       std::vector<Eigen::Vector3f> pts;
       pts.reserve(frags[k].indices.size());
       double last_t = std::numeric_limits<double>::quiet_NaN();
-      Eigen::Matrix3d Rp = Eigen::Matrix3d::Identity();
-      Eigen::Vector3d tp = Eigen::Vector3d::Zero();
+      Eigen::Matrix<double, 3, 4> P = Eigen::Matrix<double, 3, 4>::Identity();
       for (auto i : frags[k].indices) {
         const double time = work.gps_time[i];
         if (!(time == last_t)) {  // a profile's points share their time
-          const Eigen::Matrix4d P = correction.local_at(time);
-          Rp = P.topLeftCorner<3, 3>();
-          tp = P.topRightCorner<3, 1>();
+          P = correction.point_transform(time);
           last_t = time;
         }
-        pts.push_back((Rp * work.xyz[i].cast<double>() + tp).cast<float>());
+        pts.push_back((P.leftCols<3>() * work.xyz[i].cast<double>() + P.col(3)).cast<float>());
       }
       const fine::KdTree tree(pts);
       // The street direction: the path of the platform (the 0.5 s slice centroids of 5a,

@@ -107,6 +107,44 @@ TEST(Correction, DriftFollowsEachFragmentsPoseInTimeAndBlendsItWithTheNeighbours
 namespace sscreg::drift {
 namespace {
 
+TEST(Correction, EveryPointIsCorrectedByTheSampledPosesWithinMicrometres) {
+  // Drifting fragments (shift, turn and a bend in time), a rigid one between them, joins
+  // blended over 2 s; points 93 m from the frame. point_transform reads the poses off samples
+  // every 10 ms: it must agree with local_at everywhere and keep piecewise's steps exactly.
+  // Where it differs most is a corner of a blend between two samples, by up to a quarter of the
+  // blend's rate times a step: here the fits meet up to 10 cm apart at the joins (17 um); the
+  // pipeline's meet within millimetres (docs/BENCHMARKS.md: under a micrometre on street seed 1).
+  const Eigen::Vector3d o(5e5, 5e6, 0);
+  auto pose = [&](std::size_t k, double t) -> std::optional<Eigen::Matrix4d> {
+    if (k == 1) return std::nullopt;
+    const double u = t - 10.0 * static_cast<double>(k);
+    return about(Eigen::Vector3d(30, 40, 0), 0.05 * u + 0.002 * u * u, Eigen::Vector3d(0.004 * u, -0.003 * u * u, 0.001 * u));
+  };
+  const Eigen::Vector3d c0 = o + Eigen::Vector3d(20, 10, 0);  // absolute transforms turning about the data
+  const std::vector<Eigen::Matrix4d> rigid = {about(c0, 0.2, {0.01, 0, 0}), about(c0, -0.1, {0.03, 0.02, 0}),
+                                              about(c0, 0.4, {-0.02, 0.01, 0.005})};
+  const std::vector<double> begin = {0, 10, 23.456}, end = {10, 23.456, 40};
+  const Eigen::Vector3d p(70, -60, 12);  // 93 m from the frame
+  for (const ApplyMode mode : {ApplyMode::kDrift, ApplyMode::kSmooth, ApplyMode::kPiecewise}) {
+    SCOPED_TRACE(apply_mode_name(mode));
+    const Correction c(begin, end, rigid, o, mode, pose, 2.0);
+    double worst = 0.0;
+    for (double t = -1.0; t < 41.0; t += 0.0037) {
+      const Eigen::Matrix<double, 3, 4> fast = c.point_transform(t);
+      const Eigen::Matrix4d exact = c.local_at(t);
+      const double e = (fast.leftCols<3>() * p + fast.col(3) - apply(exact, p)).norm();
+      worst = std::max(worst, e);
+    }
+    EXPECT_LT(worst, 2e-5);
+    if (mode == ApplyMode::kPiecewise) {  // exactly local_at: the step at a join stays a step
+      const double before = std::nextafter(10.0, 0.0);
+      EXPECT_EQ((c.point_transform(before) - c.local_at(before).topRows<3>()).norm(), 0.0);
+      EXPECT_EQ((c.point_transform(10.0) - c.local_at(10.0).topRows<3>()).norm(), 0.0);
+      EXPECT_GT((c.point_transform(10.0) - c.point_transform(before)).norm(), 1e-3);
+    }
+  }
+}
+
 TEST(DriftAnalysis, AnglesAndCentroidShiftsDoNotDependOnTheOrigin) {
   EXPECT_LT((rotation_angles_deg(Eigen::Matrix3d::Identity())).norm(), 1e-12);
   const Eigen::Matrix3d R = (Eigen::AngleAxisd(0.3 * M_PI / 180, Eigen::Vector3d::UnitZ()) *
