@@ -193,7 +193,15 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   } else if (result.status().code() == Code::kCancelled) {
     fin = store_.finish(job.id, JobState::kCancelled, "cancelled by a client", "{}");
   } else {
-    fin = store_.finish(job.id, JobState::kFailed, result.status().message(), "{}");
+    // Named as the client knows its files, not by our blob paths.
+    std::string m = result.status().message();
+    auto name = [&m](const std::string& path, const std::string& as) {
+      if (path.empty()) return;
+      for (std::size_t p; (p = m.find(path)) != std::string::npos;) m.replace(p, path.size(), as);
+    };
+    name(job.trajectory_path, "the trajectory of upload '" + job.name + "'");
+    name(job.source_path, "upload '" + job.name + "'");
+    fin = store_.finish(job.id, JobState::kFailed, m, "{}");
   }
   if (!fin.ok()) spdlog::error("job {}: recording the outcome: {}", job.id, fin.to_string());
   if (auto j = store_.get(job.id); j.ok()) {

@@ -20,6 +20,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "core/io/las_io.hpp"
 #include "core/io/point_io.hpp"
+#include "core/io/trajectory.hpp"
 #include "core/sim/urban_drive.hpp"
 #include "server/blob/dir_blob_store.hpp"
 #include "server/daemon.hpp"
@@ -538,6 +539,30 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
   EXPECT_EQ(list->jobs_size(), 0);
   EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/jobs"));
   EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
+  auto good = c->submit(drive());
+  ASSERT_TRUE(good.ok()) << good.status().to_string();
+  EXPECT_EQ(wait_end(*c, good->id()).state(), v1::JOB_STATE_SUCCEEDED);
+}
+
+TEST_F(Server, AJobFailedOnItsInputsNamesThemAsTheClientKnowsThem) {
+  // A trajectory moved into another GPS time convention passes the upload (the drive's times
+  // are read only when the job runs) and fails the job, named by the upload, not a blob path.
+  auto d = start({});
+  auto c = connect(*d);
+  auto traj = io::read_trajectory(sim("trajectory.csv"));
+  ASSERT_TRUE(traj.ok());
+  for (auto& p : traj->poses) p.time_s += 3.1e8;
+  ASSERT_TRUE(io::write_trajectory_csv(tmp_.path("shifted.csv"), *traj).ok());
+  auto a = drive("shifted");
+  a.trajectory = tmp_.path("shifted.csv");
+  auto job = c->submit(a);
+  ASSERT_TRUE(job.ok()) << job.status().to_string();
+  const v1::Job last = wait_end(*c, job->id());
+  EXPECT_EQ(last.state(), v1::JOB_STATE_FAILED);
+  EXPECT_NE(last.error().find("the trajectory of upload 'shifted'"), std::string::npos) << last.error();
+  EXPECT_NE(last.error().find("adjusted standard GPS time"), std::string::npos) << last.error();
+  EXPECT_EQ(last.error().find("/blobs/"), std::string::npos) << last.error();
+  // The daemon goes on.
   auto good = c->submit(drive());
   ASSERT_TRUE(good.ok()) << good.status().to_string();
   EXPECT_EQ(wait_end(*c, good->id()).state(), v1::JOB_STATE_SUCCEEDED);
