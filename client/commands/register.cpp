@@ -20,6 +20,7 @@ namespace sscreg::cli {
 namespace {
 struct RegisterArgs {
   pipeline::RegisterInput in;
+  std::vector<std::string> sources;  ///< --source: the drive, in one file or several
   std::string fragmentation = "ssc";
   bool plain_gicp = false;
   bool static_filter = false;
@@ -38,7 +39,10 @@ struct RegisterArgs {
   bool has(const std::string& flag) const { return given.at(flag)->count() > 0; }
 };
 
-int run_register(const RegisterArgs& a) {
+int run_register(const RegisterArgs& given) {
+  RegisterArgs a = given;
+  a.in.source = a.sources.front();  // required: at least one
+  a.in.more_sources.assign(a.sources.begin() + 1, a.sources.end());
   pipeline::RegisterOptions opts;
   pipeline::RegisterConfig cfg;
   if (!a.config.empty()) {
@@ -104,8 +108,9 @@ int run_register(const RegisterArgs& a) {
     return rep.status().code() == Code::kInvalidArgument || rep.status().code() == Code::kDataLoss ? kBadInput : kFailure;
   }
   std::printf("%s\n", (*rep)["summary"].dump(2).c_str());
-  std::fprintf(stderr, "sscreg: report in %s/report.json, corrected drive in %s/%s\n", a.in.out_dir.c_str(),
-               a.in.out_dir.c_str(), pipeline::cloud_name(opts).c_str());
+  std::string clouds;
+  for (const auto& c : pipeline::cloud_names(a.in, opts)) clouds += (clouds.empty() ? "" : ", ") + a.in.out_dir + "/" + c;
+  std::fprintf(stderr, "sscreg: report in %s/report.json, corrected drive in %s\n", a.in.out_dir.c_str(), clouds.c_str());
   return kOk;
 }
 }  // namespace
@@ -114,7 +119,10 @@ Command add_register(CLI::App& app) {
   auto* sub = app.add_subcommand("register",
                                  "Register a drive to the reference: SSC fragments, coarse where the georeference fails, PV-GICP");
   auto a = std::make_shared<RegisterArgs>();
-  sub->add_option("--source", a->in.source, "The drive (LAS with GPS time)")->required();
+  sub->add_option("--source", a->sources,
+                  "The drive (LAS with GPS time): one file, or the files it was delivered in (split by size, time or "
+                  "tile), registered as one drive and each written corrected to DIR/registered-NAME.las")
+      ->required();
   sub->add_option("--reference", a->in.references, "Reference cloud file(s)")->required();
   sub->add_option("--trajectory", a->in.trajectory, "Trajectory (CSV or SBET)");
   sub->add_option("--out", a->in.out_dir, "Output directory (report.json, registered.las)")->required();

@@ -160,6 +160,20 @@ nlohmann::json registration_options_json(const RegisterOptions& opts) {
 
 std::string cloud_name(const RegisterOptions& opts) { return opts.compress_cloud ? "registered.laz" : "registered.las"; }
 
+std::vector<std::string> source_files(const RegisterInput& in) {
+  std::vector<std::string> files = {in.source};
+  files.insert(files.end(), in.more_sources.begin(), in.more_sources.end());
+  return files;
+}
+
+std::vector<std::string> cloud_names(const RegisterInput& in, const RegisterOptions& opts) {
+  if (in.more_sources.empty()) return {cloud_name(opts)};
+  std::vector<std::string> names;
+  for (const auto& f : source_files(in))
+    names.push_back("registered-" + std::filesystem::path(f).stem().string() + (opts.compress_cloud ? ".laz" : ".las"));
+  return names;
+}
+
 Status apply_job_flags(const JobFlags& flags, RegisterOptions& opts) {
   const std::string& fragmentation = flags.fragmentation;
   const std::string& coarse = flags.coarse;
@@ -221,26 +235,48 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // delivery is never held whole with all its attributes.
   auto t = Clock::now();
   report("read", 0, 1);
-  SSCREG_ASSIGN_OR_RETURN(auto source_reader, io::open_reader(in.source));
-  if (opts.check_crs_units) SSCREG_TRY(io::require_metres(in.source, source_reader->info()));
-  if (!(source_reader->info().attrs & cloud::kGpsTime))
-    return invalid_argument("{}: the source has no GPS time; registration by distance frames is not available yet", in.source);
-  const bool has_classes = (source_reader->info().attrs & cloud::kClassification) != 0;
+  const std::vector<std::string> sources = source_files(in);
+  const std::vector<std::string> outputs = cloud_names(in, opts);
+  for (std::size_t a = 0; a < outputs.size(); ++a)
+    for (std::size_t b = 0; b < a; ++b)
+      if (outputs[a] == outputs[b])
+        return invalid_argument("{} and {}: two source files of one name would write one {}: rename one", sources[b], sources[a],
+                                outputs[a]);
+  // Every file checked before any is read; the classes are used only when every file has them.
+  bool has_classes = true;
+  std::uint64_t declared = 0;
+  bool counted = true;
+  for (const auto& f : sources) {
+    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
+    if (opts.check_crs_units) SSCREG_TRY(io::require_metres(f, reader->info()));
+    if (!(reader->info().attrs & cloud::kGpsTime))
+      return invalid_argument("{}: the source has no GPS time; registration by distance frames is not available yet", f);
+    has_classes = has_classes && (reader->info().attrs & cloud::kClassification) != 0;
+    if (const auto count = io::trusted_point_count(f, *reader))
+      declared += *count;
+    else
+      counted = false;
+  }
   cloud::Cloud work;  // the drive's points (all of them until the filters below) and its frame
   work.resize(0, cloud::kGpsTime);
-  work.origin = source_reader->info().origin;
   std::vector<std::uint8_t> work_class;
   std::size_t source_points = 0;
-  {
-    if (const auto count = io::trusted_point_count(in.source, *source_reader)) {
-      work.reserve(*count);
-      if (has_classes) work_class.reserve(*count);
-    }
+  if (counted) {
+    work.reserve(declared);
+    if (has_classes) work_class.reserve(declared);
+  }
+  bool framed = false;
+  for (const auto& f : sources) {
+    SSCREG_ASSIGN_OR_RETURN(auto source_reader, io::open_reader(f));
     cloud::Cloud batch;
     while (true) {
       SSCREG_ASSIGN_OR_RETURN(std::size_t n, source_reader->read(batch, 1u << 20));
       if (n == 0) break;
-      work.origin = batch.origin;
+      if (!framed) {  // the first file's frame for all of them
+        work.origin = batch.origin;
+        framed = true;
+      }
+      if (batch.origin != work.origin) batch.rebase(work.origin);
       work.xyz.insert(work.xyz.end(), batch.xyz.begin(), batch.xyz.end());
       work.gps_time.insert(work.gps_time.end(), batch.gps_time.begin(), batch.gps_time.end());
       if (has_classes) work_class.insert(work_class.end(), batch.classification.begin(), batch.classification.end());
@@ -248,7 +284,6 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       if (stop.stop_requested()) return cancelled;
     }
   }
-  source_reader.reset();
   if (source_points == 0) return invalid_argument("{}: the source drive has no points", in.source);
   // The job frame: the prebuilt reference's, else the drive's own origin. A tiled
   // reference gives the index over the tiles around this drive.
@@ -523,36 +558,28 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // 6. registered.las: every input point, corrected (drift, smooth or piecewise).
   t = Clock::now();
   report("write", 0, 1);
-  if (!opts.write_cloud) {
-    // Points per fragment only.
-    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(in.source));
-    cloud::Cloud batch;
-    while (true) {
-      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
-      if (n == 0) break;
-      for (std::size_t i = 0; i < n; ++i) ++all_points[correction.fragment_of(batch.gps_time[i])];
+  for (std::size_t part = 0; part < sources.size(); ++part) {
+    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(sources[part]));
+    std::unique_ptr<io::PointWriter> writer;
+    if (opts.write_cloud) {
+      const io::CloudInfo& info = reader->info();
+      io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
+                                           : io::las::choose_layout(info.attrs, (info.origin / 1000.0).array().round() * 1000.0);
+      io::WriteOptions o;
+      o.format = opts.compress_cloud ? io::Format::kLaz : io::Format::kLas;
+      o.las = layout;
+      SSCREG_ASSIGN_OR_RETURN(writer, io::open_writer(in.out_dir + "/" + outputs[part], o));
     }
-  } else {
-    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(in.source));
-    const io::CloudInfo& info = reader->info();
-    io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
-                                         : io::las::choose_layout(info.attrs, (info.origin / 1000.0).array().round() * 1000.0);
-    SSCREG_ASSIGN_OR_RETURN(auto writer, io::open_writer(in.out_dir + "/" + cloud_name(opts),
-                                                         [&] {
-                                                           io::WriteOptions o;
-                                                           o.format = opts.compress_cloud ? io::Format::kLaz : io::Format::kLas;
-                                                           o.las = layout;
-                                                           return o;
-                                                         }()));
     cloud::Cloud batch;
     while (true) {
       SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
       if (n == 0) break;
       for (std::size_t i = 0; i < n; ++i) ++all_points[correction.fragment_of(batch.gps_time[i])];
+      if (!writer) continue;  // points per fragment only
       correction.apply(batch);
       SSCREG_TRY(writer->write(batch));
     }
-    SSCREG_TRY(writer->close());
+    if (writer) SSCREG_TRY(writer->close());
   }
   const double write_s = since(t);
 
@@ -638,13 +665,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     }
     quality_summary = {{"computed", true}, {"mean_abs_m3c2_m", n ? sum / static_cast<double>(n) : 0.0}, {"fragments_bad", bad}};
   }
+  // The corrected cloud: `cloud` for a single source file, `clouds` (one per file) for several.
+  nlohmann::json outputs_json = {{"cloud", opts.write_cloud && sources.size() == 1 ? nlohmann::json(outputs[0]) : nlohmann::json()}};
+  if (sources.size() > 1) outputs_json["clouds"] = opts.write_cloud ? nlohmann::json(outputs) : nlohmann::json::array();
   nlohmann::json rep = {{"schema", "sscreg.report/1"},
                         {"source", in.source},
+                        {"sources", sources},
                         {"references", in.references},
                         {"fragments", fragments},
                         {"apply", drift::apply_mode_name(opts.apply)},
                         {"options", registration_options_json(opts)},
-                        {"outputs", {{"cloud", opts.write_cloud ? nlohmann::json(cloud_name(opts)) : nlohmann::json()}}},
+                        {"outputs", outputs_json},
                         {"drift", drift_json},
                         {"summary",
                          {{"fragments", frags.size()},

@@ -113,7 +113,16 @@ struct RegisterInput {
   /// or build): reported in timing.reference_s with any tile assembly (the daemon's index,
   /// built once for all jobs, counts 0).
   double reference_prepared_s = 0.0;
+  /// Further files of the same drive (a delivery split by size, time or tile), registered with
+  /// `source` as one drive; each is written corrected to its own registered-NAME file.
+  std::vector<std::string> more_sources = {};
 };
+
+/// `source` and `more_sources`, in order.
+std::vector<std::string> source_files(const RegisterInput& in);
+/// The corrected cloud's file name for each of source_files(in): registered.las (.laz) for a
+/// single file, else registered-NAME.las (.laz) with NAME each file's own stem.
+std::vector<std::string> cloud_names(const RegisterInput& in, const RegisterOptions& opts);
 
 /// The corrected drive's file name in the output directory: registered.las or registered.laz.
 std::string cloud_name(const RegisterOptions& opts);

@@ -709,6 +709,63 @@ TEST(Register, BadInputsAreNamed) {
   EXPECT_NE(r.status().message().find("bad.las"), std::string::npos);
 }
 
+TEST(Register, ADriveDeliveredInSeveralFilesRegistersAsOneAndEachFileIsWrittenCorrected) {
+  // The tiny drive split into two files point by point (as tiles of a drive interleave in
+  // time): registered from both it gives the single file's fragments and transforms, and each
+  // file comes back corrected on its own, its points where the single run put them.
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 1), sim_dir).ok());
+  auto drive = io::read_cloud(sim_dir + "/source.las");
+  ASSERT_TRUE(drive.ok());
+  cloud::Cloud part[2];
+  for (int k = 0; k < 2; ++k) {
+    part[k].origin = drive->origin;
+    part[k].extra_bytes_per_point = drive->extra_bytes_per_point;
+    part[k].scalar_names = drive->scalar_names;
+    part[k].resize(0, drive->attrs);
+  }
+  for (std::size_t i = 0; i < drive->size(); ++i) part[i % 2].push_back_from(*drive, i);
+  ASSERT_TRUE(io::write_cloud(tmp.path("even.las"), part[0]).ok());
+  ASSERT_TRUE(io::write_cloud(tmp.path("odd.las"), part[1]).ok());
+  pipeline::RegisterOptions opts;
+  opts.quality = false;
+  pipeline::RegisterInput one{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("one"), {}};
+  pipeline::RegisterInput split{tmp.path("even.las"), {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("split"), {}};
+  split.more_sources = {tmp.path("odd.las")};
+  auto a = pipeline::register_drive(one, opts), b = pipeline::register_drive(split, opts);
+  ASSERT_TRUE(a.ok() && b.ok()) << a.status().to_string() << b.status().to_string();
+  EXPECT_EQ((*b)["summary"]["source_points"], (*a)["summary"]["source_points"]);
+  EXPECT_EQ((*b)["sources"].size(), 2u);
+  EXPECT_EQ((*b)["outputs"]["clouds"], nlohmann::json({"registered-even.las", "registered-odd.las"}));
+  ASSERT_EQ((*b)["fragments"].size(), (*a)["fragments"].size());
+  for (std::size_t k = 0; k < (*a)["fragments"].size(); ++k) {
+    const auto &fa = (*a)["fragments"][k], &fb = (*b)["fragments"][k];
+    EXPECT_EQ(fa["gps_time"], fb["gps_time"]);
+    EXPECT_EQ(fa["points"], fb["points"]);
+    for (std::size_t e = 0; e < 16; ++e)  // the same points in another order: sums rounded otherwise
+      EXPECT_NEAR(fa["transform"][e].get<double>(), fb["transform"][e].get<double>(), e % 4 == 3 ? 1e-4 : 1e-7) << k << " " << e;
+  }
+  auto whole = io::read_cloud(tmp.path("one") + "/registered.las");
+  ASSERT_TRUE(whole.ok());
+  for (int k = 0; k < 2; ++k) {
+    auto got = io::read_cloud(tmp.path("split") + (k == 0 ? "/registered-even.las" : "/registered-odd.las"));
+    ASSERT_TRUE(got.ok()) << got.status().to_string();
+    ASSERT_EQ(got->size(), part[k].size());
+    double worst = 0;
+    for (std::size_t i = 0; i < got->size(); ++i) worst = std::max(worst, (got->absolute(i) - whole->absolute(2 * i + k)).norm());
+    EXPECT_LT(worst, 0.002) << "file " << k;
+  }
+  // Two files of one name would write one output: refused before any work.
+  pipeline::RegisterInput clash = split;
+  clash.more_sources = {tmp.path("sub") + "/even.las"};
+  std::filesystem::create_directories(tmp.path("sub"));
+  std::filesystem::copy_file(tmp.path("odd.las"), tmp.path("sub") + "/even.las");
+  auto c = pipeline::register_drive(clash, opts);
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("registered-even.las"), std::string::npos) << c.status().message();
+}
+
 TEST(Register, ADriveWithoutItsRecordingTimesIsRefusedByName) {
   // The tiny drive as an export that writes zeros for GPS time: before the check it became one
   // fragment and registered "ok".
