@@ -237,6 +237,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   report("read", 0, 1);
   const std::vector<std::string> sources = source_files(in);
   const std::vector<std::string> outputs = cloud_names(in, opts);
+  // How the messages about the drive as a whole name it.
+  const std::string drive_name =
+      sources.size() == 1 ? in.source : fmt::format("the drive in {} and {} more file(s)", in.source, sources.size() - 1);
   for (std::size_t a = 0; a < outputs.size(); ++a)
     for (std::size_t b = 0; b < a; ++b)
       if (outputs[a] == outputs[b])
@@ -284,7 +287,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       if (stop.stop_requested()) return cancelled;
     }
   }
-  if (source_points == 0) return invalid_argument("{}: the source drive has no points", in.source);
+  if (source_points == 0) return invalid_argument("{}: the source drive has no points", drive_name);
   // The job frame: the prebuilt reference's, else the drive's own origin. A tiled
   // reference gives the index over the tiles around this drive.
   std::shared_ptr<const reference::ReferenceIndex> served = in.reference;
@@ -295,7 +298,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     assemble_s = since(ta);
   }
   if (served) work.rebase(served->origin());
-  SSCREG_TRY(check_drive_times(in.source, work.gps_time));
+  SSCREG_TRY(check_drive_times(drive_name, work.gps_time));
   std::optional<io::Trajectory> traj;
   TrajectoryFit traj_fit;
   if (!in.trajectory.empty()) {
