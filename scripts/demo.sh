@@ -36,7 +36,7 @@ echo "== accuracy against the simulator's truth (per-fragment RMS error, m)" >&2
 "$SSCREG" evaluate --truth "$OUT" --out "$OUT/registration" > "$OUT/registration/evaluation.json"
 grep -A11 '"summary"' "$OUT/registration/evaluation.json"
 echo "== the corrected cloud (registered.las) against the truth" >&2
-grep -E '"(rms_m|max_boundary_step_m|apply)"' "$OUT/registration/evaluation.json"
+grep -E '"(rms_m|max_boundary_step_m|apply|quality_agreement_max_m)"' "$OUT/registration/evaluation.json"
 echo "Job $JOB. Outputs in $OUT: source.las (the drifting drive), reference.las, truth.las/truth.json" >&2
 echo "(docs/SIMULATOR.md); registration/report.html (open it in a browser), report.json and registered.las" >&2
 echo "fetched from sscregd (docs/REPORT.md explains them)." >&2

@@ -180,8 +180,9 @@ Result<nlohmann::json> evaluate_report(const SimTruth& sim, const nlohmann::json
                           {"excess_mean_m", mean(excess)},
                           {"excess_p90_m", percentile(excess, 0.9)},
                           {"excess_max_m", excess.empty() ? 0.0 : *std::max_element(excess.begin(), excess.end())},
-                          {"quality_agreement_max_m", agreement.empty() ? 0.0 : *std::max_element(agreement.begin(), agreement.end())},
-                          {"quality_agreement_mean_m", mean(agreement)}}}};
+                          // Only where this checked the quality (piecewise): corrected_cloud's otherwise.
+                          {"quality_agreement_max_m", agreement.empty() ? nlohmann::json() : nlohmann::json(*std::max_element(agreement.begin(), agreement.end()))},
+                          {"quality_agreement_mean_m", agreement.empty() ? nlohmann::json() : nlohmann::json(mean(agreement))}}}};
 }
 
 Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string& registered, const nlohmann::json& report) {
@@ -252,8 +253,8 @@ Result<nlohmann::json> evaluate_corrected(const SimTruth& sim, const std::string
                         {"fragment_rms_m", per},
                         {"max_boundary_step_m", max_step},
                         {"fragment_quality_check", checks},
-                        {"quality_agreement_max_m", agreement.empty() ? 0.0 : *std::max_element(agreement.begin(), agreement.end())},
-                        {"quality_agreement_mean_m", mean(agreement)}};
+                        {"quality_agreement_max_m", agreement.empty() ? nlohmann::json() : nlohmann::json(*std::max_element(agreement.begin(), agreement.end()))},
+                        {"quality_agreement_mean_m", agreement.empty() ? nlohmann::json() : nlohmann::json(mean(agreement))}};
 }
 
 }  // namespace sscreg::sim

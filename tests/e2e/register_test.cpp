@@ -466,6 +466,8 @@ TEST(Register, QualityAgreesWithTheTruthOfTheDeliveredCloudAndFlagsAnUnregistere
     auto ev = sim::evaluate_report(*sim, *r);
     ASSERT_TRUE(ev.ok());
     for (const auto& f : (*ev)["fragments"]) EXPECT_EQ(f.contains("quality_check"), mode == drift::ApplyMode::kPiecewise);
+    // Its summary says nothing where it checked nothing (not an agreement of 0).
+    EXPECT_EQ((*ev)["summary"]["quality_agreement_max_m"].is_null(), mode != drift::ApplyMode::kPiecewise);
     if (mode == drift::ApplyMode::kDrift) rep = std::move(*r);
   }
   auto ev = sim::evaluate_report(*sim, rep);
