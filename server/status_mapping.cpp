@@ -11,4 +11,11 @@ grpc::Status to_grpc(const Status& s) {
   return grpc::Status(static_cast<grpc::StatusCode>(static_cast<int>(s.code())), m);
 }
 
+std::string name_for_client(std::string message, const std::string& path, const std::string& as) {
+  if (path.empty()) return message;
+  for (std::size_t p = message.find(path); p != std::string::npos; p = message.find(path, p + as.size()))
+    message.replace(p, path.size(), as);
+  return message;
+}
+
 }  // namespace sscreg::server

@@ -218,9 +218,8 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     auto reader = io::open_reader(source);
     if (!reader.ok()) {
       // Name the upload as the client knows it, not our blob path.
-      std::string m = reader.status().message();
-      for (std::size_t p; (p = m.find(source)) != std::string::npos;) m.replace(p, source.size(), "upload '" + spec_.name() + "'");
-      return invalid_argument("the uploaded drive is not readable: {}", m);
+      return invalid_argument("the uploaded drive is not readable: {}",
+                              name_for_client(reader.status().message(), source, "upload '" + spec_.name() + "'"));
     }
     const auto& info = (*reader)->info();
     if (check_crs_units_)

@@ -9,6 +9,7 @@
 
 #include "core/pipeline/register.hpp"
 #include "server/log/logging.hpp"
+#include "server/status_mapping.hpp"
 
 namespace sscreg::server {
 
@@ -194,13 +195,9 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
     fin = store_.finish(job.id, JobState::kCancelled, "cancelled by a client", "{}");
   } else {
     // Named as the client knows its files, not by our blob paths.
-    std::string m = result.status().message();
-    auto name = [&m](const std::string& path, const std::string& as) {
-      if (path.empty()) return;
-      for (std::size_t p; (p = m.find(path)) != std::string::npos;) m.replace(p, path.size(), as);
-    };
-    name(job.trajectory_path, "the trajectory of upload '" + job.name + "'");
-    name(job.source_path, "upload '" + job.name + "'");
+    const std::string m = name_for_client(
+        name_for_client(result.status().message(), job.trajectory_path, "the trajectory of upload '" + job.name + "'"),
+        job.source_path, "upload '" + job.name + "'");
     fin = store_.finish(job.id, JobState::kFailed, m, "{}");
   }
   if (!fin.ok()) spdlog::error("job {}: recording the outcome: {}", job.id, fin.to_string());
