@@ -249,6 +249,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   bool has_classes = true;
   std::uint64_t declared = 0;
   bool counted = true;
+  std::vector<std::unique_ptr<io::PointReader>> readers;  // opened once: checked, then read
   for (const auto& f : sources) {
     SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(f));
     if (opts.check_crs_units) SSCREG_TRY(io::require_metres(f, reader->info()));
@@ -259,6 +260,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       declared += *count;
     else
       counted = false;
+    readers.push_back(std::move(reader));
   }
   cloud::Cloud work;  // the drive's points (all of them until the filters below) and its frame
   work.resize(0, cloud::kGpsTime);
@@ -268,17 +270,12 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     work.reserve(declared);
     if (has_classes) work_class.reserve(declared);
   }
-  bool framed = false;
-  for (const auto& f : sources) {
-    SSCREG_ASSIGN_OR_RETURN(auto source_reader, io::open_reader(f));
+  work.origin = readers.front()->info().origin;  // the first file's frame for all of them
+  for (auto& reader : readers) {
     cloud::Cloud batch;
     while (true) {
-      SSCREG_ASSIGN_OR_RETURN(std::size_t n, source_reader->read(batch, 1u << 20));
+      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
       if (n == 0) break;
-      if (!framed) {  // the first file's frame for all of them
-        work.origin = batch.origin;
-        framed = true;
-      }
       if (batch.origin != work.origin) batch.rebase(work.origin);
       work.xyz.insert(work.xyz.end(), batch.xyz.begin(), batch.xyz.end());
       work.gps_time.insert(work.gps_time.end(), batch.gps_time.begin(), batch.gps_time.end());
@@ -286,6 +283,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       source_points += n;
       if (stop.stop_requested()) return cancelled;
     }
+    reader.reset();
   }
   if (source_points == 0) return invalid_argument("{}: the source drive has no points", drive_name);
   // The job frame: the prebuilt reference's, else the drive's own origin. A tiled
