@@ -142,24 +142,23 @@ CrsUnits las_crs_units(const las::LasHeader& h) {
     if (Pj crs{proj_create(ctx.c, wkt.c_str())}) units_of(ctx.c, crs.get(), out, "OGC WKT");
     if (out.declared()) return done(std::move(out));
   }
-  auto from_code = [&](int code, const char* key) {
+  auto from_code = [&](int code, const char* key, CrsUnits& into) {
     if (code <= 0 || code == 32767) return;  // none, or user-defined (its parameters in other keys)
     const std::string def = fmt::format("EPSG:{}", code);
-    if (Pj crs{proj_create(ctx.c, def.c_str())}) units_of(ctx.c, crs.get(), out, fmt::format("GeoTIFF {} {}", key, def));
+    if (Pj crs{proj_create(ctx.c, def.c_str())}) units_of(ctx.c, crs.get(), into, fmt::format("GeoTIFF {} {}", key, def));
   };
-  from_code(epsg[0], "ProjectedCSTypeGeoKey");
-  if (!out.horizontal) from_code(epsg[1], "GeographicTypeGeoKey");
+  from_code(epsg[0], "ProjectedCSTypeGeoKey", out);
+  if (!out.horizontal) from_code(epsg[1], "GeographicTypeGeoKey", out);
   if (auto code = h.geo_key(3076))  // ProjLinearUnitsGeoKey: the projected axes' unit
     if (auto u = epsg_unit(ctx.c, *code)) {
       out.horizontal = u;
       out.horizontal_from = fmt::format("GeoTIFF ProjLinearUnitsGeoKey {}", *code);
     }
-  if (!out.vertical) {
-    const auto before = out.horizontal;
-    const std::string before_from = out.horizontal_from;
-    from_code(epsg[2], "VerticalCSTypeGeoKey");
-    out.horizontal = before;  // a vertical code speaks for the heights only
-    out.horizontal_from = before_from;
+  if (!out.vertical) {  // a vertical code speaks for the heights only
+    CrsUnits heights;
+    from_code(epsg[2], "VerticalCSTypeGeoKey", heights);
+    out.vertical = heights.vertical;
+    out.vertical_from = heights.vertical_from;
   }
   if (auto code = h.geo_key(4099))  // VerticalUnitsGeoKey
     if (auto u = epsg_unit(ctx.c, *code)) {
