@@ -68,16 +68,29 @@ void RemoteClient::prepare(grpc::ClientContext& ctx, bool unary) const {
 }
 
 Result<v1::Job> RemoteClient::submit(const SubmitArgs& a) {
-  SSCREG_ASSIGN_OR_RETURN(std::string sha, sha256_file(a.file));
-  std::error_code ec;
-  const std::uint64_t size = std::filesystem::file_size(a.file, ec);
-  if (ec) return not_found("{}: {}", a.file, ec.message());
+  std::vector<std::string> paths = {a.file};
+  paths.insert(paths.end(), a.more_files.begin(), a.more_files.end());
   v1::SubmitRequest first;
   auto* spec = first.mutable_spec();
   spec->set_name(a.name.empty() ? std::filesystem::path(a.file).filename().string() : a.name);
   *spec->mutable_options() = a.options;
-  spec->set_expected_size(size);
-  spec->set_sha256(sha);
+  std::uint64_t size = 0;
+  for (const auto& p : paths) {
+    SSCREG_ASSIGN_OR_RETURN(std::string sha, sha256_file(p));
+    std::error_code ec;
+    const std::uint64_t n = std::filesystem::file_size(p, ec);
+    if (ec) return not_found("{}: {}", p, ec.message());
+    size += n;
+    if (paths.size() == 1) {
+      spec->set_expected_size(n);
+      spec->set_sha256(sha);
+    } else {
+      auto* f = spec->add_files();
+      f->set_name(std::filesystem::path(p).filename().string());
+      f->set_size(n);
+      f->set_sha256(sha);
+    }
+  }
   if (!a.trajectory.empty()) {
     std::ifstream t(a.trajectory, std::ios::binary);
     if (!t) return not_found("{}: cannot read the trajectory", a.trajectory);
@@ -90,18 +103,20 @@ Result<v1::Job> RemoteClient::submit(const SubmitArgs& a) {
   v1::Job job;
   auto writer = stub_->Submit(&ctx, &job);
   bool ok = writer->Write(first);
-  std::ifstream in(a.file, std::ios::binary);
   std::uint64_t sent = 0;
   v1::SubmitRequest chunk;
-  while (ok && in) {
-    std::string* buf = chunk.mutable_chunk();
-    buf->resize(1 << 20);
-    in.read(buf->data(), static_cast<std::streamsize>(buf->size()));
-    buf->resize(static_cast<std::size_t>(in.gcount()));
-    if (buf->empty()) break;
-    ok = writer->Write(chunk);  // false: the server ended the call (its status says why)
-    sent += buf->size();
-    if (a.progress) a.progress(sent, size);
+  for (const auto& p : paths) {  // the files' bytes one after another
+    std::ifstream in(p, std::ios::binary);
+    while (ok && in) {
+      std::string* buf = chunk.mutable_chunk();
+      buf->resize(1 << 20);
+      in.read(buf->data(), static_cast<std::streamsize>(buf->size()));
+      buf->resize(static_cast<std::size_t>(in.gcount()));
+      if (buf->empty()) break;
+      ok = writer->Write(chunk);  // false: the server ended the call (its status says why)
+      sent += buf->size();
+      if (a.progress) a.progress(sent, size);
+    }
   }
   writer->WritesDone();
   SSCREG_TRY(from_grpc(writer->Finish()));

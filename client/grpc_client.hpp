@@ -22,6 +22,9 @@ struct Connection {
 
 struct SubmitArgs {
   std::string file;
+  /// Further files of the same drive (tiles, or a long drive split): sent as JobSpec.files
+  /// with `file`, in this order, and registered as one drive.
+  std::vector<std::string> more_files;
   std::string name;
   std::string trajectory;  ///< optional trajectory CSV
   v1::JobOptions options;

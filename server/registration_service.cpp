@@ -1,5 +1,6 @@
 #include "server/registration_service.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -136,15 +137,28 @@ grpc::ServerWriteReactor<v1::DownloadChunk>* RegistrationService::Download(grpc:
   auto j = core_.visible_job(*c, req->id());
   if (!j.ok()) return finished_reactor<R>(to_grpc(j.status()));
   const std::string& a = req->artifact();
-  if (a != "registered.las" && a != "registered.laz" && a != "report.json" && a != "report.html")
-    return finished_reactor<R>(to_grpc(invalid_argument(
-        "artifact must be 'registered.las', 'registered.laz', 'report.json' or 'report.html', got '{}'", a)));
+  // The corrected clouds' names without the extension: registered, or registered-STEM per file
+  // of a drive of several.
+  const std::vector<std::string> files = client_file_names(*j);
+  std::vector<std::string> clouds;
+  if (files.size() > 1)
+    for (const auto& f : files) clouds.push_back("registered-" + std::filesystem::path(f).stem().string());
+  else
+    clouds.push_back("registered");
+  std::string names;
+  for (const auto& c : clouds) names += fmt::format("'{}.las', ", c);
+  const std::filesystem::path ap(a);
+  const bool cloud = (ap.extension() == ".las" || ap.extension() == ".laz") &&
+                     std::find(clouds.begin(), clouds.end(), ap.stem().string()) != clouds.end() && ap.filename() == a;
+  if (!cloud && a != "report.json" && a != "report.html")
+    return finished_reactor<R>(to_grpc(invalid_argument("artifact must be {}(or .laz), 'report.json' or 'report.html'{}, got '{}'", names,
+                                                        files.size() > 1 ? fmt::format(" (a drive of {} files)", files.size()) : "", a)));
   if (j->state != JobState::kSucceeded)
     return finished_reactor<R>(to_grpc(make_status(Code::kFailedPrecondition, "job {} is {}: artefacts exist once it succeeded",
                                                    j->id, job_state_name(j->state))));
   const std::string dir = core_.blobs.output_dir(j->id);
-  if (a.rfind("registered.", 0) == 0 && !std::filesystem::exists(dir + "/" + a)) {
-    const std::string other = a == "registered.las" ? "registered.laz" : "registered.las";
+  if (cloud && !std::filesystem::exists(dir + "/" + a)) {
+    const std::string other = ap.stem().string() + (ap.extension() == ".las" ? ".laz" : ".las");
     if (std::filesystem::exists(dir + "/" + other))
       return finished_reactor<R>(to_grpc(not_found("job {} wrote its corrected drive as {}, not {}", j->id, other, a)));
   }

@@ -1,5 +1,7 @@
 // Submit: a JobSpec, then file chunks or point batches streamed to the blob store, verified
 // (size, SHA-256, readable format with GPS time) before the job is queued.
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -21,6 +23,22 @@ namespace sscreg::server {
 namespace {
 
 constexpr std::size_t kMaxChunk = 1u << 20;
+constexpr int kMaxFiles = 1000;
+
+bool sha256_hex(const std::string& s) { return s.size() == 64 && s.find_first_not_of("0123456789abcdef") == std::string::npos; }
+
+// JobSpec.files[i].name: a plain file name we can store under it and name its output by.
+Status check_file_name(const std::string& name, int i) {
+  const std::string field = fmt::format("JobSpec.files[{}].name", i);
+  if (name.empty()) return invalid_argument("{}: empty (the file's name, e.g. tile_1.las)", field);
+  if (name.size() > 200) return invalid_argument("{}: {} characters, at most 200", field, name.size());
+  if (name.front() == '.') return invalid_argument("{}: '{}' starts with '.'", field, name);
+  for (const char c : name)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-' || c == '+'))
+      return invalid_argument("{}: '{}' holds '{}': a file name without a directory takes letters, digits and '.', '_', '-', '+'",
+                              field, name, c);
+  return {};
+}
 
 std::string new_job_id() {
   static std::mutex mu;
@@ -114,19 +132,79 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       SSCREG_TRY(pipeline::check_reference_settings(core_.scheduler.defaults(), probe, "JobSpec.options.settings"));
     }
     check_crs_units_ = probe.check_crs_units;
-    if (!v1::FileFormat_IsValid(s.format())) return invalid_argument("JobSpec.format: unknown value {}", static_cast<int>(s.format()));
-    if (s.sha256().size() != 64 || s.sha256().find_first_not_of("0123456789abcdef") != std::string::npos)
-      return invalid_argument("JobSpec.sha256: expected 64 lower-case hex digits, got '{}'", s.sha256());
-    if (s.expected_size() > core_.limits.max_upload_bytes)
-      return make_status(Code::kResourceExhausted, "JobSpec.expected_size {} bytes exceeds the upload limit of {} bytes",
-                         s.expected_size(), core_.limits.max_upload_bytes);
+    if (s.files_size() > 0) {
+      SSCREG_TRY(take_files(s));
+    } else {
+      if (!v1::FileFormat_IsValid(s.format())) return invalid_argument("JobSpec.format: unknown value {}", static_cast<int>(s.format()));
+      if (!sha256_hex(s.sha256())) return invalid_argument("JobSpec.sha256: expected 64 lower-case hex digits, got '{}'", s.sha256());
+      if (s.expected_size() > core_.limits.max_upload_bytes)
+        return make_status(Code::kResourceExhausted, "JobSpec.expected_size {} bytes exceeds the upload limit of {} bytes",
+                           s.expected_size(), core_.limits.max_upload_bytes);
+    }
     if (!s.trajectory_csv().empty()) SSCREG_TRY(core_.blobs.put(id_, "trajectory.csv", s.trajectory_csv()));
+    return {};
+  }
+
+  // A drive of several files: each one's name, format, size and checksum.
+  Status take_files(const v1::JobSpec& s) {
+    if (s.files_size() > kMaxFiles) return invalid_argument("JobSpec.files: {} files, at most {}", s.files_size(), kMaxFiles);
+    if (s.format() != v1::FILE_FORMAT_UNSPECIFIED || s.expected_size() != 0 || !s.sha256().empty())
+      return invalid_argument("JobSpec: with files, format, expected_size and sha256 stay unset (each of JobSpec.files carries its own)");
+    std::uint64_t total = 0;
+    for (int i = 0; i < s.files_size(); ++i) {
+      const v1::SourceFile& f = s.files(i);
+      SSCREG_TRY(check_file_name(f.name(), i));
+      if (!v1::FileFormat_IsValid(f.format()))
+        return invalid_argument("JobSpec.files[{}].format: unknown value {}", i, static_cast<int>(f.format()));
+      if (!sha256_hex(f.sha256()))
+        return invalid_argument("JobSpec.files[{}].sha256: expected 64 lower-case hex digits, got '{}'", i, f.sha256());
+      if (f.size() == 0) return invalid_argument("JobSpec.files[{}].size: 0 bytes ('{}'): a drive file holds points", i, f.name());
+      total += f.size();
+      const std::string stem = std::filesystem::path(f.name()).stem().string();
+      for (int k = 0; k < i; ++k)
+        if (std::filesystem::path(s.files(k).name()).stem().string() == stem)
+          return invalid_argument("JobSpec.files[{}] '{}' and [{}] '{}': one stem '{}' would name both corrected files "
+                                  "(registered-{}.las): rename one",
+                                  k, s.files(k).name(), i, f.name(), stem, stem);
+    }
+    if (total > core_.limits.max_upload_bytes)
+      return make_status(Code::kResourceExhausted, "JobSpec.files: {} bytes in {} files exceed the upload limit of {} bytes", total,
+                         s.files_size(), core_.limits.max_upload_bytes);
+    return {};
+  }
+
+  // The next bytes of a drive of several files: they fill the files in order, each closed
+  // (checksum verified, stored) when its size is reached.
+  Status take_file_bytes(const std::string& data) {
+    std::size_t off = 0;
+    while (off < data.size()) {
+      const int i = static_cast<int>(stored_.size());
+      if (i >= spec_.files_size())
+        return invalid_argument("message {}: {} bytes after the end of the last of JobSpec.files ('{}')", messages_, data.size() - off,
+                                spec_.files(spec_.files_size() - 1).name());
+      const v1::SourceFile& f = spec_.files(i);
+      if (!file_) {
+        SSCREG_ASSIGN_OR_RETURN(file_, core_.blobs.begin_upload(id_, "sources/" + f.name()));
+      }
+      const std::size_t take = static_cast<std::size_t>(std::min<std::uint64_t>(data.size() - off, f.size() - file_->bytes()));
+      SSCREG_TRY(file_->append(data.data() + off, take));
+      off += take;
+      if (file_->bytes() < f.size()) continue;
+      const std::string got = file_->sha256();
+      if (got != f.sha256())
+        return invalid_argument("JobSpec.files[{}] '{}': checksum mismatch: the received bytes have SHA-256 {}, the spec says {}", i,
+                                f.name(), got, f.sha256());
+      SSCREG_TRY(file_->commit());
+      stored_.push_back(file_->final_path());
+      file_.reset();
+    }
     return {};
   }
 
   Status take_chunk(const std::string& data) {
     if (points_) return invalid_argument("message {}: file bytes after point batches (one upload is one or the other)", messages_);
     if (data.size() > kMaxChunk) return invalid_argument("message {}: chunk of {} bytes exceeds 1 MiB", messages_, data.size());
+    if (spec_.files_size() > 0) return take_file_bytes(data);
     if (!file_) {
       SSCREG_ASSIGN_OR_RETURN(file_, core_.blobs.begin_upload(id_, std::string("source.") + extension(spec_.format())));
     }
@@ -137,7 +215,9 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   }
 
   Status take_points(const v1::PointBatch& b) {
-    if (file_) return invalid_argument("message {}: point batch after file bytes (one upload is one or the other)", messages_);
+    if (file_ || !stored_.empty()) return invalid_argument("message {}: point batch after file bytes (one upload is one or the other)", messages_);
+    if (spec_.files_size() > 0)
+      return invalid_argument("message {}: a point batch, but JobSpec.files declares files (their bytes come as chunks)", messages_);
     if (b.xyz().size() % 12 != 0)
       return invalid_argument("message {}: PointBatch.xyz holds {} bytes, not a multiple of 12 (3 x float32)", messages_, b.xyz().size());
     const std::size_t n = b.xyz().size() / 12;
@@ -191,8 +271,18 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   Status finish_upload() {
     if (messages_ == 0) return invalid_argument("the upload carried no JobSpec");
     std::string source;
+    std::vector<std::string> more;
     std::uint64_t bytes = 0;
-    if (file_) {
+    if (spec_.files_size() > 0) {
+      const int i = static_cast<int>(stored_.size());
+      if (i < spec_.files_size())
+        return invalid_argument("upload incomplete: JobSpec.files[{}] '{}' received {} of its {} bytes{}", i, spec_.files(i).name(),
+                                file_ ? file_->bytes() : 0, spec_.files(i).size(),
+                                i + 1 < spec_.files_size() ? fmt::format(", and {} more file(s) none", spec_.files_size() - i - 1) : "");
+      source = stored_.front();
+      more.assign(stored_.begin() + 1, stored_.end());
+      for (const auto& f : spec_.files()) bytes += f.size();
+    } else if (file_) {
       bytes = file_->bytes();
       if (bytes != spec_.expected_size())
         return invalid_argument("upload incomplete: received {} bytes, JobSpec.expected_size is {}", bytes, spec_.expected_size());
@@ -214,21 +304,28 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     } else {
       return invalid_argument("the upload carried a JobSpec but no file bytes or points");
     }
-    // The drive must be readable and registrable before it is accepted.
-    auto reader = io::open_reader(source);
-    if (!reader.ok()) {
+    // The drive must be readable and registrable before it is accepted: each of its files.
+    std::uint64_t declared = 0;
+    for (std::size_t k = 0; k < 1 + more.size(); ++k) {
+      const std::string& path = k == 0 ? source : more[k - 1];
       // Name the upload as the client knows it, not our blob path.
-      return invalid_argument("the uploaded drive is not readable: {}",
-                              name_for_client(reader.status().message(), source, "upload '" + spec_.name() + "'"));
+      const std::string as = spec_.files_size() > 0
+                                 ? fmt::format("file '{}' of upload '{}'", spec_.files(static_cast<int>(k)).name(), spec_.name())
+                                 : "upload '" + spec_.name() + "'";
+      auto reader = io::open_reader(path);
+      if (!reader.ok())
+        return invalid_argument("the uploaded drive is not readable: {}", name_for_client(reader.status().message(), path, as));
+      const auto& info = (*reader)->info();
+      if (check_crs_units_)
+        if (Status st = io::require_metres(as, info); !st.ok()) return st;
+      if (!(info.attrs & cloud::kGpsTime))
+        return invalid_argument("{} ({}) has no GPS time: registration needs it", spec_.files_size() > 0 ? as : "the uploaded drive",
+                                io::format_name(info.format));
+      declared += info.point_count.value_or(0);
+      if (declared > core_.limits.max_points)
+        return make_status(Code::kResourceExhausted, "the drive declares {} points{}, above the limit of {}", declared,
+                           k > 0 ? fmt::format(" in its first {} files", k + 1) : "", core_.limits.max_points);
     }
-    const auto& info = (*reader)->info();
-    if (check_crs_units_)
-      if (Status st = io::require_metres("upload '" + spec_.name() + "'", info); !st.ok()) return st;
-    if (!(info.attrs & cloud::kGpsTime)) return invalid_argument("the uploaded drive ({}) has no GPS time: registration needs it",
-                                                                 io::format_name(info.format));
-    if (info.point_count && *info.point_count > core_.limits.max_points)
-      return make_status(Code::kResourceExhausted, "the drive declares {} points, above the limit of {}", *info.point_count,
-                         core_.limits.max_points);
     JobRecord j;
     j.id = id_;
     j.tenant = caller_.tenant;
@@ -236,6 +333,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     j.options_json = options_json(spec_.options());
     j.priority = spec_.options().priority();
     j.source_path = source;
+    j.more_sources = std::move(more);
     if (!spec_.trajectory_csv().empty()) j.trajectory_path = core_.blobs.job_dir(id_) + "/trajectory.csv";
     j.created_at = unix_now();
     j.upload_bytes = bytes;
@@ -264,6 +362,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   std::string id_;
   std::size_t messages_ = 0;
   std::unique_ptr<UploadWriter> file_;
+  std::vector<std::string> stored_;  // a drive of several files: those received and stored, in order
   std::unique_ptr<io::PointWriter> points_;
   std::string points_path_;
   std::uint64_t point_count_ = 0;

@@ -59,7 +59,7 @@ sscreg_add_test(deploy deploy/deploy_test.cpp)
 target_link_libraries(test_deploy PRIVATE sscreg_server yaml-cpp)
 target_compile_definitions(test_deploy PRIVATE SSCREG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SSCREGD="$<TARGET_FILE:sscregd>")
 add_dependencies(test_deploy sscregd)
-target_link_libraries(test_integration PRIVATE sscreg_server sscreg_client)
+target_link_libraries(test_integration PRIVATE sscreg_server sscreg_client SQLite::SQLite3)
 target_compile_definitions(test_integration PRIVATE SSCREG_CLI="$<TARGET_FILE:sscreg>"
   SSCREG_PY_CLIENT="${PROJECT_SOURCE_DIR}/client/python/sscreg_client.py" SSCREG_PY_STUBS="${SSCREG_PYTHON_GEN}")
 add_dependencies(test_integration sscreg)

@@ -94,6 +94,7 @@ Command add_submit(CLI::App& app) {
   struct Args {
     Remote r;
     client::SubmitArgs s;
+    std::vector<std::string> files;
     // Flags not given are sent empty: the daemon's registration settings decide.
     std::string fragmentation, coarse, motion, stops, config;
     bool plain_gicp = false, wait = false;
@@ -102,8 +103,12 @@ Command add_submit(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   add_connection(sub, a->r);
-  sub->add_option("file", a->s.file, "The drive (LAS with GPS time, or PLY/PCD/text with a gps_time column)")->required();
-  sub->add_option("--name", a->s.name, "A name for the job (default: the file name)");
+  sub->add_option("files", a->files,
+                  "The drive (LAS with GPS time, or PLY/PCD/text with a gps_time column); several files (tiles, or a drive "
+                  "split by size or time) are registered as one drive, each written corrected as registered-NAME.las")
+      ->required()
+      ->check(CLI::ExistingFile);
+  sub->add_option("--name", a->s.name, "A name for the job (default: the first file's name)");
   sub->add_option("--trajectory", a->s.trajectory, "Trajectory CSV sent with the drive");
   sub->add_option("--fragmentation", a->fragmentation, "ssc | fixed:SECONDS (default: the daemon's, ssc)");
   sub->add_option("--coarse", a->coarse, "auto | always | off (default: the daemon's, auto)");
@@ -127,6 +132,8 @@ Command add_submit(CLI::App& app) {
   return {sub, [a]() -> int {
             auto c = client::RemoteClient::connect(a->r.conn);
             if (!c.ok()) return fail(c.status());
+            a->s.file = a->files.front();
+            a->s.more_files.assign(a->files.begin() + 1, a->files.end());
             const std::string ext = std::filesystem::path(a->s.file).extension().string();
             a->s.options.set_compress_output(a->output_format == "laz" ||
                                              (a->output_format.empty() && (ext == ".laz" || ext == ".LAZ")));
@@ -254,7 +261,8 @@ Command add_watch(CLI::App& app) {
 }
 
 Command add_fetch(CLI::App& app) {
-  auto* sub = app.add_subcommand("fetch", "Download a finished job's report.json, report.html and registered.las (or .laz) into a directory");
+  auto* sub = app.add_subcommand("fetch", "Download a finished job's report.json, report.html and registered.las (or .laz; "
+                                           "registered-NAME.las per file of a drive of several) into a directory");
   struct Args {
     Remote r;
     std::string id, out;
@@ -272,15 +280,26 @@ Command add_fetch(CLI::App& app) {
               const Status s = (*c)->download(a->id, art, a->out + "/" + art);
               if (!s.ok()) return fail(s);
             }
-            // The report names the corrected drive (registered.las or registered.laz).
-            std::string cloud = "registered.las";
+            // The report names the corrected drive (registered.las or registered.laz), or each of
+            // its files' (outputs.clouds).
+            std::vector<std::string> clouds = {"registered.las"};
             if (std::ifstream f(a->out + "/report.json"); f) {
               const auto rep = nlohmann::json::parse(f, nullptr, false);
-              if (rep.is_object() && rep.contains("outputs") && rep["outputs"].value("cloud", nlohmann::json()).is_string())
-                cloud = rep["outputs"]["cloud"].get<std::string>();
+              const auto out = rep.is_object() ? rep.value("outputs", nlohmann::json::object()) : nlohmann::json::object();
+              if (out.value("cloud", nlohmann::json()).is_string()) clouds = {out["cloud"].get<std::string>()};
+              if (out.value("clouds", nlohmann::json()).is_array()) {
+                clouds.clear();
+                for (const auto& n : out["clouds"])  // plain file names only: nothing written outside --out
+                  if (n.is_string() && std::filesystem::path(n.get<std::string>()).filename() == n.get<std::string>())
+                    clouds.push_back(n.get<std::string>());
+              }
             }
-            if (const Status s = (*c)->download(a->id, cloud, a->out + "/" + cloud); !s.ok()) return fail(s);
-            std::fprintf(stderr, "sscreg: %s/report.json, report.html and %s\n", a->out.c_str(), cloud.c_str());
+            std::string listed;
+            for (const auto& cloud : clouds) {
+              if (const Status s = (*c)->download(a->id, cloud, a->out + "/" + cloud); !s.ok()) return fail(s);
+              listed += (listed.empty() ? "" : ", ") + cloud;
+            }
+            std::fprintf(stderr, "sscreg: %s/report.json, report.html and %s\n", a->out.c_str(), listed.c_str());
             return kOk;
           }};
 }

@@ -4,7 +4,7 @@
 Stubs are generated from proto/sscreg/v1/registration.proto at build time into
 build/proto/python (never committed); point SSCREG_PY_STUBS elsewhere if needed.
 
-  sscreg_client.py --server 127.0.0.1:50051 submit DRIVE.las [--trajectory T.csv] [--wait]
+  sscreg_client.py --server 127.0.0.1:50051 submit DRIVE.las [MORE.las ...] [--trajectory T.csv] [--wait]
   sscreg_client.py watch JOB_ID
   sscreg_client.py fetch JOB_ID --out DIR
   sscreg_client.py health
@@ -42,8 +42,15 @@ def sha256_of(path):
 
 
 def requests(args):
-    spec = pb.JobSpec(name=args.name or os.path.basename(args.file), expected_size=os.path.getsize(args.file),
-                      sha256=sha256_of(args.file))
+    # One file: its size and checksum in the spec. Several (one drive): JobSpec.files, and
+    # their bytes one after another.
+    spec = pb.JobSpec(name=args.name or os.path.basename(args.files[0]))
+    if len(args.files) == 1:
+        spec.expected_size = os.path.getsize(args.files[0])
+        spec.sha256 = sha256_of(args.files[0])
+    else:
+        for path in args.files:
+            spec.files.add(name=os.path.basename(path), size=os.path.getsize(path), sha256=sha256_of(path))
     spec.options.fragmentation = args.fragmentation
     spec.options.coarse = args.coarse
     spec.options.motion = args.motion
@@ -55,9 +62,10 @@ def requests(args):
         with open(args.trajectory, "rb") as t:
             spec.trajectory_csv = t.read()
     yield pb.SubmitRequest(spec=spec)
-    with open(args.file, "rb") as f:
-        for block in iter(lambda: f.read(CHUNK), b""):
-            yield pb.SubmitRequest(chunk=block)
+    for path in args.files:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(CHUNK), b""):
+                yield pb.SubmitRequest(chunk=block)
 
 
 STATES = {v: k[len("JOB_STATE_"):].lower() for k, v in pb.JobState.items()}
@@ -77,7 +85,7 @@ def main():
     p.add_argument("--token", default="")
     sub = p.add_subparsers(dest="verb", required=True)
     s = sub.add_parser("submit")
-    s.add_argument("file")
+    s.add_argument("files", nargs="+", help="the drive; several files are registered as one drive")
     s.add_argument("--trajectory")
     s.add_argument("--name")
     # Not given: sent empty, the daemon's registration settings decide.
@@ -119,10 +127,8 @@ def main():
             return 0 if job.state == pb.JOB_STATE_SUCCEEDED else 1
         if args.verb == "fetch":
             os.makedirs(args.out, exist_ok=True)
-            for artifact in ("report.json", "report.html", "cloud"):
-                if artifact == "cloud":  # the report names it: registered.las or registered.laz
-                    with open(os.path.join(args.out, "report.json")) as f:
-                        artifact = (json.load(f).get("outputs") or {}).get("cloud") or "registered.las"
+            artifacts = ["report.json", "report.html"]
+            for artifact in artifacts:
                 path = os.path.join(args.out, artifact)
                 total, got = None, 0
                 with open(path + ".part", "wb") as out:
@@ -135,6 +141,11 @@ def main():
                     print("sscreg_client: %s: received %d of %d bytes" % (artifact, got, total), file=sys.stderr)
                     return 1
                 os.replace(path + ".part", path)
+                if artifact == "report.html":  # the report names the corrected clouds
+                    with open(os.path.join(args.out, "report.json")) as f:
+                        outputs = json.load(f).get("outputs") or {}
+                    clouds = outputs.get("clouds") or [outputs.get("cloud") or "registered.las"]
+                    artifacts += [c for c in clouds if os.path.basename(c) == c]
             print(args.out)
             return 0
     except grpc.RpcError as e:

@@ -1,5 +1,7 @@
 #include "server/blob/dir_blob_store.hpp"
 
+#include <algorithm>
+
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -96,7 +98,9 @@ Result<std::unique_ptr<DirBlobStore>> DirBlobStore::open(const std::string& root
 }
 
 Result<std::unique_ptr<UploadWriter>> DirBlobStore::begin_upload(const std::string& id, const std::string& name) {
-  const std::string part = root_ + "/uploads/" + id + "." + name + ".part";
+  std::string flat = name;  // a name under a subdirectory of the job's (sources/NAME) as one file name
+  std::replace(flat.begin(), flat.end(), '/', '_');
+  const std::string part = root_ + "/uploads/" + id + "." + flat + ".part";
   const int fd = ::open(part.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
   if (fd < 0) return make_status(Code::kInternal, "{}: cannot create: {}", part, std::strerror(errno));
   return std::make_unique<UploadWriter>(part, job_dir(id) + "/" + name, fd);

@@ -59,7 +59,7 @@ class DirBlobStore {
   /// Creates root/uploads and root/jobs; removes partial uploads left by a killed daemon.
   static Result<std::unique_ptr<DirBlobStore>> open(const std::string& root);
 
-  /// Starts the upload of jobs/<id>/<name>.
+  /// Starts the upload of jobs/<id>/<name> (`name` may hold a subdirectory: sources/A.las).
   Result<std::unique_ptr<UploadWriter>> begin_upload(const std::string& id, const std::string& name);
   /// Writes a small file atomically into jobs/<id>/.
   Status put(const std::string& id, const std::string& name, const std::string& data);

@@ -36,6 +36,7 @@ nlohmann::json job_json(const JobRecord& j, double now) {
           {"age_s", now - j.created_at},
           {"duration_s", j.started_at > 0 ? end - j.started_at : 0.0},
           {"upload_bytes", j.upload_bytes},
+          {"files", client_file_names(j)},  // a drive of several files: their names; else empty
           {"stage_seconds", nlohmann::json::parse(j.stage_seconds_json, nullptr, false)}};
 }
 

@@ -1,5 +1,6 @@
 #include "server/jobs/job_scheduler.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <exception>
 #include <filesystem>
@@ -147,6 +148,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
     std::error_code ec;
     std::filesystem::remove_all(blobs_.output_dir(job.id), ec);
     pipeline::RegisterInput in{job.source_path, ref->files(), job.trajectory_path, blobs_.output_dir(job.id), ref};
+    in.more_sources = job.more_sources;
     std::mutex pm;
     std::string last_stage;
     std::size_t best_done = 0;
@@ -195,9 +197,18 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
     fin = store_.finish(job.id, JobState::kCancelled, "cancelled by a client", "{}");
   } else {
     // Named as the client knows its files, not by our blob paths.
-    const std::string m = name_for_client(
-        name_for_client(result.status().message(), job.trajectory_path, "the trajectory of upload '" + job.name + "'"),
-        job.source_path, "upload '" + job.name + "'");
+    std::string m = name_for_client(result.status().message(), job.trajectory_path, "the trajectory of upload '" + job.name + "'");
+    const std::vector<std::string> names = client_file_names(job);
+    if (names.empty()) {
+      m = name_for_client(m, job.source_path, "upload '" + job.name + "'");
+    } else {
+      // Longest path first: a.las must not replace the start of a.las.laz.
+      std::vector<std::size_t> order(names.size());
+      for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+      auto path_of = [&](std::size_t k) -> const std::string& { return k == 0 ? job.source_path : job.more_sources[k - 1]; };
+      std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return path_of(a).size() > path_of(b).size(); });
+      for (const std::size_t k : order) m = name_for_client(m, path_of(k), fmt::format("file '{}' of upload '{}'", names[k], job.name));
+    }
     fin = store_.finish(job.id, JobState::kFailed, m, "{}");
   }
   if (!fin.ok()) spdlog::error("job {}: recording the outcome: {}", job.id, fin.to_string());

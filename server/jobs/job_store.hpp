@@ -27,7 +27,8 @@ struct JobRecord {
   JobState state = JobState::kQueued;
   std::string options_json = "{}";   ///< JobOptions as JSON (fragmentation, coarse, plain_gicp)
   int priority = 0;
-  std::string source_path;           ///< the stored upload
+  std::string source_path;           ///< the stored upload (a drive of several files: the first)
+  std::vector<std::string> more_sources;  ///< the stored drive's other files, in order
   std::string trajectory_path;       ///< optional
   std::string stage = "queued";
   std::uint32_t fragments_done = 0, fragments_total = 0;
@@ -93,5 +94,14 @@ Result<std::unique_ptr<JobStore>> open_pg_job_store(const std::string& url, cons
 
 /// Unix time now, seconds.
 double unix_now();
+
+/// JobRecord::more_sources as the stores keep it (a JSON array of paths), and back; a value
+/// that is not such an array reads as none.
+std::string sources_json(const std::vector<std::string>& paths);
+std::vector<std::string> sources_from_json(const std::string& text);
+
+/// The drive's files as the client named them (JobSpec.files: stored as sources/NAME); empty
+/// for a single-file or point-batch upload.
+std::vector<std::string> client_file_names(const JobRecord& j);
 
 }  // namespace sscreg::server

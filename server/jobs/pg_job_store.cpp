@@ -46,12 +46,16 @@ CREATE TABLE jobs (
 );
 CREATE INDEX jobs_queue ON jobs (state, priority DESC, created_at);
 CREATE INDEX jobs_tenant ON jobs (tenant, created_at DESC);
+)sql",
+    // 2: a drive of several files.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN more_sources_json TEXT NOT NULL DEFAULT '[]';
 )sql"};
 
 constexpr const char* kColumns =
     "id, tenant, name, state, options_json, priority, source_path, trajectory_path, stage, fragments_done, "
     "fragments_total, percent, created_at, started_at, finished_at, error, upload_bytes, attempts, "
-    "stage_seconds_json, cancel_requested";
+    "stage_seconds_json, cancel_requested, more_sources_json";
 
 JobRecord row(const pqxx::row& r) {
   JobRecord j;
@@ -75,6 +79,7 @@ JobRecord row(const pqxx::row& r) {
   j.attempts = static_cast<std::uint32_t>(r[17].as<std::int64_t>());
   j.stage_seconds_json = r[18].as<std::string>();
   j.cancel_requested = r[19].as<bool>();
+  j.more_sources = sources_from_json(r[20].as<std::string>());
   return j;
 }
 
@@ -114,12 +119,12 @@ class PgJobStore final : public JobStore {
   Status create(const JobRecord& j) override {
     return run("create " + j.id, [&](pqxx::work& w) {
       w.exec_params(std::string("INSERT INTO jobs (") + kColumns +
-                        ") VALUES ($1,$2,$3,$4,$5,$6,$7,$8,$9,$10,$11,$12,$13,$14,$15,$16,$17,$18,$19,$20)",
+                        ") VALUES ($1,$2,$3,$4,$5,$6,$7,$8,$9,$10,$11,$12,$13,$14,$15,$16,$17,$18,$19,$20,$21)",
                     j.id, j.tenant, j.name, static_cast<int>(j.state), j.options_json, j.priority, j.source_path,
                     j.trajectory_path, j.stage, static_cast<std::int64_t>(j.fragments_done),
                     static_cast<std::int64_t>(j.fragments_total), j.percent, j.created_at, j.started_at, j.finished_at,
                     j.error, static_cast<std::int64_t>(j.upload_bytes), static_cast<std::int64_t>(j.attempts),
-                    j.stage_seconds_json, j.cancel_requested);
+                    j.stage_seconds_json, j.cancel_requested, sources_json(j.more_sources));
     });
   }
 

@@ -1,7 +1,10 @@
 #include <sqlite3.h>
 
 #include <chrono>
+#include <filesystem>
 #include <mutex>
+
+#include <nlohmann/json.hpp>
 
 #include "server/jobs/job_store.hpp"
 
@@ -20,6 +23,25 @@ const char* job_state_name(JobState s) {
 
 double unix_now() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+std::string sources_json(const std::vector<std::string>& paths) { return nlohmann::json(paths).dump(); }
+
+std::vector<std::string> client_file_names(const JobRecord& j) {
+  const std::filesystem::path first(j.source_path);
+  if (first.parent_path().filename() != "sources") return {};
+  std::vector<std::string> names = {first.filename().string()};
+  for (const auto& p : j.more_sources) names.push_back(std::filesystem::path(p).filename().string());
+  return names;
+}
+
+std::vector<std::string> sources_from_json(const std::string& text) {
+  const auto j = nlohmann::json::parse(text, nullptr, false);
+  std::vector<std::string> out;
+  if (j.is_array())
+    for (const auto& p : j)
+      if (p.is_string()) out.push_back(p.get<std::string>());
+  return out;
 }
 
 namespace {
@@ -46,7 +68,8 @@ CREATE TABLE IF NOT EXISTS jobs (
   upload_bytes INTEGER NOT NULL,
   attempts INTEGER NOT NULL,
   stage_seconds_json TEXT NOT NULL,
-  cancel_requested INTEGER NOT NULL
+  cancel_requested INTEGER NOT NULL,
+  more_sources_json TEXT NOT NULL DEFAULT '[]'
 );
 CREATE INDEX IF NOT EXISTS jobs_queue ON jobs (state, priority DESC, created_at);
 CREATE INDEX IF NOT EXISTS jobs_tenant ON jobs (tenant, created_at DESC);
@@ -55,7 +78,7 @@ CREATE INDEX IF NOT EXISTS jobs_tenant ON jobs (tenant, created_at DESC);
 constexpr const char* kColumns =
     "id, tenant, name, state, options_json, priority, source_path, trajectory_path, stage, fragments_done, "
     "fragments_total, percent, created_at, started_at, finished_at, error, upload_bytes, attempts, "
-    "stage_seconds_json, cancel_requested";
+    "stage_seconds_json, cancel_requested, more_sources_json";
 
 // A prepared statement, finalized on scope exit.
 class Stmt {
@@ -103,6 +126,7 @@ JobRecord row(sqlite3_stmt* s) {
   j.attempts = static_cast<std::uint32_t>(sqlite3_column_int64(s, 17));
   j.stage_seconds_json = text(s, 18);
   j.cancel_requested = sqlite3_column_int(s, 19) != 0;
+  j.more_sources = sources_from_json(text(s, 20));
   return j;
 }
 
@@ -113,7 +137,7 @@ class SqliteJobStore final : public JobStore {
 
   Status create(const JobRecord& j) override {
     std::lock_guard lock(mu_);
-    Stmt s(db_, std::string("INSERT INTO jobs (") + kColumns + ") VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+    Stmt s(db_, std::string("INSERT INTO jobs (") + kColumns + ") VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
     if (!s.ok()) return error("prepare insert");
     s.bind(1, j.id);
     s.bind(2, j.tenant);
@@ -135,6 +159,7 @@ class SqliteJobStore final : public JobStore {
     s.bind(18, static_cast<std::int64_t>(j.attempts));
     s.bind(19, j.stage_seconds_json);
     s.bind(20, static_cast<std::int64_t>(j.cancel_requested));
+    s.bind(21, sources_json(j.more_sources));
     if (s.step() != SQLITE_DONE) return error("insert job " + j.id);
     return {};
   }
@@ -276,12 +301,24 @@ class SqliteJobStore final : public JobStore {
     if (!exec("PRAGMA journal_mode=WAL") || !exec("PRAGMA synchronous=FULL") || !exec("PRAGMA busy_timeout=5000"))
       return error("configure");
     if (!exec(kSchema)) return error("create schema");
-    Stmt v(db_, "SELECT version FROM schema_version");
-    if (v.step() != SQLITE_ROW) {
-      if (!exec("INSERT INTO schema_version VALUES (1)")) return error("schema version");
-    } else if (sqlite3_column_int(v.get(), 0) != 1) {
-      return make_status(Code::kFailedPrecondition, "{}: job store schema version {} is newer than this daemon's (1)", path_,
-                         sqlite3_column_int(v.get(), 0));
+    // Version 2 added more_sources_json (a drive of several files): a version 1 store gets the
+    // column, its jobs none.
+    int version = 0;
+    {
+      Stmt v(db_, "SELECT version FROM schema_version");
+      if (v.step() == SQLITE_ROW) version = sqlite3_column_int(v.get(), 0);
+    }
+    if (version == 0) {
+      if (!exec("INSERT INTO schema_version VALUES (2)")) return error("schema version");
+    } else if (version == 1) {
+      if (!exec("BEGIN IMMEDIATE; ALTER TABLE jobs ADD COLUMN more_sources_json TEXT NOT NULL DEFAULT '[]'; "
+                "UPDATE schema_version SET version = 2; COMMIT")) {
+        const Status s = error("migrate schema version 1 to 2");
+        exec("ROLLBACK");
+        return s;
+      }
+    } else if (version != 2) {
+      return make_status(Code::kFailedPrecondition, "{}: job store schema version {} is newer than this daemon's (2)", path_, version);
     }
     return {};
   }

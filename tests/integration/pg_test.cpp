@@ -99,6 +99,7 @@ TEST_F(Pg, TheStoreKeepsTheContractAndOnlyTheOwnerWritesResults) {
   ASSERT_TRUE(a.ok() && b.ok()) << a.status().to_string() << b.status().to_string();
   JobRecord low = job("c-low"), high = job("c-high");
   high.priority = 5;
+  high.more_sources = {"/nowhere/b.las", "/nowhere/c.las"};  // a drive of several files
   ASSERT_TRUE((*a)->create(low).ok());
   ASSERT_TRUE((*a)->create(high).ok());
   EXPECT_FALSE((*a)->create(low).ok()) << "a second job with the same id";
@@ -106,6 +107,8 @@ TEST_F(Pg, TheStoreKeepsTheContractAndOnlyTheOwnerWritesResults) {
   auto claimed = (*b)->claim_next();
   ASSERT_TRUE(claimed.ok() && claimed->has_value()) << claimed.status().to_string();
   EXPECT_EQ((*claimed)->id, "c-high");
+  EXPECT_EQ((*claimed)->more_sources, high.more_sources);
+  EXPECT_TRUE((*a)->get("c-low")->more_sources.empty());
   EXPECT_EQ((*claimed)->state, JobState::kRunning);
   EXPECT_EQ((*claimed)->attempts, 1u);
   // Another daemon cannot write its progress, requeue it or finish it.

@@ -14,6 +14,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <sqlite3.h>
+
 #include <nlohmann/json.hpp>
 
 #include "client/grpc_client.hpp"
@@ -24,6 +26,7 @@
 #include "core/sim/urban_drive.hpp"
 #include "server/blob/dir_blob_store.hpp"
 #include "server/daemon.hpp"
+#include "server/jobs/job_store.hpp"
 #include "tests/support/test_support.hpp"
 
 namespace sscreg {
@@ -544,6 +547,218 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
   EXPECT_EQ(wait_end(*c, good->id()).state(), v1::JOB_STATE_SUCCEEDED);
 }
 
+std::string http_get(int port, const std::string& path);  // below
+
+TEST_F(Server, ADriveDeliveredInSeveralFilesIsOneJobAndEachFileComesBackCorrected) {
+  // The tiny drive split point by point into two files (as tiles of a delivery interleave in
+  // time), submitted as one job: it registers as the single file does, and each file comes
+  // back corrected on its own.
+  auto full = io::read_cloud(sim("source.las"));
+  ASSERT_TRUE(full.ok());
+  cloud::Cloud part[2];
+  for (int k = 0; k < 2; ++k) {
+    part[k].origin = full->origin;
+    part[k].extra_bytes_per_point = full->extra_bytes_per_point;
+    part[k].scalar_names = full->scalar_names;
+    part[k].resize(0, full->attrs);
+  }
+  for (std::size_t i = 0; i < full->size(); ++i) part[i % 2].push_back_from(*full, i);
+  ASSERT_TRUE(io::write_cloud(tmp_.path("even.las"), part[0]).ok());
+  ASSERT_TRUE(io::write_cloud(tmp_.path("odd.las"), part[1]).ok());
+  ServerOptions o;
+  o.dashboard_listen = "127.0.0.1:0";
+  auto d = start(o);
+  auto c = connect(*d);
+  auto single = c->submit(drive("single"));
+  client::SubmitArgs a = drive("tiles");
+  a.file = tmp_.path("even.las");
+  a.more_files = {tmp_.path("odd.las")};
+  auto job = c->submit(a);
+  ASSERT_TRUE(single.ok() && job.ok()) << single.status().to_string() << job.status().to_string();
+  ASSERT_EQ(job->files_size(), 2);
+  EXPECT_EQ(job->files(0), "even.las");
+  EXPECT_EQ(job->files(1), "odd.las");
+  EXPECT_EQ(job->upload_bytes(), std::filesystem::file_size(tmp_.path("even.las")) + std::filesystem::file_size(tmp_.path("odd.las")));
+  ASSERT_EQ(wait_end(*c, single->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  const v1::Job last = wait_end(*c, job->id());
+  ASSERT_EQ(last.state(), v1::JOB_STATE_SUCCEEDED) << last.error();
+  // The dashboard's API names the files too.
+  const std::string api = http_get(d->dashboard_port(), "/api/jobs/" + job->id());
+  const auto shown = nlohmann::json::parse(api.substr(api.find("\r\n\r\n") + 4), nullptr, false);
+  EXPECT_EQ(shown.value("files", nlohmann::json()), nlohmann::json({"even.las", "odd.las"})) << api;
+
+  auto one = c->report(single->id()), two = c->report(job->id());
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_EQ(two->source_points(), full->size());
+  const auto rep = nlohmann::json::parse(two->json());
+  EXPECT_EQ(rep["sources"].size(), 2u);
+  EXPECT_EQ(rep["outputs"]["clouds"], nlohmann::json({"registered-even.las", "registered-odd.las"}));
+  ASSERT_EQ(two->fragment_size(), one->fragment_size());
+  for (int k = 0; k < one->fragment_size(); ++k)
+    for (int e = 0; e < 16; ++e)  // the same points in another order: sums rounded otherwise
+      EXPECT_NEAR(two->fragment(k).transform(e), one->fragment(k).transform(e), e % 4 == 3 ? 1e-4 : 1e-7) << k << " " << e;
+
+  // Each file corrected on its own, its points where the single job put them.
+  ASSERT_TRUE(c->download(single->id(), "registered.las", tmp_.path("whole.las")).ok());
+  auto whole = io::read_cloud(tmp_.path("whole.las"));
+  ASSERT_TRUE(whole.ok());
+  for (int k = 0; k < 2; ++k) {
+    const std::string name = k == 0 ? "registered-even.las" : "registered-odd.las";
+    ASSERT_TRUE(c->download(job->id(), name, tmp_.path(name)).ok()) << name;
+    auto got = io::read_cloud(tmp_.path(name));
+    ASSERT_TRUE(got.ok()) << got.status().to_string();
+    ASSERT_EQ(got->size(), part[k].size());
+    double worst = 0;
+    for (std::size_t i = 0; i < got->size(); ++i) worst = std::max(worst, (got->absolute(i) - whole->absolute(2 * i + k)).norm());
+    EXPECT_LT(worst, 0.002) << name;
+  }
+  // sscreg fetch downloads each file's corrected cloud, as the report lists them.
+  const std::string fetch = std::string(SSCREG_CLI) + " fetch --server 127.0.0.1:" + std::to_string(d->port()) + " " + job->id() +
+                            " --out " + tmp_.path("fetched") + " 2> " + tmp_.path("fetch.err");
+  ASSERT_EQ(std::system(fetch.c_str()), 0) << test::read_file(tmp_.path("fetch.err"));
+  for (int k = 0; k < 2; ++k) {
+    auto got = io::read_cloud(tmp_.path("fetched") + (k == 0 ? "/registered-even.las" : "/registered-odd.las"));
+    ASSERT_TRUE(got.ok()) << got.status().to_string();
+    EXPECT_EQ(got->size(), part[k].size());
+  }
+  // The single file's name is not one of this job's artefacts: the refusal lists them.
+  const Status s = c->download(job->id(), "registered.las", tmp_.path("nope.las"));
+  EXPECT_EQ(s.code(), Code::kInvalidArgument);
+  EXPECT_NE(s.message().find("registered-even.las"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("registered-odd.las"), std::string::npos) << s.message();
+  // Files accepted whose drive the job then refuses (every GPS time zero, an export's doing):
+  // the failure names them as the client does, not by our blob paths.
+  for (auto& t : part[0].gps_time) t = 0.0;
+  for (auto& t : part[1].gps_time) t = 0.0;
+  ASSERT_TRUE(io::write_cloud(tmp_.path("zero-a.las"), part[0]).ok());
+  ASSERT_TRUE(io::write_cloud(tmp_.path("zero-a.las.las"), part[1]).ok());  // a.las's path starts this one's
+  client::SubmitArgs z = drive("zeros");
+  z.trajectory.clear();
+  z.file = tmp_.path("zero-a.las");
+  z.more_files = {tmp_.path("zero-a.las.las")};
+  auto zj = c->submit(z);
+  ASSERT_TRUE(zj.ok()) << zj.status().to_string();
+  const v1::Job failed = wait_end(*c, zj->id());
+  EXPECT_EQ(failed.state(), v1::JOB_STATE_FAILED);
+  EXPECT_NE(failed.error().find("the drive in file 'zero-a.las' of upload 'zeros' and 1 more file(s)"), std::string::npos)
+      << failed.error();
+  EXPECT_EQ(failed.error().find("/blobs/"), std::string::npos) << failed.error();
+}
+
+TEST_F(Server, BadDrivesOfSeveralFilesAreNamedByFileAndNothingIsKept) {
+  auto d = start();
+  auto c = connect(*d);
+  const std::string las = test::read_file(sim("source.las"));
+  const std::string sha = server::Sha256::of(las);
+  // One upload by hand: the spec's files, then `bytes` in chunks of at most 1 MiB.
+  auto submit = [&](const std::vector<std::tuple<std::string, std::uint64_t, std::string>>& files, const std::string& bytes) {
+    v1::SubmitRequest spec;
+    spec.mutable_spec()->set_name("tiles");
+    for (const auto& [name, size, hash] : files) {
+      auto* f = spec.mutable_spec()->add_files();
+      f->set_name(name);
+      f->set_size(size);
+      f->set_sha256(hash);
+    }
+    grpc::ClientContext ctx;
+    v1::Job j;
+    auto w = c->stub().Submit(&ctx, &j);
+    w->Write(spec);
+    for (std::size_t off = 0; off < bytes.size(); off += 1u << 20) {
+      v1::SubmitRequest chunk;
+      chunk.set_chunk(bytes.substr(off, 1u << 20));
+      if (!w->Write(chunk)) break;
+    }
+    w->WritesDone();
+    return w->Finish();
+  };
+  auto expect = [](const grpc::Status& s, std::initializer_list<const char*> parts) {
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+    for (const char* p : parts) EXPECT_NE(s.error_message().find(p), std::string::npos) << p << " in: " << s.error_message();
+    EXPECT_EQ(s.error_message().find("/blobs/"), std::string::npos) << s.error_message();
+  };
+  const std::uint64_t n = las.size();
+  // A name with a directory.
+  expect(submit({{"tiles/a.las", n, sha}, {"b.las", n, sha}}, las + las), {"JobSpec.files[0].name", "'tiles/a.las' holds '/'"});
+  // Two files whose corrected outputs would share a name.
+  expect(submit({{"a.las", n, sha}, {"a.laz", n, sha}}, las + las), {"JobSpec.files[0] 'a.las' and [1] 'a.laz'", "registered-a.las"});
+  // The second file's bytes are not what its checksum says.
+  std::string other = las;
+  other[other.size() / 2] ^= 1;
+  expect(submit({{"a.las", n, sha}, {"b.las", n, sha}}, las + other), {"JobSpec.files[1] 'b.las'", "checksum mismatch"});
+  // The upload ends inside the second file.
+  expect(submit({{"a.las", n, sha}, {"b.las", n, sha}}, las + las.substr(0, 1000)),
+         {"upload incomplete", "JobSpec.files[1] 'b.las' received 1000 of its"});
+  // Bytes beyond the last file.
+  expect(submit({{"a.las", n, sha}, {"b.las", n - 10, server::Sha256::of(las.substr(0, n - 10))}}, las + las),
+         {"after the end of the last of JobSpec.files ('b.las')"});
+  // The second file is complete and verified but no point cloud: named as the client's file.
+  const std::string junk = "not a point cloud, just words";
+  expect(submit({{"a.las", n, sha}, {"notes.txt", junk.size(), server::Sha256::of(junk)}}, las + junk),
+         {"file 'notes.txt' of upload 'tiles'"});
+  // Nothing rejected became a job or was left on disk, and the daemon still works.
+  auto list = c->list(v1::JOB_STATE_UNSPECIFIED, 50, "");
+  ASSERT_TRUE(list.ok());
+  EXPECT_EQ(list->jobs_size(), 0);
+  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/jobs"));
+  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
+  auto good = c->submit(drive());
+  ASSERT_TRUE(good.ok()) << good.status().to_string();
+  EXPECT_EQ(wait_end(*c, good->id()).state(), v1::JOB_STATE_SUCCEEDED);
+}
+
+TEST(JobStore, AStoreOfTheFirstSchemaIsMigratedAndKeepsItsJobs) {
+  // A job store written by a daemon of schema version 1 (before drives of several files): it
+  // opens, its job reads back with no further files, and new jobs keep theirs.
+  test::TempDir tmp;
+  const std::string path = tmp.path("jobs.db");
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    const char* v1 = R"sql(
+CREATE TABLE schema_version (version INTEGER NOT NULL);
+INSERT INTO schema_version VALUES (1);
+CREATE TABLE jobs (id TEXT PRIMARY KEY, tenant TEXT NOT NULL, name TEXT NOT NULL, state INTEGER NOT NULL,
+  options_json TEXT NOT NULL, priority INTEGER NOT NULL, source_path TEXT NOT NULL, trajectory_path TEXT NOT NULL,
+  stage TEXT NOT NULL, fragments_done INTEGER NOT NULL, fragments_total INTEGER NOT NULL, percent REAL NOT NULL,
+  created_at REAL NOT NULL, started_at REAL NOT NULL, finished_at REAL NOT NULL, error TEXT NOT NULL,
+  upload_bytes INTEGER NOT NULL, attempts INTEGER NOT NULL, stage_seconds_json TEXT NOT NULL, cancel_requested INTEGER NOT NULL);
+INSERT INTO jobs VALUES ('old', 't', 'old drive', 3, '{}', 0, '/data/jobs/old/source.las', '', 'done', 5, 5, 100.0,
+  1.0, 2.0, 3.0, '', 1234, 1, '{}', 0);
+)sql";
+    ASSERT_EQ(sqlite3_exec(db, v1, nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+    sqlite3_close(db);
+  }
+  auto store = server::open_sqlite_job_store(path);
+  ASSERT_TRUE(store.ok()) << store.status().to_string();
+  auto old = (*store)->get("old");
+  ASSERT_TRUE(old.ok()) << old.status().to_string();
+  EXPECT_EQ(old->name, "old drive");
+  EXPECT_EQ(old->state, server::JobState::kSucceeded);
+  EXPECT_EQ(old->upload_bytes, 1234u);
+  EXPECT_TRUE(old->more_sources.empty());
+  EXPECT_TRUE(server::client_file_names(*old).empty());
+  server::JobRecord j;
+  j.id = "new";
+  j.tenant = "t";
+  j.name = "tiles";
+  j.source_path = "/data/jobs/new/sources/a.las";
+  j.more_sources = {"/data/jobs/new/sources/b.las", "/data/jobs/new/sources/c.laz"};
+  j.created_at = 4.0;
+  ASSERT_TRUE((*store)->create(j).ok());
+  store->reset();
+  // Opened again (now version 2): both jobs as they were.
+  auto again = server::open_sqlite_job_store(path);
+  ASSERT_TRUE(again.ok()) << again.status().to_string();
+  auto got = (*again)->get("new");
+  ASSERT_TRUE(got.ok());
+  EXPECT_EQ(got->more_sources, j.more_sources);
+  EXPECT_EQ(server::client_file_names(*got), (std::vector<std::string>{"a.las", "b.las", "c.laz"}));
+  auto page = (*again)->list({});
+  ASSERT_TRUE(page.ok());
+  EXPECT_EQ(page->jobs.size(), 2u);
+}
+
 TEST_F(Server, AJobFailedOnItsInputsNamesThemAsTheClientKnowsThem) {
   // A trajectory moved into another GPS time convention passes the upload (the drive's times
   // are read only when the job runs) and fails the job, named by the upload, not a blob path.
@@ -907,6 +1122,40 @@ TEST_F(Server, ThePythonClientSubmitsWatchesAndFetches) {
   EXPECT_EQ(cj->options().settings(), "gicp: {max_iterations: 25}\n");
   EXPECT_EQ(cj->options().motion(), "rigid");
   EXPECT_EQ(cj->options().fragmentation(), "") << "sscreg submit leaves what it is not told to the daemon";
+  // A drive of several files: the same drive split in two by time, registered as one job, and
+  // each file fetched corrected.
+  {
+    auto full = io::read_cloud(sim("source.las"));
+    ASSERT_TRUE(full.ok());
+    const double t_mid = 0.5 * (*std::min_element(full->gps_time.begin(), full->gps_time.end()) +
+                                *std::max_element(full->gps_time.begin(), full->gps_time.end()));
+    cloud::Cloud half[2];
+    for (auto& h : half) {
+      h.origin = full->origin;
+      h.extra_bytes_per_point = full->extra_bytes_per_point;
+      h.scalar_names = full->scalar_names;
+      h.resize(0, full->attrs);
+    }
+    for (std::size_t i = 0; i < full->size(); ++i) half[full->gps_time[i] < t_mid ? 0 : 1].push_back_from(*full, i);
+    ASSERT_TRUE(io::write_cloud(tmp_.path("first.las"), half[0]).ok());
+    ASSERT_TRUE(io::write_cloud(tmp_.path("second.las"), half[1]).ok());
+    auto [ms, mout] = python_client(server + " submit " + tmp_.path("first.las") + " " + tmp_.path("second.las") + " --trajectory " +
+                                        sim("trajectory.csv") + " --wait",
+                                    tmp_.path("m"));
+    ASSERT_EQ(ms, 0) << mout;
+    const std::string mid = mout.substr(0, mout.find('\n'));
+    auto mj = c->get(mid);
+    ASSERT_TRUE(mj.ok());
+    ASSERT_EQ(mj->files_size(), 2);
+    EXPECT_EQ(mj->files(1), "second.las");
+    auto [mf, mfetched] = python_client(server + " fetch " + mid + " --out " + tmp_.path("pym"), tmp_.path("mf"));
+    ASSERT_EQ(mf, 0);
+    for (int k = 0; k < 2; ++k) {
+      auto got = io::read_cloud(tmp_.path("pym") + (k == 0 ? "/registered-first.las" : "/registered-second.las"));
+      ASSERT_TRUE(got.ok()) << got.status().to_string();
+      EXPECT_EQ(got->size(), half[k].size());
+    }
+  }
   // A refused input is exit 3, and the daemon keeps serving.
   test::write_file(tmp_.path("junk.las"), "not a point cloud at all");
   auto [bs, bad] = python_client(server + " submit " + tmp_.path("junk.las"), tmp_.path("b"));
