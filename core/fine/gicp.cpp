@@ -471,6 +471,23 @@ double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H0, cons
   return tev(2) > 0 ? tev(0) / tev(2) : 0.0;
 }
 
+HessianModes hessian_modes(const Eigen::Matrix<double, 6, 6>& H0, const Eigen::Vector3d& centre, double length_m, double ratio) {
+  HessianModes m;
+  m.length_m = length_m;
+  if (!(length_m > 0) || !H0.allFinite()) return m;
+  // [w; v_origin] = A [w; v_centre] (as translation_information_ratio), w = p_r / length_m.
+  Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Identity();
+  A.bottomLeftCorner<3, 3>() = skew(centre);
+  A.leftCols<3>() /= length_m;
+  const Eigen::Matrix<double, 6, 6> H = A.transpose() * H0 * A;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(0.5 * (H + H.transpose()));
+  m.eigenvalues = es.eigenvalues();
+  m.vectors = es.eigenvectors();
+  for (int e = 0; e < 6; ++e)
+    if (m.eigenvalues(5) > 0 && m.eigenvalues(e) < ratio * m.eigenvalues(5)) m.degenerate.push_back(e);
+  return m;
+}
+
 GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                          const GicpTarget& target, const Eigen::Matrix4d& T, const GicpOptions& opts,
                          std::vector<NearestMemo>* memo) {

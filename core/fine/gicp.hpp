@@ -111,6 +111,21 @@ GicpResult gicp(const std::vector<Eigen::Vector3f>& source, const std::vector<Ei
 double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H, const Eigen::Vector3d& centre,
                                      Eigen::Vector3d* weakest_direction = nullptr);
 
+/// The six modes of gicp()'s Hessian in one unit, so that they compare: about `centre`, with
+/// each rotation expressed as the movement it gives at `length_m` from it (a fragment's RMS
+/// radius), i.e. parameters [length_m * rotation (m); translation (m)]. The raw Hessian's
+/// eigenvalues mix rad and m about the frame's origin, where a rotation's lever is the origin's
+/// distance: there every translation looked degenerate beside the rotations.
+struct HessianModes {
+  Eigen::Matrix<double, 6, 1> eigenvalues = Eigen::Matrix<double, 6, 1>::Zero();  ///< ascending, 1/m^2
+  Eigen::Matrix<double, 6, 6> vectors = Eigen::Matrix<double, 6, 6>::Zero();      ///< columns, as the eigenvalues
+  double length_m = 0.0;
+  /// The modes whose eigenvalue is below `ratio` of the largest (indices, ascending): motions
+  /// the fragment barely constrains.
+  std::vector<int> degenerate;
+};
+HessianModes hessian_modes(const Eigen::Matrix<double, 6, 6>& H, const Eigen::Vector3d& centre, double length_m, double ratio);
+
 /// The result fields of gicp() (correspondences, RMSE, fitness, cost, Hessian) at the fixed
 /// pose T, from one linearisation; iterations 0.
 /// `memo` as in gicp().

@@ -120,6 +120,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"failure", "min_planar_voxels", &o.min_planar_voxels},
       {"failure", "max_translation_std_m", &o.max_translation_std_m, 0, kInf, true},
       {"failure", "weak_translation_ratio", &o.weak_translation_ratio, 0, 1},
+      {"failure", "degenerate_mode_ratio", &o.degenerate_mode_ratio, 0, 1},
       {"quality", "enabled", &o.quality},
       {"quality", "bad_mean_abs_m", &o.quality_options.bad_mean_abs_m, 0, kInf, true},
   };

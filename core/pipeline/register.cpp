@@ -421,15 +421,24 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
 
   // 5. Status, transforms (failed fragments take their neighbours' blend), report.
   std::vector<Eigen::Vector3d> centroids(frags.size(), Eigen::Vector3d::Zero());
+  std::vector<double> radius(frags.size(), 0.0);  // RMS distance of the points from the centroid
+  // The centroid where the fit places it: GICP's Hessian perturbs the pose in the reference's
+  // frame, so its uncertainty and modes are taken about this point (about the centroid as
+  // delivered, a drive tens of metres off had the rotation's uncertainty times that lever in its
+  // shift's: the coarse preset's height std read 0.4 mm instead of 0.02).
+  std::vector<Eigen::Vector3d> placed(frags.size(), Eigen::Vector3d::Zero());
   std::vector<Uncertainty> uncertainty(frags.size());
   std::vector<bool> ok(frags.size());
   std::vector<std::string> reason(frags.size());
   for (std::size_t k = 0; k < frags.size(); ++k) {
     for (auto i : frags[k].indices) centroids[k] += work.xyz[i].cast<double>();
     if (!frags[k].indices.empty()) centroids[k] /= static_cast<double>(frags[k].indices.size());
+    for (auto i : frags[k].indices) radius[k] += (work.xyz[i].cast<double>() - centroids[k]).squaredNorm();
+    if (!frags[k].indices.empty()) radius[k] = std::sqrt(radius[k] / static_cast<double>(frags[k].indices.size()));
     const auto& g = fine[k].gicp;
     const auto& v = fine[k].voxels;
-    uncertainty[k] = uncertainty_at(g, centroids[k]);
+    placed[k] = g.T_target_source.allFinite() ? (g.T_target_source * centroids[k].homogeneous()).head<3>() : centroids[k];
+    uncertainty[k] = uncertainty_at(g, placed[k]);
     const Eigen::Vector3d& d = uncertainty[k].weakest_dir;
     if (!coarse_failure[k].empty()) reason[k] = coarse_failure[k];
     else if (fine[k].source_points < 100) reason[k] = fmt::format("too few planar points ({})", fine[k].source_points);
@@ -589,15 +598,17 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   for (std::size_t k = 0; k < frags.size(); ++k) {
     const auto& f = frags[k];
     const auto& r = fine[k];
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(r.gicp.hessian);
-    const auto ev = es.eigenvalues();
+    // The Hessian's modes about the centroid, rotations as movement at the fragment's radius.
+    const fine::HessianModes modes = fine::hessian_modes(r.gicp.hessian, placed[k], radius[k], opts.degenerate_mode_ratio);
+    nlohmann::json mode_vectors = nlohmann::json::array();
+    for (int e = 0; e < 6; ++e) {
+      const Eigen::Matrix<double, 6, 1> v = modes.vectors.col(e);
+      mode_vectors.push_back(std::vector<double>(v.data(), v.data() + 6));
+    }
     // Translation information with the rotation marginalised: how well each direction of
     // the shift is constrained.
     Eigen::Vector3d weakest;
-    const double t_ratio = fine::translation_information_ratio(r.gicp.hessian, centroids[k], &weakest);
-    nlohmann::json degenerate = nlohmann::json::array();
-    for (int e = 0; e < 6; ++e)
-      if (ev(5) > 0 && ev(e) / ev(5) < 1e-3) degenerate.push_back(e);
+    const double t_ratio = fine::translation_information_ratio(r.gicp.hessian, placed[k], &weakest);
     const Uncertainty& un = uncertainty[k];
     const Eigen::Matrix<double, 6, 6>& cov = un.cov;
     std::vector<double> cov_rm(36);
@@ -633,11 +644,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"planar_share", r.voxels.planar_share()},
            {"initial_selection_points", r.initial_selection_points},
            {"reselection_changed_points", r.reselection_changed_points},
-           {"hessian_eigenvalues", std::vector<double>(ev.data(), ev.data() + 6)},
+           {"hessian_eigenvalues", std::vector<double>(modes.eigenvalues.data(), modes.eigenvalues.data() + 6)},
+           {"hessian_eigenvectors", mode_vectors},
+           {"hessian_length_m", modes.length_m},
            {"translation_information_ratio", t_ratio},
            {"weak_translation", t_ratio < opts.weak_translation_ratio},
            {"weakest_translation_direction", {weakest.x(), weakest.y(), weakest.z()}},
-           {"degenerate_eigen_directions", degenerate},
+           {"degenerate_eigen_directions", modes.degenerate},
            {"uncertainty",
             {{"covariance", cov_rm},
              {"parameters", "rotation rx, ry, rz (rad), translation tx, ty, tz (m) at the fragment centroid"},

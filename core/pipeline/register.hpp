@@ -78,6 +78,8 @@ struct RegisterOptions {
   /// A fragment whose translation information (rotation marginalised) has min/max eigenvalue
   /// below this is flagged `weak_translation` (e.g. a park: nothing constrains across the street).
   double weak_translation_ratio = 0.003;  ///< the same as fine.min_information_for_drift
+  /// A Hessian mode (fine::hessian_modes) below this share of the largest is reported degenerate.
+  double degenerate_mode_ratio = 5e-3;
   /// How registered.las is corrected: smooth (interpolated in time between fragment
   /// centres, no steps at boundaries) or piecewise (each point by its fragment).
   /// How registered.las is corrected (drift::ApplyMode). kDrift, the default: on 28 simulated

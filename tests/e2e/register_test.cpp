@@ -399,6 +399,18 @@ TEST(Register, DriveFarOffItsGeoreferenceIsRecoveredByTheCoarseStage) {
         // The twins' fits differ by up to 1.1 mm/s (other lattices); taken at the delivered
         // centroid the rates differed by up to 3.6 mm/s.
         EXPECT_LT(d.norm(), 1.5e-3) << "fragment " << f["index"];
+        // So do the uncertainty and the Hessian's modes, taken about the centroid where the fit
+        // places it: about the delivered one, 42 m away, the rotation's uncertainty times that
+        // lever swelled the shift's (the height's standard deviation 5-20 times the twin's).
+        const auto &uf = f["fine"]["uncertainty"], &ug = g["fine"]["uncertainty"];
+        for (int a = 0; a < 3; ++a) {
+          const double sf = uf["std_translation_m"][a].get<double>(), sg = ug["std_translation_m"][a].get<double>();
+          EXPECT_LT(std::max(sf, sg) / std::min(sf, sg), 1.5) << "fragment " << f["index"] << " axis " << a << ": " << sf << " " << sg;
+        }
+        const double rf = f["fine"]["translation_information_ratio"].get<double>(),
+                     rg = g["fine"]["translation_information_ratio"].get<double>();
+        EXPECT_LT(std::max(rf, rg) / std::min(rf, rg), 1.3) << "fragment " << f["index"];
+        EXPECT_EQ(f["fine"]["degenerate_eigen_directions"], g["fine"]["degenerate_eigen_directions"]) << "fragment " << f["index"];
       }
     EXPECT_GE(compared, 1) << "the twin cuts at least one fragment alike";
   }

@@ -185,6 +185,60 @@ TEST(Gicp, HessianRevealsADegenerateCorridor) {
   EXPECT_GT(std::abs(weakest(3)), 0.9) << "and it is translation along x";
 }
 
+TEST(Gicp, HessianModesFlagOnlyWhatTheGeometryLeavesFreeWhereverTheFrameLies) {
+  // The modes about the fragment, rotations as movement at its radius: a street corner leaves
+  // nothing free, a corridor (ground and two parallel facades) its length only; and the same
+  // whether the job frame's origin lies at the fragment or 600 m away. The raw Hessian, about
+  // the origin, flagged every translation of a street fragment beside the rotations.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-20.0f, 20.0f), h(0.0f, 12.0f);
+  std::normal_distribution<float> noise(0.0f, 0.003f);
+  std::vector<Eigen::Vector3f> corridor;
+  for (int i = 0; i < 45000; ++i) {
+    switch (i % 3) {
+      case 0: corridor.emplace_back(u(rng), 0.3f * u(rng), noise(rng)); break;
+      case 1: corridor.emplace_back(u(rng), 6.0f + noise(rng), h(rng)); break;
+      default: corridor.emplace_back(u(rng), -6.0f + noise(rng), h(rng)); break;
+    }
+  }
+  auto modes_of = [](const std::vector<Eigen::Vector3f>& pts, const Eigen::Vector3d& offset) {
+    const auto moved = transformed(pts, make_T(0, 0, 0, offset));
+    KdTree tree(moved);
+    const auto cov = estimate_covariances(moved, tree);
+    const GicpResult r = gicp_evaluate(moved, cov, GicpTarget{&moved, &tree, &cov}, Eigen::Matrix4d::Identity());
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const auto& p : moved) c += p.cast<double>();
+    c /= static_cast<double>(moved.size());
+    double r2 = 0;
+    for (const auto& p : moved) r2 += (p.cast<double>() - c).squaredNorm();
+    return hessian_modes(r.hessian, c, std::sqrt(r2 / static_cast<double>(moved.size())), 5e-3);
+  };
+  const HessianModes street = modes_of(corner(4, 45000), Eigen::Vector3d::Zero());
+  EXPECT_TRUE(street.degenerate.empty()) << "smallest / largest " << street.eigenvalues(0) / street.eigenvalues(5);
+  EXPECT_GT(street.length_m, 5.0);
+  const Eigen::Vector3d far(600.0, -450.0, 40.0);
+  const HessianModes street_far = modes_of(corner(4, 45000), far);
+  EXPECT_TRUE(street_far.degenerate.empty());
+  for (int e = 0; e < 6; ++e) EXPECT_NEAR(street_far.eigenvalues(e) / street.eigenvalues(e), 1.0, 1e-3) << e;
+  // The raw Hessian about the frame's origin 600 m away says otherwise.
+  {
+    const auto moved = transformed(corner(4, 45000), make_T(0, 0, 0, far));
+    KdTree tree(moved);
+    const auto cov = estimate_covariances(moved, tree);
+    const GicpResult r = gicp_evaluate(moved, cov, GicpTarget{&moved, &tree, &cov}, Eigen::Matrix4d::Identity());
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(r.hessian);
+    EXPECT_LT(es.eigenvalues()(0) / es.eigenvalues()(5), 5e-3);
+  }
+  for (const Eigen::Vector3d& at : std::vector<Eigen::Vector3d>{Eigen::Vector3d::Zero(), far}) {
+    const HessianModes m = modes_of(corridor, at);
+    ASSERT_EQ(m.degenerate.size(), 1u) << "smallest ratios " << m.eigenvalues(0) / m.eigenvalues(5) << " "
+                                       << m.eigenvalues(1) / m.eigenvalues(5);
+    EXPECT_EQ(m.degenerate[0], 0);
+    EXPECT_GT(std::abs(m.vectors(3, 0)), 0.99) << "the free motion is the shift along the corridor (x)";
+    EXPECT_GT(m.eigenvalues(1) / m.eigenvalues(5), 1e-2) << "and nothing else is close to free";
+  }
+}
+
 TEST(Gicp, RegistersASimulatedFragmentToItsReferenceAtUtmMagnitudes) {
   const test::SimFragment frag = test::sim_fragment("street", 3, 5.0, 10.0);
   std::vector<Eigen::Vector3f> source_true;
