@@ -126,6 +126,62 @@ Uncertainty uncertainty_at(const fine::GicpResult& g, const Eigen::Vector3d& cen
   return u;
 }
 
+// Fragment k's "fine" record: the fit, and its Hessian's modes, information and uncertainty about
+// the centroid where the fit places it (`placed`; `radius` the points' RMS distance from it).
+nlohmann::json fine_json(const fine::PvGicpResult& r, const RegisterOptions& opts, const Eigen::Vector3d& placed, double radius,
+                         const Uncertainty& un, const Eigen::Vector3d& origin) {
+  // The Hessian's modes about the centroid, rotations as movement at the fragment's radius.
+  const fine::HessianModes modes = fine::hessian_modes(r.gicp.hessian, placed, radius, opts.degenerate_mode_ratio);
+  nlohmann::json mode_vectors = nlohmann::json::array();
+  for (int e = 0; e < 6; ++e) {
+    const Eigen::Matrix<double, 6, 1> v = modes.vectors.col(e);
+    mode_vectors.push_back(std::vector<double>(v.data(), v.data() + 6));
+  }
+  // Translation information with the rotation marginalised: how well each direction of
+  // the shift is constrained.
+  Eigen::Vector3d weakest;
+  const double t_ratio = fine::translation_information_ratio(r.gicp.hessian, placed, &weakest);
+  const Eigen::Matrix<double, 6, 6>& cov = un.cov;
+  std::vector<double> cov_rm(36);
+  for (int a = 0; a < 6; ++a)
+    for (int b = 0; b < 6; ++b) cov_rm[static_cast<std::size_t>(6 * a + b)] = cov(a, b);
+  return {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
+          {"motion", motion_json(r)},
+          {"poles", poles_json(r, opts.fine.poles, origin)},
+          {"iterations", r.gicp.iterations},
+          {"converged", r.gicp.converged},
+          {"stop_reason", r.gicp.reason},
+          {"correspondences", r.gicp.correspondences},
+          {"rmse_m", r.gicp.rmse_m},
+          {"fitness", r.gicp.fitness},
+          {"source_points", r.source_points},
+          {"target_points", r.target_points},
+          {"planar_voxels", r.voxels.voxels_planar},
+          {"considered_voxels", r.voxels.voxels_considered},
+          {"planar_share", r.voxels.planar_share()},
+          {"initial_selection_points", r.initial_selection_points},
+          {"reselection_changed_points", r.reselection_changed_points},
+          {"hessian_eigenvalues", std::vector<double>(modes.eigenvalues.data(), modes.eigenvalues.data() + 6)},
+          {"hessian_eigenvectors", mode_vectors},
+          {"hessian_length_m", modes.length_m},
+          {"translation_information_ratio", t_ratio},
+          {"weak_translation", t_ratio < opts.weak_translation_ratio},
+          {"weakest_translation_direction", {weakest.x(), weakest.y(), weakest.z()}},
+          {"degenerate_eigen_directions", modes.degenerate},
+          {"uncertainty",
+           {{"covariance", cov_rm},
+            {"parameters", "rotation rx, ry, rz (rad), translation tx, ty, tz (m) at the fragment centroid where the transform places it"},
+            {"std_rotation_deg",
+             {std::sqrt(cov(0, 0)) * 180.0 / M_PI, std::sqrt(cov(1, 1)) * 180.0 / M_PI, std::sqrt(cov(2, 2)) * 180.0 / M_PI}},
+            {"std_translation_m", {std::sqrt(cov(3, 3)), std::sqrt(cov(4, 4)), std::sqrt(cov(5, 5))}},
+            {"weakest_translation_std_m", un.weakest_std},
+            {"weakest_translation_std_direction", {un.weakest_dir.x(), un.weakest_dir.y(), un.weakest_dir.z()}},
+            {"note", "a lower bound: neighbouring residuals are correlated"}}},
+          {"seconds", r.seconds_selection + r.seconds_gicp},
+          {"seconds_selection", r.seconds_selection},
+          {"seconds_gicp", r.seconds_gicp}};
+}
+
 nlohmann::json ssc_json(const fragment::Fragment& f) {
   nlohmann::json seeds = nlohmann::json::array();
   static const char* names[5] = {"+X", "-X", "+Y", "-Y", "+Z"};
@@ -141,6 +197,36 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
           {"seeds", seeds},             {"mean_displacement", f.ssc.mean_displacement},
           {"std_displacement", f.ssc.std_displacement}, {"frames", f.frames},
           {"trajectory_length_m", f.trajectory_length_m}, {"holds_stop", f.holds_stop}, {"log", f.log}};
+}
+
+// 6. Each source file read again and written corrected to out_dir/outputs[k] (without
+// opts.write_cloud only read): the recorded points of each fragment counted into `all_points`.
+Status write_clouds(const std::vector<std::string>& sources, const std::vector<std::string>& outputs, const std::string& out_dir,
+                    const RegisterOptions& opts, const drift::Correction& correction, std::vector<std::size_t>& all_points) {
+  for (std::size_t part = 0; part < sources.size(); ++part) {
+    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(sources[part]));
+    std::unique_ptr<io::PointWriter> writer;
+    if (opts.write_cloud) {
+      const io::CloudInfo& info = reader->info();
+      io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
+                                           : io::las::choose_layout(info.attrs, (info.origin / 1000.0).array().round() * 1000.0);
+      io::WriteOptions o;
+      o.format = opts.compress_cloud ? io::Format::kLaz : io::Format::kLas;
+      o.las = layout;
+      SSCREG_ASSIGN_OR_RETURN(writer, io::open_writer(out_dir + "/" + outputs[part], o));
+    }
+    cloud::Cloud batch;
+    while (true) {
+      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
+      if (n == 0) break;
+      for (std::size_t i = 0; i < n; ++i) ++all_points[correction.fragment_of(batch.gps_time[i])];
+      if (!writer) continue;  // points per fragment only
+      correction.apply(batch);
+      SSCREG_TRY(writer->write(batch));
+    }
+    if (writer) SSCREG_TRY(writer->close());
+  }
+  return {};
 }
 
 }  // namespace
@@ -568,29 +654,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // 6. registered.las: every input point, corrected (drift, smooth or piecewise).
   t = Clock::now();
   report("write", 0, 1);
-  for (std::size_t part = 0; part < sources.size(); ++part) {
-    SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(sources[part]));
-    std::unique_ptr<io::PointWriter> writer;
-    if (opts.write_cloud) {
-      const io::CloudInfo& info = reader->info();
-      io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
-                                           : io::las::choose_layout(info.attrs, (info.origin / 1000.0).array().round() * 1000.0);
-      io::WriteOptions o;
-      o.format = opts.compress_cloud ? io::Format::kLaz : io::Format::kLas;
-      o.las = layout;
-      SSCREG_ASSIGN_OR_RETURN(writer, io::open_writer(in.out_dir + "/" + outputs[part], o));
-    }
-    cloud::Cloud batch;
-    while (true) {
-      SSCREG_ASSIGN_OR_RETURN(std::size_t n, reader->read(batch, 1u << 20));
-      if (n == 0) break;
-      for (std::size_t i = 0; i < n; ++i) ++all_points[correction.fragment_of(batch.gps_time[i])];
-      if (!writer) continue;  // points per fragment only
-      correction.apply(batch);
-      SSCREG_TRY(writer->write(batch));
-    }
-    if (writer) SSCREG_TRY(writer->close());
-  }
+  SSCREG_TRY(write_clouds(sources, outputs, in.out_dir, opts, correction, all_points));
   const double write_s = since(t);
 
   nlohmann::json fragments = nlohmann::json::array();
@@ -598,22 +662,6 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   for (std::size_t k = 0; k < frags.size(); ++k) {
     const auto& f = frags[k];
     const auto& r = fine[k];
-    // The Hessian's modes about the centroid, rotations as movement at the fragment's radius.
-    const fine::HessianModes modes = fine::hessian_modes(r.gicp.hessian, placed[k], radius[k], opts.degenerate_mode_ratio);
-    nlohmann::json mode_vectors = nlohmann::json::array();
-    for (int e = 0; e < 6; ++e) {
-      const Eigen::Matrix<double, 6, 1> v = modes.vectors.col(e);
-      mode_vectors.push_back(std::vector<double>(v.data(), v.data() + 6));
-    }
-    // Translation information with the rotation marginalised: how well each direction of
-    // the shift is constrained.
-    Eigen::Vector3d weakest;
-    const double t_ratio = fine::translation_information_ratio(r.gicp.hessian, placed[k], &weakest);
-    const Uncertainty& un = uncertainty[k];
-    const Eigen::Matrix<double, 6, 6>& cov = un.cov;
-    std::vector<double> cov_rm(36);
-    for (int a = 0; a < 6; ++a)
-      for (int b = 0; b < 6; ++b) cov_rm[static_cast<std::size_t>(6 * a + b)] = cov(a, b);
     n_ok += ok[k];
     fragments.push_back(
         {{"index", k},
@@ -627,42 +675,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"coarse", coarse_json[k]},
          {"quality", quality_json[k]},
          {"path", paths[k]},
-         {"fine",
-          {{"method", opts.fine.planar_only ? "pv-gicp" : "gicp"},
-           {"motion", motion_json(r)},
-           {"poles", poles_json(r, opts.fine.poles, work.origin)},
-           {"iterations", r.gicp.iterations},
-           {"converged", r.gicp.converged},
-           {"stop_reason", r.gicp.reason},
-           {"correspondences", r.gicp.correspondences},
-           {"rmse_m", r.gicp.rmse_m},
-           {"fitness", r.gicp.fitness},
-           {"source_points", r.source_points},
-           {"target_points", r.target_points},
-           {"planar_voxels", r.voxels.voxels_planar},
-           {"considered_voxels", r.voxels.voxels_considered},
-           {"planar_share", r.voxels.planar_share()},
-           {"initial_selection_points", r.initial_selection_points},
-           {"reselection_changed_points", r.reselection_changed_points},
-           {"hessian_eigenvalues", std::vector<double>(modes.eigenvalues.data(), modes.eigenvalues.data() + 6)},
-           {"hessian_eigenvectors", mode_vectors},
-           {"hessian_length_m", modes.length_m},
-           {"translation_information_ratio", t_ratio},
-           {"weak_translation", t_ratio < opts.weak_translation_ratio},
-           {"weakest_translation_direction", {weakest.x(), weakest.y(), weakest.z()}},
-           {"degenerate_eigen_directions", modes.degenerate},
-           {"uncertainty",
-            {{"covariance", cov_rm},
-             {"parameters", "rotation rx, ry, rz (rad), translation tx, ty, tz (m) at the fragment centroid"},
-             {"std_rotation_deg",
-              {std::sqrt(cov(0, 0)) * 180.0 / M_PI, std::sqrt(cov(1, 1)) * 180.0 / M_PI, std::sqrt(cov(2, 2)) * 180.0 / M_PI}},
-             {"std_translation_m", {std::sqrt(cov(3, 3)), std::sqrt(cov(4, 4)), std::sqrt(cov(5, 5))}},
-             {"weakest_translation_std_m", un.weakest_std},
-             {"weakest_translation_std_direction", {un.weakest_dir.x(), un.weakest_dir.y(), un.weakest_dir.z()}},
-             {"note", "a lower bound: neighbouring residuals are correlated"}}},
-           {"seconds", r.seconds_selection + r.seconds_gicp},
-           {"seconds_selection", r.seconds_selection},
-           {"seconds_gicp", r.seconds_gicp}}}});
+         {"fine", fine_json(r, opts, placed[k], radius[k], uncertainty[k], work.origin)}});
     stops.add_records(k, fragments.back()["fine"]);
   }
   nlohmann::json quality_summary = {{"computed", opts.quality}};
