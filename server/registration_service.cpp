@@ -146,12 +146,12 @@ grpc::ServerWriteReactor<v1::DownloadChunk>* RegistrationService::Download(grpc:
   else
     clouds.push_back("registered");
   std::string names;
-  for (const auto& c : clouds) names += fmt::format("'{}.las', ", c);
+  for (const auto& c : clouds) names += fmt::format("{}'{}.las'", names.empty() ? "" : ", ", c);
   const std::filesystem::path ap(a);
   const bool cloud = (ap.extension() == ".las" || ap.extension() == ".laz") &&
                      std::find(clouds.begin(), clouds.end(), ap.stem().string()) != clouds.end() && ap.filename() == a;
   if (!cloud && a != "report.json" && a != "report.html")
-    return finished_reactor<R>(to_grpc(invalid_argument("artifact must be {}(or .laz), 'report.json' or 'report.html'{}, got '{}'", names,
+    return finished_reactor<R>(to_grpc(invalid_argument("artifact must be {} (or .laz), 'report.json' or 'report.html'{}, got '{}'", names,
                                                         files.size() > 1 ? fmt::format(" (a drive of {} files)", files.size()) : "", a)));
   if (j->state != JobState::kSucceeded)
     return finished_reactor<R>(to_grpc(make_status(Code::kFailedPrecondition, "job {} is {}: artefacts exist once it succeeded",
