@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/pipeline/register.hpp"
 #include "server/proto_convert.hpp"
 #include "server/status_mapping.hpp"
 
@@ -137,14 +138,13 @@ grpc::ServerWriteReactor<v1::DownloadChunk>* RegistrationService::Download(grpc:
   auto j = core_.visible_job(*c, req->id());
   if (!j.ok()) return finished_reactor<R>(to_grpc(j.status()));
   const std::string& a = req->artifact();
-  // The corrected clouds' names without the extension: registered, or registered-STEM per file
-  // of a drive of several.
-  const std::vector<std::string> files = client_file_names(*j);
+  // The corrected clouds' names without the extension, as the pipeline names them: registered,
+  // or registered-STEM per file of a drive of several.
+  pipeline::RegisterInput drive;
+  drive.source = j->source_path;
+  drive.more_sources = j->more_sources;
   std::vector<std::string> clouds;
-  if (files.size() > 1)
-    for (const auto& f : files) clouds.push_back("registered-" + std::filesystem::path(f).stem().string());
-  else
-    clouds.push_back("registered");
+  for (const auto& c : pipeline::cloud_names(drive, {})) clouds.push_back(std::filesystem::path(c).stem().string());
   std::string names;
   for (const auto& c : clouds) names += fmt::format("{}'{}.las'", names.empty() ? "" : ", ", c);
   const std::filesystem::path ap(a);
@@ -152,7 +152,7 @@ grpc::ServerWriteReactor<v1::DownloadChunk>* RegistrationService::Download(grpc:
                      std::find(clouds.begin(), clouds.end(), ap.stem().string()) != clouds.end() && ap.filename() == a;
   if (!cloud && a != "report.json" && a != "report.html")
     return finished_reactor<R>(to_grpc(invalid_argument("artifact must be {} (or .laz), 'report.json' or 'report.html'{}, got '{}'", names,
-                                                        files.size() > 1 ? fmt::format(" (a drive of {} files)", files.size()) : "", a)));
+                                                        clouds.size() > 1 ? fmt::format(" (a drive of {} files)", clouds.size()) : "", a)));
   if (j->state != JobState::kSucceeded)
     return finished_reactor<R>(to_grpc(make_status(Code::kFailedPrecondition, "job {} is {}: artefacts exist once it succeeded",
                                                    j->id, job_state_name(j->state))));

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <random>
+#include <unordered_map>
 
 #include <spdlog/spdlog.h>
 
@@ -151,6 +152,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     if (s.format() != v1::FILE_FORMAT_UNSPECIFIED || s.expected_size() != 0 || !s.sha256().empty())
       return invalid_argument("JobSpec: with files, format, expected_size and sha256 stay unset (each of JobSpec.files carries its own)");
     std::uint64_t total = 0;
+    std::unordered_map<std::string, int> by_stem;  // each corrected output's stem, by the file that names it
     for (int i = 0; i < s.files_size(); ++i) {
       const v1::SourceFile& f = s.files(i);
       SSCREG_TRY(check_file_name(f.name(), i));
@@ -161,11 +163,10 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       if (f.size() == 0) return invalid_argument("JobSpec.files[{}].size: 0 bytes ('{}'): a drive file holds points", i, f.name());
       total += f.size();
       const std::string stem = std::filesystem::path(f.name()).stem().string();
-      for (int k = 0; k < i; ++k)
-        if (std::filesystem::path(s.files(k).name()).stem().string() == stem)
-          return invalid_argument("JobSpec.files[{}] '{}' and [{}] '{}': one stem '{}' would name both corrected files "
-                                  "(registered-{}.las): rename one",
-                                  k, s.files(k).name(), i, f.name(), stem, stem);
+      if (const auto [it, fresh] = by_stem.emplace(stem, i); !fresh)
+        return invalid_argument("JobSpec.files[{}] '{}' and [{}] '{}': one stem '{}' would name both corrected files "
+                                "(registered-{}.las): rename one",
+                                it->second, s.files(it->second).name(), i, f.name(), stem, stem);
     }
     if (total > core_.limits.max_upload_bytes)
       return make_status(Code::kResourceExhausted, "JobSpec.files: {} bytes in {} files exceed the upload limit of {} bytes", total,

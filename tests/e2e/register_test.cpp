@@ -732,14 +732,7 @@ TEST(Register, ADriveDeliveredInSeveralFilesRegistersAsOneAndEachFileIsWrittenCo
   ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 1), sim_dir).ok());
   auto drive = io::read_cloud(sim_dir + "/source.las");
   ASSERT_TRUE(drive.ok());
-  cloud::Cloud part[2];
-  for (int k = 0; k < 2; ++k) {
-    part[k].origin = drive->origin;
-    part[k].extra_bytes_per_point = drive->extra_bytes_per_point;
-    part[k].scalar_names = drive->scalar_names;
-    part[k].resize(0, drive->attrs);
-  }
-  for (std::size_t i = 0; i < drive->size(); ++i) part[i % 2].push_back_from(*drive, i);
+  const auto part = test::split_cloud(*drive, [](std::size_t i) { return static_cast<int>(i % 2); });
   ASSERT_TRUE(io::write_cloud(tmp.path("even.las"), part[0]).ok());
   ASSERT_TRUE(io::write_cloud(tmp.path("odd.las"), part[1]).ok());
   pipeline::RegisterOptions opts;

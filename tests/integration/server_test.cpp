@@ -95,6 +95,18 @@ class Server : public ::testing::Test {
     return last.ok() ? *last : v1::Job{};
   }
 
+  // After rejected uploads only: no job exists, no blob is left, and a good drive still runs.
+  void expect_nothing_kept_and_still_serving(client::RemoteClient& c) {
+    auto list = c.list(v1::JOB_STATE_UNSPECIFIED, 50, "");
+    ASSERT_TRUE(list.ok());
+    EXPECT_EQ(list->jobs_size(), 0);
+    EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/jobs"));
+    EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
+    auto good = c.submit(drive());
+    ASSERT_TRUE(good.ok()) << good.status().to_string();
+    EXPECT_EQ(wait_end(c, good->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  }
+
   static test::TempDir* sim_;
   test::TempDir tmp_;
 };
@@ -537,14 +549,7 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     EXPECT_NE(r.status().message().find("JobSpec.options"), std::string::npos) << r.status().message();
   }
   // Nothing rejected became a job, nothing was left on disk, and the daemon still works.
-  auto list = c->list(v1::JOB_STATE_UNSPECIFIED, 50, "");
-  ASSERT_TRUE(list.ok());
-  EXPECT_EQ(list->jobs_size(), 0);
-  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/jobs"));
-  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
-  auto good = c->submit(drive());
-  ASSERT_TRUE(good.ok()) << good.status().to_string();
-  EXPECT_EQ(wait_end(*c, good->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  expect_nothing_kept_and_still_serving(*c);
 }
 
 std::string http_get(int port, const std::string& path);  // below
@@ -555,14 +560,7 @@ TEST_F(Server, ADriveDeliveredInSeveralFilesIsOneJobAndEachFileComesBackCorrecte
   // back corrected on its own.
   auto full = io::read_cloud(sim("source.las"));
   ASSERT_TRUE(full.ok());
-  cloud::Cloud part[2];
-  for (int k = 0; k < 2; ++k) {
-    part[k].origin = full->origin;
-    part[k].extra_bytes_per_point = full->extra_bytes_per_point;
-    part[k].scalar_names = full->scalar_names;
-    part[k].resize(0, full->attrs);
-  }
-  for (std::size_t i = 0; i < full->size(); ++i) part[i % 2].push_back_from(*full, i);
+  auto part = test::split_cloud(*full, [](std::size_t i) { return static_cast<int>(i % 2); });
   ASSERT_TRUE(io::write_cloud(tmp_.path("even.las"), part[0]).ok());
   ASSERT_TRUE(io::write_cloud(tmp_.path("odd.las"), part[1]).ok());
   ServerOptions o;
@@ -697,14 +695,7 @@ TEST_F(Server, BadDrivesOfSeveralFilesAreNamedByFileAndNothingIsKept) {
   expect(submit({{"a.las", n, sha}, {"notes.txt", junk.size(), server::Sha256::of(junk)}}, las + junk),
          {"file 'notes.txt' of upload 'tiles'"});
   // Nothing rejected became a job or was left on disk, and the daemon still works.
-  auto list = c->list(v1::JOB_STATE_UNSPECIFIED, 50, "");
-  ASSERT_TRUE(list.ok());
-  EXPECT_EQ(list->jobs_size(), 0);
-  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/jobs"));
-  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
-  auto good = c->submit(drive());
-  ASSERT_TRUE(good.ok()) << good.status().to_string();
-  EXPECT_EQ(wait_end(*c, good->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  expect_nothing_kept_and_still_serving(*c);
 }
 
 TEST(JobStore, AStoreOfTheFirstSchemaIsMigratedAndKeepsItsJobs) {
@@ -1129,14 +1120,7 @@ TEST_F(Server, ThePythonClientSubmitsWatchesAndFetches) {
     ASSERT_TRUE(full.ok());
     const double t_mid = 0.5 * (*std::min_element(full->gps_time.begin(), full->gps_time.end()) +
                                 *std::max_element(full->gps_time.begin(), full->gps_time.end()));
-    cloud::Cloud half[2];
-    for (auto& h : half) {
-      h.origin = full->origin;
-      h.extra_bytes_per_point = full->extra_bytes_per_point;
-      h.scalar_names = full->scalar_names;
-      h.resize(0, full->attrs);
-    }
-    for (std::size_t i = 0; i < full->size(); ++i) half[full->gps_time[i] < t_mid ? 0 : 1].push_back_from(*full, i);
+    const auto half = test::split_cloud(*full, [&](std::size_t i) { return full->gps_time[i] < t_mid ? 0 : 1; });
     ASSERT_TRUE(io::write_cloud(tmp_.path("first.las"), half[0]).ok());
     ASSERT_TRUE(io::write_cloud(tmp_.path("second.las"), half[1]).ok());
     auto [ms, mout] = python_client(server + " submit " + tmp_.path("first.las") + " " + tmp_.path("second.las") + " --trajectory " +

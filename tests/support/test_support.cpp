@@ -44,4 +44,16 @@ io::WriteOptions las_options(io::las::LasHeader layout) {
   return o;
 }
 
+std::array<cloud::Cloud, 2> split_cloud(const cloud::Cloud& whole, const std::function<int(std::size_t)>& part_of) {
+  std::array<cloud::Cloud, 2> part;
+  for (auto& p : part) {
+    p.origin = whole.origin;
+    p.extra_bytes_per_point = whole.extra_bytes_per_point;
+    p.scalar_names = whole.scalar_names;
+    p.resize(0, whole.attrs);
+  }
+  for (std::size_t i = 0; i < whole.size(); ++i) part[static_cast<std::size_t>(part_of(i))].push_back_from(whole, i);
+  return part;
+}
+
 }  // namespace sscreg::test

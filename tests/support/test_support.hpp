@@ -1,12 +1,15 @@
 #pragma once
 /// \file Helpers shared by the tests: data locations and scratch directories.
 
+#include <array>
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include "core/base/status.hpp"
+#include "core/cloud/cloud.hpp"
 #include "core/io/point_io.hpp"
 
 namespace sscreg::test {
@@ -32,6 +35,10 @@ class TempDir {
 /// Writes bytes to a file.
 void write_file(const std::string& path, const std::string& bytes);
 std::string read_file(const std::string& path);
+
+/// `whole` as a delivery in two files: two clouds of its layout, point i in part_of(i) (0 or 1),
+/// in order.
+std::array<cloud::Cloud, 2> split_cloud(const cloud::Cloud& whole, const std::function<int(std::size_t)>& part_of);
 
 /// Write options for LAS output with exactly `layout`.
 io::WriteOptions las_options(io::las::LasHeader layout);
