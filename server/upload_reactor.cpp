@@ -13,6 +13,7 @@
 #include "core/io/crs.hpp"
 #include "core/io/point_io.hpp"
 #include "core/pipeline/config.hpp"
+#include "core/pipeline/input_checks.hpp"
 #include "core/pipeline/register.hpp"
 #include "server/log/logging.hpp"
 #include "server/proto_convert.hpp"
@@ -25,6 +26,7 @@ namespace {
 
 constexpr std::size_t kMaxChunk = 1u << 20;
 constexpr int kMaxFiles = 1000;
+constexpr std::size_t kFirstTimes = 1u << 16;  // points of each file whose GPS times are looked at on upload
 
 bool sha256_hex(const std::string& s) { return s.size() == 64 && s.find_first_not_of("0123456789abcdef") == std::string::npos; }
 
@@ -322,6 +324,14 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       if (!(info.attrs & cloud::kGpsTime))
         return invalid_argument("{} ({}) has no GPS time: registration needs it", spec_.files_size() > 0 ? as : "the uploaded drive",
                                 io::format_name(info.format));
+      // A first look at the times (all of them are read when the job runs): an export that
+      // wrote none leaves every point at one time, refused here rather than queued.
+      cloud::Cloud first;
+      auto got = (*reader)->read(first, kFirstTimes);
+      if (!got.ok())
+        return invalid_argument("the uploaded drive is not readable: {}", name_for_client(got.status().message(), path, as));
+      if (Status st = pipeline::check_first_times(spec_.files_size() > 0 ? as : "the drive of " + as, first.gps_time); !st.ok())
+        return st;
       declared += info.point_count.value_or(0);
       if (declared > core_.limits.max_points)
         return make_status(Code::kResourceExhausted, "the drive declares {} points{}, above the limit of {}", declared,

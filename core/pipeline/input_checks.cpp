@@ -88,6 +88,14 @@ Status check_drive_times(const std::string& file, const std::vector<double>& tim
                           file, runs.size(), parts);
 }
 
+Status check_first_times(const std::string& file, const std::vector<double>& first) {
+  if (first.size() < 2 || std::any_of(first.begin(), first.end(), [&](double t) { return t != first.front(); }))
+    return Status::ok_status();
+  return invalid_argument("{}: its first {} points all carry GPS time {:.3f} s; fragments cut the drive by recording time, so "
+                          "each point needs the time it was recorded (an export without them writes zeros)",
+                          file, first.size(), first.front());
+}
+
 Status check_trajectory(const std::string& file, const TrajectoryFit& f) {
   if (f.time_coverage < 0.5) {
     const std::string d = convention(f.drive_t0), t = convention(f.traj_t0);

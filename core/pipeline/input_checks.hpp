@@ -38,6 +38,12 @@ TrajectoryFit trajectory_fit(const io::Trajectory& traj, const std::vector<doubl
 /// GPS times, of one drive.
 Status check_drive_times(const std::string& file, const std::vector<double>& times);
 
+/// The same refusal of times that do not advance, from a file's first points only (a first look
+/// before the whole drive is read, e.g. at upload): OK unless there are two or more and all carry
+/// the same GPS time. Exact equality, since a scanner's first points may lie within a few
+/// milliseconds; a drive whose times break later is refused by check_drive_times.
+Status check_first_times(const std::string& file, const std::vector<double>& first);
+
 /// OK when the trajectory covers at least half the drive's time and its poses lie by the drive;
 /// otherwise an error naming `file`, both time ranges (and the GPS time conventions they look
 /// like) or the offset, and what is expected.

@@ -528,6 +528,22 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("no GPS time"), std::string::npos) << r.status().message();
   }
+  // A drive whose export wrote zeros for the GPS times: refused at upload, not queued to fail.
+  {
+    auto full = io::read_cloud(sim("source.las"));
+    ASSERT_TRUE(full.ok());
+    for (auto& t : full->gps_time) t = 0.0;
+    ASSERT_TRUE(io::write_cloud(tmp_.path("zeros.las"), *full).ok());
+    client::SubmitArgs a;
+    a.file = tmp_.path("zeros.las");
+    a.name = "zeros.las";
+    auto r = c->submit(a);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    EXPECT_NE(r.status().message().find("the drive of upload 'zeros.las': its first 65536 points all carry GPS time 0.000 s"),
+              std::string::npos)
+        << r.status().message();
+  }
   // A real MLS delivery whose CRS is in US survey feet (EPSG:2229): refused at upload, its unit
   // named, before it becomes a job.
   if (test::have_real_data()) {
@@ -624,23 +640,37 @@ TEST_F(Server, ADriveDeliveredInSeveralFilesIsOneJobAndEachFileComesBackCorrecte
   EXPECT_EQ(s.code(), Code::kInvalidArgument);
   EXPECT_NE(s.message().find("registered-even.las"), std::string::npos) << s.message();
   EXPECT_NE(s.message().find("registered-odd.las"), std::string::npos) << s.message();
-  // Files accepted whose drive the job then refuses (every GPS time zero, an export's doing):
-  // the failure names them as the client does, not by our blob paths.
-  for (auto& t : part[0].gps_time) t = 0.0;
-  for (auto& t : part[1].gps_time) t = 0.0;
-  ASSERT_TRUE(io::write_cloud(tmp_.path("zero-a.las"), part[0]).ok());
-  ASSERT_TRUE(io::write_cloud(tmp_.path("zero-a.las.las"), part[1]).ok());  // a.las's path starts this one's
-  client::SubmitArgs z = drive("zeros");
+  // Files accepted whose drive the job then refuses (each file's times pass, but the second was
+  // recorded two hours after the first: two drives): the failure names them as the client does,
+  // not by our blob paths.
+  cloud::Cloud later = part[1];
+  for (auto& t : later.gps_time) t += 7200.0;
+  ASSERT_TRUE(io::write_cloud(tmp_.path("two-a.las"), part[0]).ok());
+  ASSERT_TRUE(io::write_cloud(tmp_.path("two-a.las.las"), later).ok());  // a.las's path starts this one's
+  client::SubmitArgs z = drive("two drives");
   z.trajectory.clear();
-  z.file = tmp_.path("zero-a.las");
-  z.more_files = {tmp_.path("zero-a.las.las")};
+  z.file = tmp_.path("two-a.las");
+  z.more_files = {tmp_.path("two-a.las.las")};
   auto zj = c->submit(z);
   ASSERT_TRUE(zj.ok()) << zj.status().to_string();
   const v1::Job failed = wait_end(*c, zj->id());
   EXPECT_EQ(failed.state(), v1::JOB_STATE_FAILED);
-  EXPECT_NE(failed.error().find("the drive in file 'zero-a.las' of upload 'zeros' and 1 more file(s)"), std::string::npos)
+  EXPECT_NE(failed.error().find("the drive in file 'two-a.las' of upload 'two drives' and 1 more file(s)"), std::string::npos)
       << failed.error();
+  EXPECT_NE(failed.error().find("2 runs more than an hour apart"), std::string::npos) << failed.error();
   EXPECT_EQ(failed.error().find("/blobs/"), std::string::npos) << failed.error();
+  // A file whose GPS times are all zero (an export's doing) is refused at upload, named as the
+  // client names it, before it becomes a job.
+  for (auto& t : later.gps_time) t = 0.0;
+  ASSERT_TRUE(io::write_cloud(tmp_.path("zero-b.las"), later).ok());
+  z.name = "zeros";
+  z.more_files = {tmp_.path("zero-b.las")};
+  auto zeros = c->submit(z);
+  ASSERT_FALSE(zeros.ok());
+  EXPECT_EQ(zeros.status().code(), Code::kInvalidArgument);
+  EXPECT_NE(zeros.status().message().find("file 'zero-b.las' of upload 'zeros': its first"), std::string::npos)
+      << zeros.status().message();
+  EXPECT_NE(zeros.status().message().find("points all carry GPS time 0.000 s"), std::string::npos) << zeros.status().message();
 }
 
 TEST_F(Server, BadDrivesOfSeveralFilesAreNamedByFileAndNothingIsKept) {
@@ -751,8 +781,9 @@ INSERT INTO jobs VALUES ('old', 't', 'old drive', 3, '{}', 0, '/data/jobs/old/so
 }
 
 TEST_F(Server, AJobFailedOnItsInputsNamesThemAsTheClientKnowsThem) {
-  // A trajectory moved into another GPS time convention passes the upload (the drive's times
-  // are read only when the job runs) and fails the job, named by the upload, not a blob path.
+  // A trajectory moved into another GPS time convention passes the upload (it is checked against
+  // all of the drive's times, which are read only when the job runs) and fails the job, named by
+  // the upload, not a blob path.
   auto d = start({});
   auto c = connect(*d);
   auto traj = io::read_trajectory(sim("trajectory.csv"));

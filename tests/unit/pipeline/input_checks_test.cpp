@@ -55,6 +55,25 @@ TEST(DriveTimes, TimesThatDoNotAdvanceOrComeFromElsewhereAreRefused) {
     EXPECT_NE(st.message().find(needle), std::string::npos) << needle << " in " << st.message();
 }
 
+TEST(DriveTimes, AFirstLookRefusesOnlyTimesThatAllAgree) {
+  // A scanner's first points may lie within milliseconds of each other: they pass.
+  std::vector<double> first;
+  for (int i = 0; i < 65536; ++i) first.push_back(302400.0 + 2.5e-7 * i);  // 4 M points/s: 16 ms
+  EXPECT_TRUE(check_first_times("d.las", first).ok());
+  // One point apart from the rest is enough, and too few points say nothing.
+  std::vector<double> one_apart(4000, 0.0);
+  one_apart.back() = 1e-6;
+  EXPECT_TRUE(check_first_times("d.las", one_apart).ok());
+  EXPECT_TRUE(check_first_times("d.las", {0.0}).ok());
+  EXPECT_TRUE(check_first_times("d.las", {}).ok());
+  // An export that wrote zeros, named by the file.
+  const Status zeros = check_first_times("file 'a.las' of upload 'u'", std::vector<double>(4000, 0.0));
+  ASSERT_FALSE(zeros.ok());
+  EXPECT_EQ(zeros.code(), Code::kInvalidArgument);
+  EXPECT_NE(zeros.message().find("file 'a.las' of upload 'u': its first 4000 points all carry GPS time 0.000 s"), std::string::npos)
+      << zeros.message();
+}
+
 TEST(TrajectoryCheck, TheDrivesOwnTrajectoryPassesAndAPartOfItToo) {
   Drive d = straight(302400.0);
   TrajectoryFit f = trajectory_fit(d.traj, d.times, d.box);
