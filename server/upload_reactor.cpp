@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <random>
 #include <unordered_map>
 
@@ -12,6 +13,7 @@
 
 #include "core/io/crs.hpp"
 #include "core/io/point_io.hpp"
+#include "core/io/trajectory.hpp"
 #include "core/pipeline/config.hpp"
 #include "core/pipeline/input_checks.hpp"
 #include "core/pipeline/register.hpp"
@@ -144,7 +146,14 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
         return make_status(Code::kResourceExhausted, "JobSpec.expected_size {} bytes exceeds the upload limit of {} bytes",
                            s.expected_size(), core_.limits.max_upload_bytes);
     }
-    if (!s.trajectory_csv().empty()) SSCREG_TRY(core_.blobs.put(id_, "trajectory.csv", s.trajectory_csv()));
+    if (!s.trajectory_csv().empty()) {
+      SSCREG_TRY(core_.blobs.put(id_, "trajectory.csv", s.trajectory_csv()));
+      // Read now, so that a trajectory the job could not read is refused before the drive's bytes.
+      const std::string path = core_.blobs.job_dir(id_) + "/trajectory.csv";
+      auto traj = io::read_trajectory(path);
+      if (!traj.ok()) return invalid_argument("{}", name_for_client(traj.status().message(), path, "JobSpec.trajectory_csv"));
+      trajectory_ = std::move(*traj);
+    }
     return {};
   }
 
@@ -309,6 +318,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     }
     // The drive must be readable and registrable before it is accepted: each of its files.
     std::uint64_t declared = 0;
+    std::vector<double> first_times;  // of every file, for the trajectory's check
     for (std::size_t k = 0; k < 1 + more.size(); ++k) {
       const std::string& path = k == 0 ? source : more[k - 1];
       // Name the upload as the client knows it, not our blob path.
@@ -332,11 +342,15 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
         return invalid_argument("the uploaded drive is not readable: {}", name_for_client(got.status().message(), path, as));
       if (Status st = pipeline::check_first_times(spec_.files_size() > 0 ? as : "the drive of " + as, first.gps_time); !st.ok())
         return st;
+      first_times.insert(first_times.end(), first.gps_time.begin(), first.gps_time.end());
       declared += info.point_count.value_or(0);
       if (declared > core_.limits.max_points)
         return make_status(Code::kResourceExhausted, "the drive declares {} points{}, above the limit of {}", declared,
                            k > 0 ? fmt::format(" in its first {} files", k + 1) : "", core_.limits.max_points);
     }
+    if (trajectory_)
+      SSCREG_TRY(pipeline::check_trajectory_times("the trajectory of upload '" + spec_.name() + "' (JobSpec.trajectory_csv)",
+                                                  *trajectory_, first_times));
     JobRecord j;
     j.id = id_;
     j.tenant = caller_.tenant;
@@ -370,6 +384,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   v1::SubmitRequest req_;
   v1::JobSpec spec_;
   bool check_crs_units_ = true;  // the job's settings: refuse a drive declared in feet or degrees
+  std::optional<io::Trajectory> trajectory_;  // JobSpec.trajectory_csv as read
   std::string id_;
   std::size_t messages_ = 0;
   std::unique_ptr<UploadWriter> file_;

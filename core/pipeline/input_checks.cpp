@@ -96,6 +96,20 @@ Status check_first_times(const std::string& file, const std::vector<double>& fir
                           file, first.size(), first.front());
 }
 
+Status check_trajectory_times(const std::string& file, const io::Trajectory& traj, const std::vector<double>& drive_times) {
+  if (traj.poses.empty() || drive_times.empty()) return Status::ok_status();
+  constexpr double kDay = 86400.0;
+  const double t0 = traj.poses.front().time_s, t1 = traj.poses.back().time_s;
+  const auto [lo, hi] = std::minmax_element(drive_times.begin(), drive_times.end());
+  if (*lo >= t0 - kDay && *hi <= t1 + kDay) return Status::ok_status();
+  const std::string d = convention(*lo), t = convention(t0);
+  return invalid_argument("{}: its times [{:.3f}, {:.3f}] s lie more than a day from the drive's first points' [{:.3f}, {:.3f}] s; "
+                          "expected the drive's GPS time{}",
+                          file, t0, t1, *lo, *hi,
+                          d == t ? std::string(" (a trajectory of another drive?)")
+                                 : fmt::format(" (the drive's look like {}, the trajectory's like {}: convert one to the other's)", d, t));
+}
+
 Status check_trajectory(const std::string& file, const TrajectoryFit& f) {
   if (f.time_coverage < 0.5) {
     const std::string d = convention(f.drive_t0), t = convention(f.traj_t0);

@@ -49,4 +49,10 @@ Status check_first_times(const std::string& file, const std::vector<double>& fir
 /// like) or the offset, and what is expected.
 Status check_trajectory(const std::string& file, const TrajectoryFit& fit);
 
+/// A first look at a trajectory against some of the drive's GPS times (a file's first points,
+/// e.g. at upload): OK unless they lie more than a day outside the trajectory's times, which no
+/// trajectory check_trajectory passes does (its times cover half the drive's); otherwise an error
+/// naming `file`, both times and the GPS time conventions they look like.
+Status check_trajectory_times(const std::string& file, const io::Trajectory& traj, const std::vector<double>& drive_times);
+
 }  // namespace sscreg::pipeline

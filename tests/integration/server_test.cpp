@@ -528,6 +528,18 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("no GPS time"), std::string::npos) << r.status().message();
   }
+  // A trajectory the job could not read: refused with the upload's spec, its line named.
+  {
+    test::write_file(tmp_.path("bad.csv"), "time,x,y,z\n302400.0,1,2,3\n302400.1,1,2\n");
+    auto a = drive("badtraj");
+    a.trajectory = tmp_.path("bad.csv");
+    auto r = c->submit(a);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    EXPECT_NE(r.status().message().find("JobSpec.trajectory_csv"), std::string::npos) << r.status().message();
+    EXPECT_NE(r.status().message().find("line 3"), std::string::npos) << r.status().message();
+    EXPECT_EQ(r.status().message().find("/blobs/"), std::string::npos) << r.status().message();
+  }
   // A drive whose export wrote zeros for the GPS times: refused at upload, not queued to fail.
   {
     auto full = io::read_cloud(sim("source.las"));
@@ -781,23 +793,38 @@ INSERT INTO jobs VALUES ('old', 't', 'old drive', 3, '{}', 0, '/data/jobs/old/so
 }
 
 TEST_F(Server, AJobFailedOnItsInputsNamesThemAsTheClientKnowsThem) {
-  // A trajectory moved into another GPS time convention passes the upload (it is checked against
-  // all of the drive's times, which are read only when the job runs) and fails the job, named by
-  // the upload, not a blob path.
   auto d = start({});
   auto c = connect(*d);
   auto traj = io::read_trajectory(sim("trajectory.csv"));
   ASSERT_TRUE(traj.ok());
-  for (auto& p : traj->poses) p.time_s += 3.1e8;
-  ASSERT_TRUE(io::write_trajectory_csv(tmp_.path("shifted.csv"), *traj).ok());
+  const double span = traj->poses.back().time_s - traj->poses.front().time_s;
+  // A trajectory moved into another GPS time convention is refused at upload: the drive's first
+  // points lie years from its times.
+  io::Trajectory moved = *traj;
+  for (auto& p : moved.poses) p.time_s += 3.1e8;
+  ASSERT_TRUE(io::write_trajectory_csv(tmp_.path("shifted.csv"), moved).ok());
   auto a = drive("shifted");
   a.trajectory = tmp_.path("shifted.csv");
+  auto refused = c->submit(a);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), Code::kInvalidArgument);
+  for (const char* needle : {"the trajectory of upload 'shifted' (JobSpec.trajectory_csv)", "more than a day", "week seconds",
+                             "adjusted standard GPS time"})
+    EXPECT_NE(refused.status().message().find(needle), std::string::npos) << needle << " in: " << refused.status().message();
+  // One that starts when the drive is four fifths done passes the upload (only all of the
+  // drive's times, read when the job runs, show how little it covers) and fails the job, named
+  // by the upload, not a blob path.
+  io::Trajectory late = *traj;
+  for (auto& p : late.poses) p.time_s += 0.8 * span;
+  ASSERT_TRUE(io::write_trajectory_csv(tmp_.path("late.csv"), late).ok());
+  a = drive("late");
+  a.trajectory = tmp_.path("late.csv");
   auto job = c->submit(a);
   ASSERT_TRUE(job.ok()) << job.status().to_string();
   const v1::Job last = wait_end(*c, job->id());
   EXPECT_EQ(last.state(), v1::JOB_STATE_FAILED);
-  EXPECT_NE(last.error().find("the trajectory of upload 'shifted'"), std::string::npos) << last.error();
-  EXPECT_NE(last.error().find("adjusted standard GPS time"), std::string::npos) << last.error();
+  EXPECT_NE(last.error().find("the trajectory of upload 'late'"), std::string::npos) << last.error();
+  EXPECT_NE(last.error().find("of the drive's"), std::string::npos) << last.error();
   EXPECT_EQ(last.error().find("/blobs/"), std::string::npos) << last.error();
   // The daemon goes on.
   auto good = c->submit(drive());

@@ -107,6 +107,26 @@ TEST(TrajectoryCheck, TimesInAnotherConventionAreRefusedNamingBoth) {
   EXPECT_FALSE(check_trajectory("traj.csv", trajectory_fit(third.traj, third.times, third.box)).ok());
 }
 
+TEST(TrajectoryCheck, AFirstLookRefusesTimesADayAwayAndPassesWhatOnlyTheWholeDriveCanJudge) {
+  // The drive's first points against its own trajectory, against one that starts later or
+  // covers a third of it (the whole-drive check's to refuse), and against one two days away.
+  const Drive d = straight(302400.0);
+  std::vector<double> head(d.times.begin(), d.times.begin() + 50);
+  EXPECT_TRUE(check_trajectory_times("t.csv", d.traj, head).ok());
+  EXPECT_TRUE(check_trajectory_times("t.csv", straight(302400.0, 5000.0).traj, head).ok());
+  EXPECT_TRUE(check_trajectory_times("t.csv", straight(302400.0, 0.0, 0.0, 30.0).traj, head).ok());
+  const Status days = check_trajectory_times("t.csv", straight(302400.0, 2 * 86400.0).traj, head);
+  ASSERT_FALSE(days.ok());
+  EXPECT_NE(days.message().find("another drive"), std::string::npos) << days.message();
+  // Another GPS time convention: both named.
+  const Status st = check_trajectory_times("the trajectory of upload 'u'", straight(302400.0, 3.1e8).traj, head);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.code(), Code::kInvalidArgument);
+  for (const char* needle : {"the trajectory of upload 'u'", "more than a day", "[302400.000, 302404.900] s", "week seconds",
+                             "adjusted standard GPS time"})
+    EXPECT_NE(st.message().find(needle), std::string::npos) << needle << " in " << st.message();
+}
+
 TEST(TrajectoryCheck, PositionsAwayFromTheDriveAreRefused) {
   // 5 km off (another zone or projection): refused; 50 m off (a lever arm, a datum shift) is not.
   Drive d = straight(302400.0, 0.0, 5000.0);
