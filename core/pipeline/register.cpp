@@ -542,8 +542,10 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<Eigen::Matrix4d> T_abs(frags.size(), Eigen::Matrix4d::Identity());
   for (std::size_t k = 0; k < frags.size(); ++k)
     if (ok[k]) T_abs[k] = cloud::local_to_absolute(fine[k].gicp.T_target_source, work.origin);
+  std::vector<std::string> taken(frags.size());  // where a failed fragment's transform came from
   for (std::size_t k = 0; k < frags.size(); ++k) {
     if (ok[k]) continue;
+    taken[k] = "no fragment of the drive was registered: left as delivered (identity)";
     std::ptrdiff_t a = static_cast<std::ptrdiff_t>(k) - 1, b = static_cast<std::ptrdiff_t>(k) + 1;
     while (a >= 0 && !ok[static_cast<std::size_t>(a)]) --a;
     while (b < static_cast<std::ptrdiff_t>(frags.size()) && !ok[static_cast<std::size_t>(b)]) ++b;
@@ -556,10 +558,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       const Eigen::Matrix4d la = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(a)], work.origin);
       const Eigen::Matrix4d lb = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(b)], work.origin);
       T_abs[k] = cloud::local_to_absolute(drift::interpolate(la, lb, (tk - ta) / (tb - ta)), work.origin);
+      taken[k] = fmt::format("transform interpolated in time between fragments {} and {}", a, b);
     } else if (ha) {
       T_abs[k] = T_abs[static_cast<std::size_t>(a)];
+      taken[k] = fmt::format("transform of fragment {}, the last registered one before it (none after)", a);
     } else if (hb) {
       T_abs[k] = T_abs[static_cast<std::size_t>(b)];
+      taken[k] = fmt::format("transform of fragment {}, the first registered one after it (none before)", b);
     }
   }
 
@@ -669,7 +674,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"points", all_points[k]},
          {"static_points", f.indices.size()},
          {"status", ok[k] ? "ok" : "failed"},
-         {"reason", ok[k] ? "" : reason[k] + "; transform interpolated from the neighbouring fragments"},
+         {"reason", ok[k] ? "" : reason[k] + "; " + taken[k]},
          {"transform", cloud::to_row_major(T_abs[k])},
          {"ssc", ssc_json(f)},
          {"coarse", coarse_json[k]},

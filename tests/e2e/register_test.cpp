@@ -547,7 +547,15 @@ TEST(Register, FragmentsWithTooLittleToRegisterOnAreFailedWithTheirReason) {
     ++flagged;
     const std::string why = fc[k]["reason"];
     EXPECT_NE(why.find("too few planar voxels"), std::string::npos) << why;
-    EXPECT_NE(why.find("interpolated from the neighbouring fragments"), std::string::npos) << why;
+    // Its transform comes from the registered fragments nearest in time, named.
+    std::ptrdiff_t a = static_cast<std::ptrdiff_t>(k) - 1, b = static_cast<std::ptrdiff_t>(k) + 1;
+    while (a >= 0 && fc[static_cast<std::size_t>(a)]["status"] != "ok") --a;
+    while (b < static_cast<std::ptrdiff_t>(fc.size()) && fc[static_cast<std::size_t>(b)]["status"] != "ok") ++b;
+    const std::string from = a >= 0 && b < static_cast<std::ptrdiff_t>(fc.size())
+                                 ? fmt::format("interpolated in time between fragments {} and {}", a, b)
+                                 : a >= 0 ? fmt::format("transform of fragment {}, the last registered one", a)
+                                          : fmt::format("transform of fragment {}, the first registered one", b);
+    EXPECT_NE(why.find(from), std::string::npos) << why;
     EXPECT_GT((*ev)["fragments"][k]["excess_m"].get<double>(), 0.01) << "left to itself fragment " << k << " is far off";
   }
   EXPECT_GE(flagged, 1u) << "a park fragment is flagged";
@@ -569,6 +577,20 @@ TEST(Register, FragmentsWithTooLittleToRegisterOnAreFailedWithTheirReason) {
   }
   EXPECT_GE(undetermined, 1u);
   EXPECT_LT(undetermined, fc.size());
+
+  // No fragment registered (a planar-voxel floor none reaches): the job still finishes, every
+  // fragment is left as delivered and says so rather than naming neighbours it does not have.
+  auto none = run("none", std::size_t(1) << 30, 1e9);
+  ASSERT_TRUE(none.ok()) << none.status().to_string();
+  ASSERT_EQ((*none)["fragments"].size(), fc.size());
+  for (const auto& f : (*none)["fragments"]) {
+    EXPECT_EQ(f["status"], "failed");
+    EXPECT_NE(f["reason"].get<std::string>().find("no fragment of the drive was registered: left as delivered (identity)"),
+              std::string::npos)
+        << f["reason"];
+    const auto T = f["transform"].get<std::vector<double>>();
+    for (std::size_t i = 0; i < 16; ++i) EXPECT_EQ(T[i], i % 5 == 0 ? 1.0 : 0.0) << "element " << i;
+  }
 }
 
 TEST(Register, OutlierRemovalTakesReturnsFromTheAirOutOfTheFitAndStillWritesThem) {
