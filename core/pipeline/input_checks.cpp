@@ -110,6 +110,17 @@ Status check_trajectory_times(const std::string& file, const io::Trajectory& tra
                                  : fmt::format(" (the drive's look like {}, the trajectory's like {}: convert one to the other's)", d, t));
 }
 
+Status check_reference_overlap(const std::string& drive, const cloud::Box& d, const cloud::Box& r, double max_gap_m) {
+  if (d.empty() || r.empty()) return Status::ok_status();
+  const double gx = std::max({0.0, r.min.x() - d.max.x(), d.min.x() - r.max.x()});
+  const double gy = std::max({0.0, r.min.y() - d.max.y(), d.min.y() - r.max.y()});
+  const double gap = std::hypot(gx, gy);
+  if (gap <= max_gap_m) return Status::ok_status();
+  return invalid_argument("{}: the drive (x {:.1f}..{:.1f}, y {:.1f}..{:.1f}) lies {:.0f} m from the reference (x {:.1f}..{:.1f}, y {:.1f}..{:.1f}); "
+                          "expected a reference of the drive's area, in the drive's CRS (another place, projection or zone?)",
+                          drive, d.min.x(), d.max.x(), d.min.y(), d.max.y(), gap, r.min.x(), r.max.x(), r.min.y(), r.max.y());
+}
+
 Status check_trajectory(const std::string& file, const TrajectoryFit& f) {
   if (f.time_coverage < 0.5) {
     const std::string d = convention(f.drive_t0), t = convention(f.traj_t0);

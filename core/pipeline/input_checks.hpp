@@ -49,6 +49,13 @@ Status check_first_times(const std::string& file, const std::vector<double>& fir
 /// like) or the offset, and what is expected.
 Status check_trajectory(const std::string& file, const TrajectoryFit& fit);
 
+/// OK when the drive's bounds come within `max_gap_m` of the reference's, horizontally (both
+/// absolute); otherwise an error naming `drive` (its file), both bounds and the gap. Registration searches
+/// the reference around where the drive lies (its coarse stage too): a drive farther off has
+/// nothing to register against (a reference of another place, or another projection or zone).
+Status check_reference_overlap(const std::string& drive, const cloud::Box& drive_box, const cloud::Box& reference_box,
+                               double max_gap_m = 500.0);
+
 /// A first look at a trajectory against some of the drive's GPS times (a file's first points,
 /// e.g. at upload): OK unless they lie more than a day outside the trajectory's times, which no
 /// trajectory check_trajectory passes does (its times cover half the drive's); otherwise an error

@@ -420,6 +420,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   if (!ref) {
     SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, work.origin, reference_options(opts)));
   }
+  SSCREG_TRY(check_reference_overlap(drive_name, work.bounds(), ref->bounds()));
   const double reference_s = since(t) + assemble_s + in.reference_prepared_s;
   if (stop.stop_requested()) return cancelled;
 

@@ -47,9 +47,10 @@ Result<std::shared_ptr<const ReferenceIndex>> ReferenceIndex::build(const std::v
         const Eigen::Vector3d q = p.cast<double>() + shift;
         // float32 locals keep ~2 mm at 30 km from the origin; farther is a wrong frame.
         if (q.cwiseAbs().maxCoeff() > kMaxLocalM)
-          return invalid_argument("{}: a point lies {:.0f} m from the job frame's origin ({:.3f}, {:.3f}, {:.3f}); float32 "
-                                  "coordinates would lose millimetres: use an origin near the data", f, q.cwiseAbs().maxCoeff(),
-                                  origin.x(), origin.y(), origin.z());
+          return invalid_argument("{}: a point lies {:.0f} m from the job frame's origin ({:.3f}, {:.3f}, {:.3f}), the centre of "
+                                  "the drive or of the reference; a drive and its reference, of one area in one CRS, lie within "
+                                  "{:.0f} km of it (a reference of another place, projection or zone?)",
+                                  f, q.cwiseAbs().maxCoeff(), origin.x(), origin.y(), origin.z(), kMaxLocalM / 1000.0);
         all.xyz.push_back(q.cast<float>());
       }
     }

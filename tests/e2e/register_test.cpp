@@ -813,6 +813,36 @@ TEST(Register, ADriveWithoutItsRecordingTimesIsRefusedByName) {
     EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
 }
 
+TEST(Register, AReferenceOfAnotherPlaceIsRefusedByName) {
+  // The tiny drive's reference moved 3 km east (a tile of the next district) and 40 km (another
+  // zone's coordinates): before the checks the first registered every fragment against
+  // nothing, "failed", and the second spoke of float32 and the job frame.
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 1), sim_dir).ok());
+  auto ref = io::read_cloud(sim_dir + "/reference.las");
+  ASSERT_TRUE(ref.ok());
+  for (const double east : {3000.0, 40000.0}) {
+    cloud::Cloud moved = *ref;
+    moved.origin.x() += east;
+    const std::string path = tmp.path(fmt::format("ref-{:.0f}.las", east));
+    ASSERT_TRUE(io::write_cloud(path, moved).ok());
+    pipeline::RegisterInput in{sim_dir + "/source.las", {path}, "", tmp.path("out"), {}};
+    auto r = pipeline::register_drive(in);
+    ASSERT_FALSE(r.ok()) << east;
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    const std::string m = r.status().message();
+    if (east < 30000.0) {
+      EXPECT_NE(m.find("source.las: the drive (x "), std::string::npos) << m;
+      EXPECT_NE(m.find("m from the reference (x "), std::string::npos) << m;
+    } else {
+      EXPECT_NE(m.find("ref-40000.las: a point lies"), std::string::npos) << m;
+    }
+    EXPECT_NE(m.find("another place, projection or zone"), std::string::npos) << m;
+    EXPECT_FALSE(std::filesystem::exists(in.out_dir + "/report.json"));
+  }
+}
+
 TEST(Register, ATrajectoryOfAnotherTimeConventionIsRefusedByName) {
   // The tiny drive's trajectory with its times moved into adjusted standard GPS time (10^9 s
   // from the drive's week seconds): before the check it was taken, measured no distance and

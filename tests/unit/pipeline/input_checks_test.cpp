@@ -127,6 +127,34 @@ TEST(TrajectoryCheck, AFirstLookRefusesTimesADayAwayAndPassesWhatOnlyTheWholeDri
     EXPECT_NE(st.message().find(needle), std::string::npos) << needle << " in " << st.message();
 }
 
+TEST(ReferenceOverlap, AReferenceOfAnotherPlaceIsRefusedNamingBothBounds) {
+  cloud::Box drive, ref;
+  drive.add(Eigen::Vector3d(691000.0, 5334000.0, 500.0));
+  drive.add(Eigen::Vector3d(691300.0, 5334200.0, 540.0));
+  ref.add(Eigen::Vector3d(690900.0, 5333950.0, 480.0));
+  ref.add(Eigen::Vector3d(691400.0, 5334300.0, 560.0));
+  EXPECT_TRUE(check_reference_overlap("d.las", drive, ref).ok());
+  // A reference beside the drive (a drive delivered tens of metres off is the coarse stage's)
+  // and one 400 m away pass; 3 km away is refused.
+  cloud::Box beside = ref, far = ref;
+  for (cloud::Box* b : {&beside, &far}) {
+    b->min.x() += b == &beside ? 800.0 : 3800.0;
+    b->max.x() += b == &beside ? 800.0 : 3800.0;
+  }
+  EXPECT_TRUE(check_reference_overlap("d.las", drive, beside).ok());
+  const Status st = check_reference_overlap("d.las", drive, far);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.code(), Code::kInvalidArgument);
+  for (const char* needle : {"d.las: the drive (x 691000.0..691300.0", "lies 3400 m from the reference (x 694700.0..695200.0",
+                             "another place, projection or zone"})
+    EXPECT_NE(st.message().find(needle), std::string::npos) << needle << " in " << st.message();
+  // Heights do not count (a reference in ellipsoidal heights, the drive in another datum).
+  cloud::Box high = ref;
+  high.min.z() += 5000.0;
+  high.max.z() += 5000.0;
+  EXPECT_TRUE(check_reference_overlap("d.las", drive, high).ok());
+}
+
 TEST(TrajectoryCheck, PositionsAwayFromTheDriveAreRefused) {
   // 5 km off (another zone or projection): refused; 50 m off (a lever arm, a datum shift) is not.
   Drive d = straight(302400.0, 0.0, 5000.0);
