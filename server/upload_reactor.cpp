@@ -30,6 +30,12 @@ constexpr std::size_t kMaxChunk = 1u << 20;
 constexpr int kMaxFiles = 1000;
 constexpr std::size_t kFirstTimes = 1u << 16;  // points of each file whose GPS times are looked at on upload
 
+// Whether `inner` lies within `outer` grown by `margin_m` (an empty `inner` does).
+bool contains(const cloud::Box& outer, const cloud::Box& inner, double margin_m) {
+  if (inner.empty()) return true;
+  return (inner.min.array() >= outer.min.array() - margin_m).all() && (inner.max.array() <= outer.max.array() + margin_m).all();
+}
+
 bool sha256_hex(const std::string& s) { return s.size() == 64 && s.find_first_not_of("0123456789abcdef") == std::string::npos; }
 
 // JobSpec.files[i].name: a plain file name we can store under it and name its output by.
@@ -319,6 +325,8 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     // The drive must be readable and registrable before it is accepted: each of its files.
     std::uint64_t declared = 0;
     std::vector<double> first_times;  // of every file, for the trajectory's check
+    cloud::Box drive_box;              // the headers' bounds, where the first points confirm them
+    bool box_known = true;
     for (std::size_t k = 0; k < 1 + more.size(); ++k) {
       const std::string& path = k == 0 ? source : more[k - 1];
       // Name the upload as the client knows it, not our blob path.
@@ -343,11 +351,18 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       if (Status st = pipeline::check_first_times(spec_.files_size() > 0 ? as : "the drive of " + as, first.gps_time); !st.ok())
         return st;
       first_times.insert(first_times.end(), first.gps_time.begin(), first.gps_time.end());
+      if (info.header_bounds && !info.header_bounds->empty() && contains(*info.header_bounds, first.bounds(), 1.0))
+        drive_box.add(*info.header_bounds);
+      else
+        box_known = false;  // no header bounds (PLY, PCD, text), or ones the points contradict: the job checks
       declared += info.point_count.value_or(0);
       if (declared > core_.limits.max_points)
         return make_status(Code::kResourceExhausted, "the drive declares {} points{}, above the limit of {}", declared,
                            k > 0 ? fmt::format(" in its first {} files", k + 1) : "", core_.limits.max_points);
     }
+    // A drive of another place than the daemon's reference would fail every fragment.
+    if (const auto ref = core_.reference.get(); ref && box_known)
+      SSCREG_TRY(pipeline::check_reference_overlap("upload '" + spec_.name() + "'", drive_box, ref->bounds()));
     if (trajectory_)
       SSCREG_TRY(pipeline::check_trajectory_times("the trajectory of upload '" + spec_.name() + "' (JobSpec.trajectory_csv)",
                                                   *trajectory_, first_times));

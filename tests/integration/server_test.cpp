@@ -528,6 +528,22 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("no GPS time"), std::string::npos) << r.status().message();
   }
+  // A drive of another place than the daemon's reference (3 km east): refused at upload, both
+  // bounds named, instead of a job whose every fragment fails.
+  {
+    auto moved = io::read_cloud(sim("source.las"));
+    ASSERT_TRUE(moved.ok());
+    moved->origin.x() += 3000.0;
+    ASSERT_TRUE(io::write_cloud(tmp_.path("elsewhere.las"), *moved).ok());
+    client::SubmitArgs a;
+    a.file = tmp_.path("elsewhere.las");
+    a.name = "elsewhere.las";
+    auto r = c->submit(a);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    EXPECT_NE(r.status().message().find("upload 'elsewhere.las': the drive (x "), std::string::npos) << r.status().message();
+    EXPECT_NE(r.status().message().find("m from the reference (x "), std::string::npos) << r.status().message();
+  }
   // A trajectory the job could not read: refused with the upload's spec, its line named.
   {
     test::write_file(tmp_.path("bad.csv"), "time,x,y,z\n302400.0,1,2,3\n302400.1,1,2\n");
