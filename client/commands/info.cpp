@@ -8,11 +8,11 @@
 namespace sscreg::cli {
 
 Command add_info(CLI::App& app) {
-  auto* sub = app.add_subcommand("info", "Print a JSON summary of point cloud files (header and recomputed figures)");
+  auto* sub = app.add_subcommand("info", "Print a JSON summary of point cloud files (header and recomputed figures) and SBET trajectories");
   auto files = std::make_shared<std::vector<std::string>>();
   auto columns = std::make_shared<std::string>();
   auto brief = std::make_shared<bool>(false);
-  sub->add_option("files", *files, "LAS, PLY, PCD or XYZ/CSV/TXT files")->required();
+  sub->add_option("files", *files, "LAS, LAZ, PLY, PCD or XYZ/CSV/TXT files, or SBET trajectories")->required();
   sub->add_option("--columns", *columns, "Text files: column names, e.g. x,y,z,intensity,gps_time (- skips one)");
   sub->add_flag("--brief", *brief, "One line per file instead of JSON");
   return {sub, [files, columns, brief] {
@@ -29,7 +29,14 @@ Command add_info(CLI::App& app) {
                 rc = kBadInput;
                 continue;
               }
-              if (*brief) {
+              if (*brief && info->contains("poses")) {  // a trajectory (SBET)
+                const auto& j = *info;
+                std::printf("%s\n", fmt::format("{}: {}, {} poses, GPS time {:.3f} .. {:.3f} s, latitude {:.6f}, longitude {:.6f} deg",
+                                                f, j["format"].get<std::string>(), j["poses"].get<std::size_t>(),
+                                                j["gps_time"]["min"].get<double>(), j["gps_time"]["max"].get<double>(),
+                                                j["latitude_deg"][0].get<double>(), j["longitude_deg"][0].get<double>())
+                                        .c_str());
+              } else if (*brief) {
                 const auto& j = *info;
                 std::string line = fmt::format("{}: {} points, {} {}", f, j["points"].get<std::uint64_t>(),
                                                j["format"].get<std::string>(), j.value("encoding", ""));

@@ -1,9 +1,12 @@
 #include "core/io/info.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
+#include "core/io/byte_source.hpp"
 #include "core/io/crs.hpp"
+#include "core/io/trajectory.hpp"
 
 namespace sscreg::io {
 
@@ -15,9 +18,63 @@ nlohmann::json box_json(const cloud::Box& b) {
 nlohmann::json vec_json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 }  // namespace
 
+namespace {
+// A delivery's trajectory beside its clouds (an SBET of the platform's path): summarised as
+// what --trajectory will read, when the file is no point cloud but is an SBET.
+Result<nlohmann::json> sbet_info(const std::string& path) {
+  SSCREG_ASSIGN_OR_RETURN(Trajectory t, read_sbet(path));
+  constexpr double kDeg = M_PI / 180.0;
+  double lat0 = 90, lat1 = -90, lon0 = 180, lon1 = -180, h0 = std::numeric_limits<double>::infinity(), h1 = -h0;
+  for (const auto& p : t.poses) {
+    lon0 = std::min(lon0, p.position.x() / kDeg);
+    lon1 = std::max(lon1, p.position.x() / kDeg);
+    lat0 = std::min(lat0, p.position.y() / kDeg);
+    lat1 = std::max(lat1, p.position.y() / kDeg);
+    h0 = std::min(h0, p.position.z());
+    h1 = std::max(h1, p.position.z());
+  }
+  const bool increasing = std::is_sorted(t.poses.begin(), t.poses.end(), [](const Pose& a, const Pose& b) { return a.time_s < b.time_s; });
+  nlohmann::json j = {{"file", path},
+                      {"format", "SBET trajectory"},
+                      {"poses", t.poses.size()},
+                      {"gps_time", {{"min", t.poses.front().time_s}, {"max", t.poses.back().time_s}}},
+                      {"latitude_deg", {lat0, lat1}},
+                      {"longitude_deg", {lon0, lon1}},
+                      {"ellipsoidal_height_m", {h0, h1}},
+                      {"utm_zone", utm_zone(0.5 * (lon0 + lon1) * kDeg)},
+                      {"note", "a trajectory, not a point cloud: give it to sscreg register --trajectory"}};
+  if (!increasing) j["warning"] = "its GPS times do not increase record by record";
+  return j;
+}
+
+// Whether the file starts as binary (the test read_trajectory makes between SBET and CSV).
+bool starts_binary(const std::string& path) {
+  auto src = open_file_source(path);
+  if (!src.ok()) return false;
+  std::byte head[256];
+  auto n = (*src)->read_at(0, std::span<std::byte>(head));
+  if (!n.ok()) return false;
+  for (std::size_t i = 0; i < *n; ++i) {
+    const auto c = static_cast<unsigned char>(head[i]);
+    if (c == 0 || (c < 32 && c != '\n' && c != '\r' && c != '\t')) return true;
+  }
+  return false;
+}
+}  // namespace
+
 Result<nlohmann::json> file_info(const std::string& path, const ReadOptions& opts,
                                  const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
-  SSCREG_ASSIGN_OR_RETURN(auto reader, open_reader(path, opts));
+  auto opened = open_reader(path, opts);
+  if (!opened.ok()) {
+    // Not a point cloud: an SBET trajectory of the delivery is summarised as one.
+    if (format_from_extension(path) == Format::kUnknown && starts_binary(path)) {
+      auto sbet = sbet_info(path);
+      if (sbet.ok()) return sbet;
+      return invalid_argument("{} (nor an SBET trajectory: {})", opened.status().message(), sbet.status().message());
+    }
+    return opened.status();
+  }
+  auto reader = std::move(*opened);
   cloud::Cloud batch;
   cloud::Box bounds;
   std::uint64_t count = 0;

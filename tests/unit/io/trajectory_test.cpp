@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "core/io/info.hpp"
 #include "core/io/trajectory.hpp"
 #include "tests/support/test_support.hpp"
 
@@ -30,6 +31,27 @@ TEST(Sbet, ReadsTheRealTwoRecordSample) {
   // San Diego area, UTM 11N: easting ~ 500 km, northing ~ 3.6e6 m.
   EXPECT_NEAR(any->poses[0].position.x(), 502040.0, 300.0);
   EXPECT_NEAR(any->poses[0].position.y(), 3601000.0, 2000.0);
+}
+
+TEST(Sbet, InfoSummarisesATrajectoryAndNamesWhyOtherBinaryIsNeither) {
+  SSCREG_REQUIRE_REAL_DATA();
+  auto j = file_info(test::real_data("pdal_sbet/2-points.sbet"));
+  ASSERT_TRUE(j.ok()) << j.status().to_string();
+  EXPECT_EQ((*j)["format"], "SBET trajectory");
+  EXPECT_EQ((*j)["poses"], 2);
+  EXPECT_NEAR((*j)["gps_time"]["min"].get<double>(), 151631.0028, 1e-3);
+  EXPECT_NEAR((*j)["latitude_deg"][0].get<double>(), 32.54522, 1e-5);
+  EXPECT_NEAR((*j)["longitude_deg"][1].get<double>(), -116.97818, 1e-5);
+  EXPECT_EQ((*j)["utm_zone"], 11);
+  EXPECT_FALSE(j->contains("warning"));
+  // Binary that is neither a point cloud nor an SBET: both reasons, with the SBET's offset.
+  test::TempDir tmp;
+  test::write_file(tmp.path("junk.bin"), std::string(1000, '\x01'));
+  auto junk = file_info(tmp.path("junk.bin"));
+  ASSERT_FALSE(junk.ok());
+  EXPECT_NE(junk.status().message().find("unrecognised point cloud format"), std::string::npos) << junk.status().message();
+  EXPECT_NE(junk.status().message().find("nor an SBET trajectory"), std::string::npos) << junk.status().message();
+  EXPECT_NE(junk.status().message().find("truncated at byte 952"), std::string::npos) << junk.status().message();
 }
 
 TEST(Utm, KnownValues) {
