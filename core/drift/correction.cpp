@@ -82,9 +82,11 @@ Eigen::Matrix4d Correction::in_fragment(std::size_t k, double t) const {
     // itself, ramping to its own at blend_s inside.
     const Eigen::Matrix4d own = pose_at(k, t);
     if (blend_s_ <= 0) return own;
-    if (k > 0 && t - begin_[k] < blend_s_)
+    // Only where two fragments meet: across a hole between them (a recording gap) the drift
+    // did not run on from one into the other.
+    if (k > 0 && end_[k - 1] >= begin_[k] && t - begin_[k] < blend_s_)
       return interpolate(pose_at(k - 1, t), own, 0.5 + 0.5 * std::max(0.0, t - begin_[k]) / blend_s_);
-    if (k + 1 < T_local_.size() && end_[k] - t < blend_s_)
+    if (k + 1 < T_local_.size() && end_[k] >= begin_[k + 1] && end_[k] - t < blend_s_)
       return interpolate(own, pose_at(k + 1, t), 0.5 - 0.5 * std::max(0.0, end_[k] - t) / blend_s_);
     return own;
   }

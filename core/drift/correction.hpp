@@ -39,7 +39,8 @@ using PoseInTime = std::function<std::optional<Eigen::Matrix4d>(std::size_t k, d
 class Correction {
  public:
   /// Fragments k = 0..n-1 covering [begin_k, end_k) in time, with their absolute transforms
-  /// (source absolute -> reference absolute). `frame` is a local origin near the data.
+  /// (source absolute -> reference absolute); kDrift blends two fragments only where they meet
+  /// (end_k = begin_k+1), not across a hole between them (a recording gap). `frame` is a local origin near the data.
   /// kDrift needs `pose_in_time` (without it, kSmooth).
   Correction(std::vector<double> begin, std::vector<double> end, const std::vector<Eigen::Matrix4d>& T_abs,
              const Eigen::Vector3d& frame, ApplyMode mode, PoseInTime pose_in_time = {}, double blend_s = 1.0);

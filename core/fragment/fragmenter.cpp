@@ -124,9 +124,27 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
 
   std::vector<Fragment> out;
   std::size_t f = 0;
-  auto stationary = [&](std::size_t g) { return by_time && length(g, g + 1) < opts.stationary_frame_m; };
+  // A frame without points is a recording gap (the scanner paused): no fragment spans one, since
+  // nothing says how the drift went meanwhile. It is not a stop either.
+  auto empty = [&](std::size_t g) { return by_time && frame_start[g] == frame_start[g + 1]; };
+  auto stationary = [&](std::size_t g) { return by_time && !empty(g) && length(g, g + 1) < opts.stationary_frame_m; };
+  bool after_gap = false;  // the next fragment begins after a gap: nothing joins across it
   while (f < frames) {
-    if (!fixed && !out.empty() && opts.stationary_frame_m > 0 && stationary(f)) {
+    if (empty(f)) {  // (never the first frame: it holds the first point)
+      std::size_t run = 0;
+      while (f + run < frames && empty(f + run)) ++run;
+      Fragment gap;
+      gap.t_end = k_of(f + run);
+      gap.frames = static_cast<int>(run);
+      merge_into(out.back(), gap,
+                 fmt::format("frames {}-{} hold no points (a recording gap of {:.0f} s): the fragment ends here, before it",
+                             f, f + run - 1, k_of(f + run) - k_of(f)));
+      out.back().ends_at_gap = true;
+      after_gap = true;
+      f += run;
+      continue;
+    }
+    if (!fixed && !out.empty() && !after_gap && opts.stationary_frame_m > 0 && stationary(f)) {
       // A stop would open this fragment: its drift over the stop would be extrapolated from the
       // moving part after it. The fragment before takes the stop and the frame the platform
       // moves off in (its drift then has moving data on both sides of the stop) while it stays
@@ -161,7 +179,7 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
     Fragment frag;
     std::size_t end = f + 1;
     if (!fixed) {
-      while (length(f, end) < opts.min_length_m && end < frames) {
+      while (length(f, end) < opts.min_length_m && end < frames && !empty(end)) {
         frag.log.push_back(fmt::format("trajectory {:.1f} m < {:.1f} m: appended frame {}", length(f, end), opts.min_length_m, end));
         ++end;
       }
@@ -180,6 +198,10 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
           frag.log.push_back(fmt::format("SSC: {}; no frames left", frag.ssc.reason));
           break;
         }
+        if (empty(end)) {
+          frag.log.push_back(fmt::format("SSC: {}; a recording gap follows (frame {} holds no points)", frag.ssc.reason, end));
+          break;
+        }
         if (k_of(end + 1) - k_of(f) > opts.max_duration_s + 1e-9 && by_time) {
           frag.log.push_back(fmt::format("SSC: {}; maximum size {:.0f} s reached", frag.ssc.reason, opts.max_duration_s));
           break;
@@ -194,15 +216,18 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
     frag.frames = static_cast<int>(end - f);
     frag.trajectory_length_m = length(f, end);
     frag.indices.assign(order.begin() + static_cast<std::ptrdiff_t>(frame_start[f]), order.begin() + static_cast<std::ptrdiff_t>(frame_start[end]));
-    // The drive's tail that cannot pass on its own (no frames left) joins the previous fragment.
-    const bool tail = !fixed && !frag.ssc_accepted && end >= frames && !out.empty() && out.back().ssc_accepted;
+    // The drive's tail that cannot pass on its own (no frames left, or a recording gap next)
+    // joins the previous fragment, unless a gap lies between them.
+    const bool cut = end >= frames || empty(end);
+    const bool tail = !fixed && !frag.ssc_accepted && cut && !out.empty() && !after_gap && out.back().ssc_accepted;
     if (tail) {
       merge_into(out.back(), frag,
-                 fmt::format("tail [{:.1f}, {:.1f}) failed SSC with no frames left ({}): merged here", frag.t_begin,
-                             frag.t_end, frag.ssc.reason));
+                 fmt::format("tail [{:.1f}, {:.1f}) failed SSC with {} ({}): merged here", frag.t_begin, frag.t_end,
+                             end >= frames ? "no frames left" : "a recording gap next", frag.ssc.reason));
     } else {
       out.push_back(std::move(frag));
     }
+    after_gap = false;
     f = end;
   }
   // Fixed intervals: a last interval shorter than half the others (the drive's end) joins the

@@ -45,11 +45,23 @@ struct Fragment {
   /// Holds a stop with moving frames on both sides (the stop and the frame the platform moves
   /// off in joined here): the drift over the stop can only be interpolated between them.
   bool holds_stop = false;
+  /// A recording gap (frames without points) follows it, at its end: the next fragment begins
+  /// after the gap and the drift is not continuous between them.
+  bool ends_at_gap = false;
   std::vector<std::string> log;       ///< why it grew ("distance 6.2 m < 10 m: +1 frame", ...)
 };
 
+/// Whether fragment k meets a neighbour on `side` (0: the one before, 1: the one after) with
+/// no recording gap between them, where the drift runs on from one into the other.
+inline bool meets_neighbour(const std::vector<Fragment>& f, std::size_t k, int side) {
+  return side == 0 ? k > 0 && !f[k - 1].ends_at_gap : k + 1 < f.size() && !f[k].ends_at_gap;
+}
+
 /// Splits `drive` into fragments. A tail at the end of the drive that fails the SSC with no
-/// frames left is merged into the fragment before it (and the merge logged there). With GPS time the trajectory, when given, measures the
+/// frames left is merged into the fragment before it (and the merge logged there). With GPS
+/// time, no fragment spans a recording gap (a frame without points): the fragment before it
+/// ends there (`ends_at_gap`, its span taking the gap's frames), a tail before the gap merges as
+/// at the drive's end, and nothing after the gap joins a fragment before it. With GPS time the trajectory, when given, measures the
 /// distance travelled, otherwise it is estimated from the points (per 0.5 s centroids).
 /// Without GPS time the points are ordered by their position along the cloud's main
 /// horizontal axis and framed every `frame_m` (straight streets; a curved drive without

@@ -598,7 +598,15 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<double> starts, ends;
   for (const auto& f : frags) {
     starts.push_back(f.t_begin);
-    ends.push_back(f.t_end);
+    // A fragment before a recording gap ends with its points: its correction is not blended
+    // with the next one's across the gap, nor sampled through it.
+    double end = f.t_end;
+    if (f.ends_at_gap && !f.indices.empty()) {
+      double last = f.t_begin;
+      for (auto i : f.indices) last = std::max(last, work.gps_time[i]);
+      end = std::min(f.t_end, last + drift::Correction::kSampleStepS);
+    }
+    ends.push_back(end);
   }
   // With --apply drift, a drifting fragment's fitted pose at the point's time (held at the ends
   // of its span); a rigid or failed one has none (the smooth correction there).

@@ -30,7 +30,7 @@ StopAnchors stop_anchors(std::size_t k, const std::vector<fragment::Fragment>& f
                          double window_s, std::size_t per_join) {
   StopAnchors out;
   for (std::size_t side = 0; side < 2; ++side) {
-    if (side == 0 ? k == 0 : k + 1 >= frags.size()) continue;
+    if (!fragment::meets_neighbour(frags, k, static_cast<int>(side))) continue;
     const std::size_t n = side == 0 ? k - 1 : k + 1;
     if (!usable_fit(fits[n])) continue;
     ++out.joins_held;

@@ -125,8 +125,8 @@ void StopRefits::refit(std::size_t k, std::vector<Eigen::Vector3f> pts, std::vec
         times.push_back(work_.gps_time[i]);
       }
   };
-  if (w > 0 && k > 0) add_recorded(k - 1, frags_[k].t_begin - w, frags_[k].t_begin);
-  if (w > 0 && k + 1 < frags_.size()) add_recorded(k + 1, frags_[k].t_end, frags_[k].t_end + w);
+  if (w > 0 && fragment::meets_neighbour(frags_, k, 0)) add_recorded(k - 1, frags_[k].t_begin - w, frags_[k].t_begin);
+  if (w > 0 && fragment::meets_neighbour(frags_, k, 1)) add_recorded(k + 1, frags_[k].t_end, frags_[k].t_end + w);
   Input in;
   in.initial = initial;
   in.filter = filter_;
@@ -145,7 +145,7 @@ void StopRefits::refit(std::size_t k, std::vector<Eigen::Vector3f> pts, std::vec
   // Held at both ends, the anchored refit is kept (anchored_first_): the unanchored ones are left
   // for when it cannot be held. Held at one end only, its other end is free (extrapolated): the
   // poles choose.
-  const bool between = k > 0 && k + 1 < frags_.size();
+  const bool between = fragment::meets_neighbour(frags_, k, 0) && fragment::meets_neighbour(frags_, k, 1);
   if (!(anchored_first_ && between)) refit_unanchored(k, in);
   if (anchoring_) input_[k] = std::move(in);
 }
@@ -180,7 +180,7 @@ std::array<double, 2> StopRefits::end_gaps(std::size_t k, const fine::PvGicpResu
   constexpr double kWindowS = 1.0;
   std::array<double, 2> e{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
   for (std::size_t side = 0; side < 2; ++side) {
-    if (side == 0 ? k == 0 : k + 1 == frags_.size()) continue;
+    if (!fragment::meets_neighbour(frags_, k, static_cast<int>(side))) continue;
     const std::size_t n = side == 0 ? k - 1 : k + 1;
     if (usable_fit(fits_[n]))
       e[side] = disagreement_at(r, fits_[n], frags_[k].indices, frags_[n].indices, work_.xyz, work_.gps_time,

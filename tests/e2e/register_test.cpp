@@ -813,6 +813,42 @@ TEST(Register, ADriveWithoutItsRecordingTimesIsRefusedByName) {
     EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
 }
 
+TEST(Register, ADrivePausedForHalfAnHourRegistersEachSideOnItsOwn) {
+  // The tiny drive with its recording paused after 20 s (times and trajectory moved on by
+  // 1800 s, the positions as they were): every fragment registers, none holds points from both
+  // sides of the pause, and the one before it says so.
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 1), sim_dir).ok());
+  auto drive = io::read_cloud(sim_dir + "/source.las");
+  auto traj = io::read_trajectory(sim_dir + "/trajectory.csv");
+  ASSERT_TRUE(drive.ok() && traj.ok());
+  const double cut = *std::min_element(drive->gps_time.begin(), drive->gps_time.end()) + 20.0;
+  for (auto& t : drive->gps_time)
+    if (t >= cut) t += 1800.0;
+  for (auto& p : traj->poses)
+    if (p.time_s >= cut) p.time_s += 1800.0;
+  ASSERT_TRUE(io::write_cloud(tmp.path("paused.las"), *drive).ok());
+  ASSERT_TRUE(io::write_trajectory_csv(tmp.path("paused.csv"), *traj).ok());
+  pipeline::RegisterInput in{tmp.path("paused.las"), {sim_dir + "/reference.las"}, tmp.path("paused.csv"), tmp.path("out"), {}};
+  pipeline::RegisterOptions fast;
+  fast.quality = false;
+  auto r = pipeline::register_drive(in, fast);
+  ASSERT_TRUE(r.ok()) << r.status().to_string();
+  std::size_t at_gap = 0;
+  for (const auto& f : (*r)["fragments"]) {
+    EXPECT_EQ(f["status"], "ok") << f["reason"];
+    const double b = f["gps_time"][0].get<double>(), e = f["gps_time"][1].get<double>();
+    const auto& log = f["ssc"]["log"];
+    const bool ends_at_gap = !log.empty() && log.back().get<std::string>().find("a recording gap of") != std::string::npos;
+    at_gap += ends_at_gap;
+    if (ends_at_gap) EXPECT_LT(b, cut) << "the fragment before the pause";
+    else EXPECT_TRUE(e <= cut || b >= cut + 1700.0) << "[" << b << ", " << e << ") spans the pause";
+  }
+  EXPECT_EQ(at_gap, 1u);
+  EXPECT_TRUE(std::filesystem::exists(in.out_dir + "/registered.las"));
+}
+
 TEST(Register, AReferenceOfAnotherPlaceIsRefusedByName) {
   // The tiny drive's reference moved 3 km east (a tile of the next district) and 40 km (another
   // zone's coordinates): before the checks the first registered every fragment against

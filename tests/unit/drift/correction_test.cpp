@@ -94,6 +94,13 @@ TEST(Correction, DriftFollowsEachFragmentsPoseInTimeAndBlendsItWithTheNeighbours
   EXPECT_NEAR(mixed.local_at(4.0)(0, 3), 0.04, 1e-9);
   EXPECT_NEAR(mixed.local_at(12.5)(0, 3), 0.25, 1e-9) << "fragment 1: between the centres";
   EXPECT_NEAR(mixed.local_at(10.0)(0, 3), 0.5 * 0.10 + 0.5 * 0.20, 1e-9) << "at the join: fragment 0's 0.10, the smooth 0.20";
+  // Across a hole (a recording gap: fragment 0's points end at 8 s, fragment 1 begins at 10 s)
+  // nothing is blended: each side keeps its own pose up to its end.
+  const Correction holed({0, 10}, {8, 20}, rigid, o, ApplyMode::kDrift, pose, 1.0);
+  EXPECT_NEAR(holed.local_at(7.9)(0, 3), 0.079, 1e-12);
+  EXPECT_NEAR(holed.local_at(10.0)(0, 3), 0.12, 1e-12);
+  EXPECT_NEAR(holed.point_transform(10.2)(0, 3), 0.116, 1e-9);
+  EXPECT_NEAR(d.local_at(10.2)(0, 3), 0.6 * 0.116 + 0.4 * 0.102, 1e-9) << "where they meet, blended";
   EXPECT_EQ(apply_mode_from("drift"), ApplyMode::kDrift);
   EXPECT_STREQ(apply_mode_name(ApplyMode::kPiecewise), "piecewise");
   EXPECT_FALSE(apply_mode_from("smoothed").has_value());

@@ -194,6 +194,41 @@ TEST(Fragmenter, AStopJoinsTheFragmentBeforeItWithTheFrameThePlatformMovesOffIn)
   EXPECT_TRUE(split_logged);
 }
 
+TEST(Fragmenter, NoFragmentSpansARecordingGap) {
+  // The tiny drive with its recording paused for half an hour after 20 s (its times and its
+  // trajectory's moved on by 1800 s): before, the fragment at the pause grew through 180 empty
+  // frames, its trajectory too short to stop it, and held points from both sides.
+  const Drive& dr = drive();
+  cloud::Cloud paused = dr.cloud;
+  io::Trajectory traj = dr.traj;
+  const double t0 = *std::min_element(paused.gps_time.begin(), paused.gps_time.end()), cut = t0 + 20.0, pause = 1800.0;
+  for (auto& t : paused.gps_time)
+    if (t >= cut) t += pause;
+  for (auto& p : traj.poses)
+    if (p.time_s >= cut) p.time_s += pause;
+  for (const bool with_traj : {true, false}) {
+    auto f = fragment_drive(paused, with_traj ? &traj : nullptr);
+    ASSERT_TRUE(f.ok()) << f.status().to_string();
+    expect_partition(*f, paused.size());
+    std::size_t before_gap = 0;
+    for (std::size_t k = 0; k < f->size(); ++k) {
+      const Fragment& x = (*f)[k];
+      const bool early = paused.gps_time[x.indices.front()] < cut;
+      for (auto i : x.indices) ASSERT_EQ(paused.gps_time[i] < cut, early) << "fragment " << k << " spans the gap";
+      EXPECT_EQ(x.ends_at_gap, early && k + 1 < f->size() && paused.gps_time[(*f)[k + 1].indices.front()] >= cut) << k;
+      if (!x.ends_at_gap) continue;
+      ++before_gap;
+      EXPECT_NE(x.log.back().find("a recording gap of"), std::string::npos) << x.log.back();
+      EXPECT_FALSE(meets_neighbour(*f, k, 1));
+      EXPECT_FALSE(meets_neighbour(*f, k + 1, 0));
+      EXPECT_GT((*f)[k + 1].t_begin, cut + pause - 10.0) << "the next fragment begins after the gap";
+    }
+    EXPECT_EQ(before_gap, 1u);
+    EXPECT_FALSE((*f)[0].ends_at_gap && f->size() == 1);
+    EXPECT_TRUE(meets_neighbour(*f, 0, 1) || (*f)[0].ends_at_gap);
+  }
+}
+
 TEST(Fragmenter, EstimatedTrajectoryAgreesWithTheGivenOne) {
   const Drive& dr = drive();
   auto with = fragment_drive(dr.cloud, &dr.traj);
