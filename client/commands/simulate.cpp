@@ -17,6 +17,7 @@ struct SimArgs {
   std::vector<double> initial_error;  // along, across, up (m)
   double als_noise_m = -1.0;         // < 0: the preset's
   std::string reference_parts = "airborne,mobile";
+  double stop_at = -1.0, stop_s = -1.0;  // < 0: the preset's
   int threads = 0;
 };
 
@@ -59,6 +60,11 @@ Command add_simulate(CLI::App& app) {
   sub->add_option("--reference-parts", a->reference_parts,
                   "What the reference holds: airborne, mobile or both (point_source_id 1 and 2)")
       ->capture_default_str();
+  sub->add_option("--stop-at", a->stop_at,
+                  "Where the drive stops at a traffic light, as a fraction of the outbound leg (0: standing at the start; "
+                  "default: the preset's, 0.35)")
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--stop-s", a->stop_s, "How long it stands there, s (default: the preset's, 20)")->check(CLI::Range(0.0, 3600.0));
   sub->add_option("--threads", a->threads, "Worker threads (default: all cores)");
   return {sub, [a] {
             auto cfg = sim::preset(a->preset, a->seed);
@@ -70,6 +76,8 @@ Command add_simulate(CLI::App& app) {
             cfg->noise_returns = a->noise_returns;
             if (a->initial_error.size() == 3) cfg->initial_error_m = {a->initial_error[0], a->initial_error[1], a->initial_error[2]};
             if (a->als_noise_m >= 0) cfg->als_noise_m = a->als_noise_m;
+            if (a->stop_at >= 0) cfg->stop_at = a->stop_at;
+            if (a->stop_s >= 0) cfg->stop_s = a->stop_s;
             if (Status st = parse_reference_parts(a->reference_parts, *cfg); !st.ok()) {
               print_error(st.message());
               return static_cast<int>(kUsage);

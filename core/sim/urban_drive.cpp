@@ -90,6 +90,7 @@ nlohmann::json DriveConfig::to_json() const {
           {"street_length_m", street_length_m},
           {"park", {park_from, park_to}},
           {"cruise_speed_mps", cruise_speed_mps},
+          {"stop_at", stop_at},
           {"stop_s", stop_s},
           {"head_tilt_deg", head_tilt_deg},
           {"profile_hz", profile_hz},

@@ -152,6 +152,15 @@ TEST(Cli, SimulateWritesADriveAndRefusesUnknownPresets) {
   EXPECT_EQ(t["drift"]["offset"], nlohmann::json::array({0.02, -0.01, 0.0}));
   EXPECT_EQ(t["config"]["als_noise_m"], 0.0);
   EXPECT_EQ(t["config"]["reference_airborne"], false);
+  // A stop where and as long as asked: standing at the start for 40 s.
+  const CliRun standing = run("simulate --preset tiny --seed 2 --stop-at 0 --stop-s 40 --out " + tmp.path("s"));
+  ASSERT_EQ(standing.code, 0) << standing.err;
+  std::ifstream st(tmp.path("s/truth.json"));
+  const auto ts = nlohmann::json::parse(st);
+  EXPECT_NEAR(ts["time"]["stop"][0].get<double>(), ts["time"]["begin"].get<double>(), 0.05);
+  EXPECT_NEAR(ts["time"]["stop"][1].get<double>() - ts["time"]["stop"][0].get<double>(), 40.0, 0.05);
+  EXPECT_EQ(ts["config"]["stop_at"], 0.0);
+  EXPECT_EQ(run("simulate --preset tiny --stop-at 1.5 --out " + tmp.path("t")).code, 2) << "outside the leg";
   const CliRun part = run("simulate --preset tiny --reference-parts airborne,cars --out " + tmp.path("g"));
   EXPECT_EQ(part.code, 2);
   EXPECT_THAT(part.err, ::testing::HasSubstr("unknown part 'cars'"));
