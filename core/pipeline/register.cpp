@@ -528,7 +528,12 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     uncertainty[k] = uncertainty_at(g, placed[k]);
     const Eigen::Vector3d& d = uncertainty[k].weakest_dir;
     if (!coarse_failure[k].empty()) reason[k] = coarse_failure[k];
-    else if (fine[k].source_points < 100) reason[k] = fmt::format("too few planar points ({})", fine[k].source_points);
+    else if (fine[k].source_points < 100)
+      reason[k] = v.voxels_considered == 0 && opts.fine.planar_only
+                      ? fmt::format("too few planar points ({}): none of the {} voxels of {:g} m holding fragment points holds {} "
+                                    "points of both clouds (a sparse cloud, e.g. airborne, needs planar_voxels.min_points lower)",
+                                    fine[k].source_points, v.voxels_occupied, opts.fine.voxels.voxel_size_m, opts.fine.voxels.min_points)
+                      : fmt::format("too few planar points ({})", fine[k].source_points);
     else if (opts.fine.planar_only && v.voxels_planar < opts.min_planar_voxels)
       reason[k] = fmt::format("too few planar voxels ({} of {} considered, need {})", v.voxels_planar, v.voxels_considered,
                               opts.min_planar_voxels);

@@ -578,6 +578,25 @@ TEST(Register, FragmentsWithTooLittleToRegisterOnAreFailedWithTheirReason) {
   EXPECT_GE(undetermined, 1u);
   EXPECT_LT(undetermined, fc.size());
 
+  // Voxels that never hold enough points (a sparse cloud against the paper's 100 per 1 m voxel):
+  // the reason says so and names the setting.
+  {
+    pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("sparse"), {}};
+    pipeline::RegisterOptions opts;
+    opts.quality = false;
+    opts.write_cloud = false;
+    opts.fine.voxels.min_points = std::size_t(1) << 30;
+    auto sparse = pipeline::register_drive(in, opts);
+    ASSERT_TRUE(sparse.ok()) << sparse.status().to_string();
+    for (const auto& f : (*sparse)["fragments"]) {
+      EXPECT_EQ(f["status"], "failed");
+      const std::string why = f["reason"];
+      EXPECT_NE(why.find("too few planar points (0): none of the "), std::string::npos) << why;
+      EXPECT_NE(why.find("voxels of 1 m holding fragment points holds 1073741824 points of both clouds"), std::string::npos) << why;
+      EXPECT_NE(why.find("planar_voxels.min_points"), std::string::npos) << why;
+    }
+  }
+
   // No fragment registered (a planar-voxel floor none reaches): the job still finishes, every
   // fragment is left as delivered and says so rather than naming neighbours it does not have.
   auto none = run("none", std::size_t(1) << 30, 1e9);
