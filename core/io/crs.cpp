@@ -1,6 +1,7 @@
 #include "core/io/crs.hpp"
 
 #include <cmath>
+#include <algorithm>
 #include <memory>
 
 #include <fmt/format.h>
@@ -187,6 +188,79 @@ Status require_metres(const std::string& file, const CrsUnits& units) {
 Status require_metres(const std::string& file, const CloudInfo& info) {
   if (!info.las) return Status::ok_status();
   return require_metres(file, las_crs_units(*info.las));
+}
+
+namespace {
+bool projection_record(const las::Vlr& v) {
+  return v.user_id == "LASF_Projection" && (v.record_id == 2111 || v.record_id == 2112 || (v.record_id >= 34735 && v.record_id <= 34737));
+}
+// A PROJ object for a declaration: its WKT, else nothing (the codes were turned into WKT).
+Pj build(PJ_CONTEXT* c, const std::string& wkt) { return wkt.empty() ? Pj{} : Pj{proj_create(c, wkt.c_str())}; }
+}  // namespace
+
+nlohmann::json CrsDeclaration::to_json() const {
+  if (!declared()) return nullptr;
+  return {{"name", name}, {"records", records.size()}};
+}
+
+CrsDeclaration las_crs_declaration(const las::LasHeader& h) {
+  CrsDeclaration d;
+  for (const auto* list : {&h.vlrs, &h.evlrs})
+    for (const auto& v : *list)
+      if (projection_record(v)) d.records.push_back(v);
+  if (!d.declared()) return d;
+  Ctx ctx;
+  d.wkt = h.crs_wkt();
+  if (d.wkt.empty()) {
+    const auto epsg = h.geotiff_epsg();
+    const int horizontal = epsg[0] > 0 && epsg[0] != 32767 ? epsg[0] : (epsg[1] > 0 && epsg[1] != 32767 ? epsg[1] : 0);
+    const int vertical = epsg[2] > 0 && epsg[2] != 32767 ? epsg[2] : 0;
+    if (horizontal) {
+      d.name = vertical ? fmt::format("EPSG:{}+{}", horizontal, vertical) : fmt::format("EPSG:{}", horizontal);
+      if (Pj crs{proj_create(ctx.c, d.name.c_str())}) {
+        if (const char* w = proj_as_wkt(ctx.c, crs.get(), PJ_WKT1_GDAL, nullptr)) d.wkt = w;
+      }
+    }
+  }
+  if (Pj crs = build(ctx.c, d.wkt))
+    if (const char* n = proj_get_name(crs.get())) d.name = n;
+  return d;
+}
+
+bool same_crs(const CrsDeclaration& a, const CrsDeclaration& b) {
+  Ctx ctx;
+  Pj pa = build(ctx.c, a.wkt), pb = build(ctx.c, b.wkt);
+  if (pa && pb) return proj_is_equivalent_to(pa.get(), pb.get(), PJ_COMP_EQUIVALENT_EXCEPT_AXIS_ORDER_GEOGCRS) != 0;
+  if (a.records.size() != b.records.size()) return false;
+  for (std::size_t i = 0; i < a.records.size(); ++i)
+    if (a.records[i].record_id != b.records[i].record_id || a.records[i].data != b.records[i].data) return false;
+  return true;
+}
+
+bool redeclare_crs(las::LasHeader& h, const CrsDeclaration& crs) {
+  const bool wkt_only = h.version_minor >= 4;
+  if (wkt_only && crs.wkt.empty()) return false;
+  std::erase_if(h.vlrs, projection_record);
+  std::erase_if(h.evlrs, projection_record);
+  if (wkt_only) {
+    las::Vlr v;
+    v.user_id = "LASF_Projection";
+    v.record_id = 2112;
+    v.description = "OGC COORDINATE SYSTEM WKT";
+    for (const char ch : crs.wkt) v.data.push_back(static_cast<std::byte>(ch));
+    v.data.push_back(std::byte{0});
+    v.extended = v.data.size() > 0xFFFF;
+    (v.extended ? h.evlrs : h.vlrs).push_back(std::move(v));
+    h.global_encoding |= 0x10;
+  } else {
+    for (las::Vlr v : crs.records) {
+      if (v.data.size() > 0xFFFF) continue;  // an EVLR too long for a VLR of LAS 1.2
+      v.extended = false;
+      h.vlrs.push_back(std::move(v));
+    }
+    h.global_encoding &= static_cast<std::uint16_t>(~0x10);
+  }
+  return true;
 }
 
 }  // namespace sscreg::io

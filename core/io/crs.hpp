@@ -7,6 +7,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -44,5 +45,27 @@ CrsUnits las_crs_units(const las::LasHeader& header);
 Status require_metres(const std::string& file, const CrsUnits& units);
 /// The same for a file being read: its LAS header's declaration (other formats declare none).
 Status require_metres(const std::string& file, const CloudInfo& info);
+
+/// The CRS a LAS file declares, as it declares it: its LASF_Projection records (OGC WKT 2111 and
+/// 2112, GeoTIFF 34735-34737; VLRs or EVLRs), with PROJ's OGC WKT and name for it where PROJ can
+/// build it (from the WKT record, else from the GeoTIFF EPSG codes).
+struct CrsDeclaration {
+  std::vector<las::Vlr> records;
+  std::string wkt;   ///< the file's WKT, else PROJ's (WKT1) for its GeoTIFF codes; empty when neither
+  std::string name;  ///< PROJ's name for it, else the codes ("EPSG:25832") or ""
+  bool declared() const { return !records.empty(); }
+  nlohmann::json to_json() const;  ///< {"name", "records"}, or null when nothing is declared
+};
+CrsDeclaration las_crs_declaration(const las::LasHeader& h);
+
+/// Whether `a` and `b` declare one CRS: PROJ's equivalence when it can build both, else their
+/// records byte for byte.
+bool same_crs(const CrsDeclaration& a, const CrsDeclaration& b);
+
+/// `h`, a header about to be written, made to declare `crs` instead of its own CRS: its
+/// LASF_Projection records replaced. LAS 1.4 (point formats 6-10 must declare WKT) gets
+/// `crs.wkt` as an OGC WKT record and the WKT bit; LAS 1.2-1.3 `crs`'s records as they are (its
+/// EVLRs as VLRs). False, `h` unchanged, when LAS 1.4 would need a WKT that is not known.
+bool redeclare_crs(las::LasHeader& h, const CrsDeclaration& crs);
 
 }  // namespace sscreg::io

@@ -201,15 +201,46 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
 
 // 6. Each source file read again and written corrected to out_dir/outputs[k] (without
 // opts.write_cloud only read): the recorded points of each fragment counted into `all_points`.
+// The CRS the reference declares (its first LAS file that declares one), and what each written
+// cloud declares: the corrected points lie in the reference's frame, so a drive delivered in
+// another CRS (another datum, another height system) is written declaring the reference's.
+io::CrsDeclaration reference_crs(const std::vector<std::string>& files) {
+  for (const auto& f : files) {
+    auto reader = io::open_reader(f);
+    if (!reader.ok() || !(*reader)->info().las) continue;
+    io::CrsDeclaration d = io::las_crs_declaration(*(*reader)->info().las);
+    if (d.declared()) return d;
+  }
+  return {};
+}
+
 Status write_clouds(const std::vector<std::string>& sources, const std::vector<std::string>& outputs, const std::string& out_dir,
-                    const RegisterOptions& opts, const drift::Correction& correction, std::vector<std::size_t>& all_points) {
+                    const RegisterOptions& opts, const drift::Correction& correction, std::vector<std::size_t>& all_points,
+                    const io::CrsDeclaration& ref_crs, nlohmann::json& crs_json) {
+  crs_json = {{"reference", ref_crs.to_json()}, {"drive", nullptr}, {"written", nullptr}};
   for (std::size_t part = 0; part < sources.size(); ++part) {
     SSCREG_ASSIGN_OR_RETURN(auto reader, io::open_reader(sources[part]));
+    const io::CloudInfo& info = reader->info();
+    const io::CrsDeclaration drive_crs = info.las ? io::las_crs_declaration(*info.las) : io::CrsDeclaration{};
+    if (part == 0) crs_json["drive"] = drive_crs.to_json();
+    const bool differ = ref_crs.declared() && (!drive_crs.declared() || !io::same_crs(drive_crs, ref_crs));
     std::unique_ptr<io::PointWriter> writer;
     if (opts.write_cloud) {
-      const io::CloudInfo& info = reader->info();
       io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
                                            : io::las::choose_layout(info.attrs, (info.origin / 1000.0).array().round() * 1000.0);
+      std::string written = drive_crs.declared() ? "the drive's" : "none";
+      if (differ) {
+        if (io::redeclare_crs(layout, ref_crs))
+          written = "the reference's";
+        else
+          crs_json["warning"] = fmt::format("{} is written declaring {}: the reference's CRS '{}' has no WKT PROJ could give for LAS 1.4",
+                                            outputs[part], drive_crs.declared() ? "the drive's CRS" : "no CRS", ref_crs.name);
+      }
+      if (part == 0) crs_json["written"] = written;
+      if (differ && drive_crs.declared() && written == "the reference's")
+        crs_json["note"] = fmt::format("the drive declares '{}', the reference '{}': the corrected cloud lies in the reference's frame "
+                                       "and declares its CRS",
+                                       drive_crs.name, ref_crs.name);
       io::WriteOptions o;
       o.format = opts.compress_cloud ? io::Format::kLaz : io::Format::kLas;
       o.las = layout;
@@ -673,7 +704,9 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // 6. registered.las: every input point, corrected (drift, smooth or piecewise).
   t = Clock::now();
   report("write", 0, 1);
-  SSCREG_TRY(write_clouds(sources, outputs, in.out_dir, opts, correction, all_points));
+  nlohmann::json crs_json;
+  SSCREG_TRY(write_clouds(sources, outputs, in.out_dir, opts, correction, all_points,
+                          reference_crs(ref->files().empty() ? in.references : ref->files()), crs_json));
   const double write_s = since(t);
 
   nlohmann::json fragments = nlohmann::json::array();
@@ -731,6 +764,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                           {"static_points", work.size()},
                           {"trajectory", traj ? traj_fit.to_json() : nlohmann::json()},
                           {"classification_filter", classified},
+                          {"crs", crs_json},
                           {"outliers",
                            {{"applied", opts.remove_outliers},
                             {"test", preprocess::outlier_method_name(outlier_opts.method)},

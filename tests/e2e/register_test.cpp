@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "core/io/crs.hpp"
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
 #include "core/fine/kdtree.hpp"
@@ -923,6 +924,82 @@ TEST(Register, ATrajectoryOfAnotherTimeConventionIsRefusedByName) {
   ASSERT_TRUE(ok.ok()) << ok.status().to_string();
   EXPECT_GT((*ok)["summary"]["trajectory"]["time_coverage"].get<double>(), 0.99);
   EXPECT_EQ((*ok)["summary"]["trajectory"]["near_drive_share"].get<double>(), 1.0);
+}
+
+TEST(Register, TheCorrectedCloudDeclaresTheReferencesCrs) {
+  // A drive delivered in WGS 84 / UTM 32N against a city reference in ETRS89 / UTM 32N (in
+  // Europe the two datums lie some 0.8 m apart by now): the corrected points lie in the
+  // reference's frame, so registered.las must declare the reference's CRS, not the drive's.
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 1), sim_dir).ok());
+  auto drive = io::read_cloud(sim_dir + "/source.las");
+  auto ref = io::read_cloud(sim_dir + "/reference.las");
+  auto drive_info = io::open_reader(sim_dir + "/source.las");
+  auto ref_info = io::open_reader(sim_dir + "/reference.las");
+  ASSERT_TRUE(drive.ok() && ref.ok() && drive_info.ok() && ref_info.ok());
+  auto declaring = [](io::las::LasHeader h, const char* wkt) {
+    io::las::Vlr v;
+    v.user_id = "LASF_Projection";
+    v.record_id = 2112;
+    for (const char* c = wkt; *c; ++c) v.data.push_back(static_cast<std::byte>(*c));
+    v.data.push_back(std::byte{0});
+    h.vlrs = {v};
+    h.global_encoding |= 0x10;
+    return h;
+  };
+  // PROJ's own WKT for the two codes (the test needs PROJ's database, as the product does).
+  auto wkt_of = [](const char* code) {
+    io::las::LasHeader h;
+    std::vector<std::uint16_t> keys = {1, 1, 0, 1, 3072, 0, 1, static_cast<std::uint16_t>(std::atoi(code))};
+    io::las::Vlr v;
+    v.user_id = "LASF_Projection";
+    v.record_id = 34735;
+    for (auto k : keys) {
+      v.data.push_back(static_cast<std::byte>(k & 0xff));
+      v.data.push_back(static_cast<std::byte>(k >> 8));
+    }
+    h.vlrs = {v};
+    return io::las_crs_declaration(h).wkt;
+  };
+  const std::string wgs84 = wkt_of("32632"), etrs89 = wkt_of("25832");
+  ASSERT_FALSE(wgs84.empty());
+  ASSERT_FALSE(etrs89.empty());
+  io::WriteOptions dw, rw;
+  dw.las = declaring(io::las::writable_layout(*(*drive_info)->info().las), wgs84.c_str());
+  rw.las = declaring(io::las::writable_layout(*(*ref_info)->info().las), etrs89.c_str());
+  ASSERT_TRUE(io::write_cloud(tmp.path("drive.las"), *drive, dw).ok());
+  ASSERT_TRUE(io::write_cloud(tmp.path("ref.las"), *ref, rw).ok());
+  pipeline::RegisterOptions fast;
+  fast.quality = false;
+  auto name_of = [](const std::string& path) {
+    auto r = io::open_reader(path);
+    return r.ok() && (*r)->info().las ? io::las_crs_declaration(*(*r)->info().las).name : std::string("unreadable");
+  };
+  pipeline::RegisterInput in{tmp.path("drive.las"), {tmp.path("ref.las")}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
+  auto r = pipeline::register_drive(in, fast);
+  ASSERT_TRUE(r.ok()) << r.status().to_string();
+  const auto& crs = (*r)["summary"]["crs"];
+  EXPECT_EQ(crs["drive"]["name"], "WGS 84 / UTM zone 32N");
+  EXPECT_EQ(crs["reference"]["name"], "ETRS89 / UTM zone 32N");
+  EXPECT_EQ(crs["written"], "the reference's");
+  EXPECT_NE(crs["note"].get<std::string>().find("declares 'WGS 84 / UTM zone 32N', the reference 'ETRS89 / UTM zone 32N'"),
+            std::string::npos)
+      << crs;
+  EXPECT_EQ(name_of(in.out_dir + "/registered.las"), "ETRS89 / UTM zone 32N");
+  // The same CRS on both sides: the drive's own records are written, as delivered.
+  ASSERT_TRUE(io::write_cloud(tmp.path("ref84.las"), *ref, [&] {
+                io::WriteOptions o;
+                o.las = declaring(io::las::writable_layout(*(*ref_info)->info().las), wgs84.c_str());
+                return o;
+              }()).ok());
+  in.references = {tmp.path("ref84.las")};
+  in.out_dir = tmp.path("same");
+  auto same = pipeline::register_drive(in, fast);
+  ASSERT_TRUE(same.ok()) << same.status().to_string();
+  EXPECT_EQ((*same)["summary"]["crs"]["written"], "the drive's");
+  EXPECT_FALSE((*same)["summary"]["crs"].contains("note"));
+  EXPECT_EQ(name_of(in.out_dir + "/registered.las"), "WGS 84 / UTM zone 32N");
 }
 
 TEST(Register, ADriveOrAReferenceInFeetIsRefusedByName) {
