@@ -9,7 +9,9 @@
 namespace sscreg::cli {
 
 /// Exit codes scripts can rely on.
-enum Exit : int { kOk = 0, kFailure = 1, kUsage = 2, kBadInput = 3 };
+/// kNothingRegistered: `register` finished, but no fragment of the drive registered (the report
+/// says why; the corrected cloud is the drive as delivered), so a script does not take it for done.
+enum Exit : int { kOk = 0, kFailure = 1, kUsage = 2, kBadInput = 3, kNothingRegistered = 4 };
 
 /// A registered verb: its subcommand and what runs when it was chosen.
 struct Command {

@@ -213,6 +213,17 @@ TEST(Cli, RegisterTakesItsSettingsFromAConfigFileAndFlagsGivenOverrideIt) {
   EXPECT_EQ(refused.code, 3);
   EXPECT_THAT(refused.err, ::testing::HasSubstr(tmp.path("bad.yaml") + ": 'gicp.max_iterations' (line 2): expected an integer >= 1"));
   EXPECT_FALSE(std::filesystem::exists(tmp.path("out2")));
+  // Settings under which no fragment can register: the run finishes and writes its report,
+  // but exits 4 saying so, so a script does not publish the drive as registered.
+  {
+    std::ofstream none(tmp.path("none.yaml"));
+    none << "planar_voxels: {min_points: 1000000000}\nquality: {enabled: false}\n";
+  }
+  const CliRun nothing = run("register " + drive + " --config " + tmp.path("none.yaml") + " --out " + tmp.path("out3"));
+  EXPECT_EQ(nothing.code, 4) << nothing.err;
+  EXPECT_THAT(nothing.err, ::testing::HasSubstr("no fragment of the drive was registered ("));
+  EXPECT_TRUE(std::filesystem::exists(tmp.path("out3/report.json")));
+  EXPECT_EQ(nlohmann::json::parse(sscreg::test::read_file(tmp.path("out3/report.json")))["summary"]["ok"], 0);
 }
 
 // On a terminal `sscreg register` shows the stage, fragment i/n and points/s on one line
