@@ -154,12 +154,15 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
       Fragment& prev = out.back();
       std::size_t give = (run + 1) / 2;
       std::string how = "the first half of the stop joined here, the rest opens the next fragment";
-      if (f + run < frames && k_of(f + run + 1) - prev.t_begin <= opts.max_stop_join_s + 1e-9) {
+      if (f + run < frames && !empty(f + run) && k_of(f + run + 1) - prev.t_begin <= opts.max_stop_join_s + 1e-9) {
         give = run + 1;
         how = "the stop and the frame the platform moves off in joined here";
       } else if (f + run >= frames) {
         give = run;
         how = "the stop ends the drive: joined here";
+      } else if (empty(f + run) && k_of(f + run) - prev.t_begin <= opts.max_stop_join_s + 1e-9) {
+        give = run;
+        how = "the stop ends at a recording gap: joined here";
       }
       while (give > 0 && k_of(f + give) - prev.t_begin > opts.max_duration_s + 1e-9) --give;
       if (give > 0) {

@@ -198,19 +198,34 @@ TEST(Fragmenter, NoFragmentSpansARecordingGap) {
   // The tiny drive with its recording paused for half an hour after 20 s (its times and its
   // trajectory's moved on by 1800 s): before, the fragment at the pause grew through 180 empty
   // frames, its trajectory too short to stop it, and held points from both sides.
+  // Also paused while the platform stands at the light, 2 s before it moves off: the stop then
+  // ends at the gap, and joins the fragment before it without the frame after.
   const Drive& dr = drive();
-  cloud::Cloud paused = dr.cloud;
-  io::Trajectory traj = dr.traj;
-  const double t0 = *std::min_element(paused.gps_time.begin(), paused.gps_time.end()), cut = t0 + 20.0, pause = 1800.0;
-  for (auto& t : paused.gps_time)
-    if (t >= cut) t += pause;
-  for (auto& p : traj.poses)
-    if (p.time_s >= cut) p.time_s += pause;
-  for (const bool with_traj : {true, false}) {
-    auto f = fragment_drive(paused, with_traj ? &traj : nullptr);
+  const double t0 = *std::min_element(dr.cloud.gps_time.begin(), dr.cloud.gps_time.end()), pause = 1800.0;
+  struct Case {
+    double cut;
+    bool with_traj;
+    double max_stop_join_s;
+  };
+  const double at_stop = dr.d.stop_interval().second - 2.0;
+  for (const Case c : {Case{t0 + 20.0, true, 30.0}, Case{t0 + 20.0, false, 30.0}, Case{at_stop, true, 30.0}, Case{at_stop, true, 45.0}}) {
+    const double cut = c.cut;
+    const bool with_traj = c.with_traj;
+    FragmenterOptions opts;
+    opts.max_stop_join_s = c.max_stop_join_s;
+    SCOPED_TRACE(::testing::Message() << "paused at " << cut - t0 << " s" << (with_traj ? ", with" : ", without")
+                                      << " its trajectory, stops joined within " << c.max_stop_join_s << " s");
+    cloud::Cloud paused = dr.cloud;
+    io::Trajectory traj = dr.traj;
+    for (auto& t : paused.gps_time)
+      if (t >= cut) t += pause;
+    for (auto& p : traj.poses)
+      if (p.time_s >= cut) p.time_s += pause;
+    auto f = fragment_drive(paused, with_traj ? &traj : nullptr, opts);
     ASSERT_TRUE(f.ok()) << f.status().to_string();
     expect_partition(*f, paused.size());
     std::size_t before_gap = 0;
+    bool stop_at_gap = false;
     for (std::size_t k = 0; k < f->size(); ++k) {
       const Fragment& x = (*f)[k];
       const bool early = paused.gps_time[x.indices.front()] < cut;
@@ -219,11 +234,14 @@ TEST(Fragmenter, NoFragmentSpansARecordingGap) {
       if (!x.ends_at_gap) continue;
       ++before_gap;
       EXPECT_NE(x.log.back().find("a recording gap of"), std::string::npos) << x.log.back();
+      for (const auto& l : x.log) stop_at_gap = stop_at_gap || l.find("the stop ends at a recording gap: joined here") != std::string::npos;
       EXPECT_FALSE(meets_neighbour(*f, k, 1));
       EXPECT_FALSE(meets_neighbour(*f, k + 1, 0));
       EXPECT_GT((*f)[k + 1].t_begin, cut + pause - 10.0) << "the next fragment begins after the gap";
     }
     EXPECT_EQ(before_gap, 1u);
+    // Within reach of the fragment before it, a stop cut off by the gap joins it (45 s here).
+    EXPECT_EQ(stop_at_gap, c.max_stop_join_s > 40.0);
     EXPECT_FALSE((*f)[0].ends_at_gap && f->size() == 1);
     EXPECT_TRUE(meets_neighbour(*f, 0, 1) || (*f)[0].ends_at_gap);
   }
