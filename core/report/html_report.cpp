@@ -355,6 +355,18 @@ tr.failed{background:#fde0e0}.chart{margin:4px;background:#fff}.title{font-size:
       s.value("fragments", 0), s.value("ok", 0), s.value("failed", 0), s.value("source_points", 0),
       q.contains("mean_abs_m3c2_m") ? fmt::format("{:.1f}", 1000.0 * q["mean_abs_m3c2_m"].get<double>()) : "-",
       q.value("fragments_bad", 0), r.value("timing", json::object()).value("total_s", 0.0));
+  // What the reader must know before the figures: a CRS the drive was delivered in other than
+  // the reference's, or a drive nothing of which registered.
+  const json crs = s.value("crs", json::object());
+  std::vector<std::string> notices;
+  for (const char* key : {"note", "warning"})
+    if (crs.contains(key) && crs[key].is_string()) notices.push_back(crs[key].get<std::string>());
+  if (s.value("fragments", 0) > 0 && s.value("ok", 0) == 0)
+    notices.push_back("no fragment of the drive was registered: the corrected cloud is the drive as delivered");
+  for (const auto& n : notices) h += fmt::format("<p><b>Notice:</b> {}</p>", esc(n));
+  if (crs.contains("reference") && crs["reference"].is_object())
+    h += fmt::format("<p>CRS: the reference declares {}; the corrected cloud is written declaring {}</p>",
+                     esc(crs["reference"].value("name", "")), esc(crs.value("written", "")));
   h += "<h2>Fragment layout</h2>" + plan_view(frags);
   h += "<h2>Quality: M3C2 on stable patches</h2><p>Of each fragment as the corrected cloud holds it. X: facades along the street (across-street error), Y: facades across it "
        "(along-street error), Z: ground (height). Signed means per axis; dots: mean |M3C2| per fragment; dashed: overall.</p>" +

@@ -987,6 +987,9 @@ TEST(Register, TheCorrectedCloudDeclaresTheReferencesCrs) {
             std::string::npos)
       << crs;
   EXPECT_EQ(name_of(in.out_dir + "/registered.las"), "ETRS89 / UTM zone 32N");
+  const std::string html = test::read_file(in.out_dir + "/report.html");
+  EXPECT_NE(html.find("<b>Notice:</b> the drive declares 'WGS 84 / UTM zone 32N'"), std::string::npos);
+  EXPECT_NE(html.find("the corrected cloud is written declaring the reference's"), std::string::npos) << html.substr(0, 3000);
   // The same CRS on both sides: the drive's own records are written, as delivered.
   ASSERT_TRUE(io::write_cloud(tmp.path("ref84.las"), *ref, [&] {
                 io::WriteOptions o;
