@@ -47,19 +47,6 @@ Result<nlohmann::json> sbet_info(const std::string& path) {
   return j;
 }
 
-// Whether the file starts as binary (the test read_trajectory makes between SBET and CSV).
-bool starts_binary(const std::string& path) {
-  auto src = open_file_source(path);
-  if (!src.ok()) return false;
-  std::byte head[256];
-  auto n = (*src)->read_at(0, std::span<std::byte>(head));
-  if (!n.ok()) return false;
-  for (std::size_t i = 0; i < *n; ++i) {
-    const auto c = static_cast<unsigned char>(head[i]);
-    if (c == 0 || (c < 32 && c != '\n' && c != '\r' && c != '\t')) return true;
-  }
-  return false;
-}
 }  // namespace
 
 Result<nlohmann::json> file_info(const std::string& path, const ReadOptions& opts,

@@ -116,15 +116,22 @@ Result<Trajectory> read_sbet(const std::string& path) {
   return traj;
 }
 
-Result<Trajectory> read_trajectory(const std::string& path) {
-  SSCREG_ASSIGN_OR_RETURN(auto src, open_file_source(path));
+bool starts_binary(const std::string& path) {
+  auto src = open_file_source(path);
+  if (!src.ok()) return false;
   std::byte head[256];
-  SSCREG_ASSIGN_OR_RETURN(std::size_t n, src->read_at(0, head));
-  for (std::size_t i = 0; i < n; ++i) {
+  auto n = (*src)->read_at(0, head);
+  if (!n.ok()) return false;
+  for (std::size_t i = 0; i < *n; ++i) {
     const auto c = static_cast<unsigned char>(head[i]);
-    if (c == 0 || (c < 32 && c != '\n' && c != '\r' && c != '\t')) return read_sbet(path);
+    if (c == 0 || (c < 32 && c != '\n' && c != '\r' && c != '\t')) return true;
   }
-  return read_trajectory_csv(path);
+  return false;
+}
+
+Result<Trajectory> read_trajectory(const std::string& path) {
+  SSCREG_ASSIGN_OR_RETURN(auto src, open_file_source(path));  // a file that cannot be opened is named so
+  return starts_binary(path) ? read_sbet(path) : read_trajectory_csv(path);
 }
 
 int utm_zone(double lon_rad) {

@@ -38,6 +38,9 @@ Result<Trajectory> read_sbet(const std::string& path);
 
 /// Reads either, by content (SBET is binary, CSV text).
 Result<Trajectory> read_trajectory(const std::string& path);
+/// The test read_trajectory makes: whether the file's first 256 bytes hold a byte no text has
+/// (NUL, or a control character other than tab, CR and LF). Unreadable: false.
+bool starts_binary(const std::string& path);
 
 /// Transverse Mercator (UTM) forward projection of WGS84 geographic coordinates
 /// (radians) in `zone` (1..60; 0 picks the zone from the longitude); returns easting,
