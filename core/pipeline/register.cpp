@@ -199,11 +199,7 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
           {"trajectory_length_m", f.trajectory_length_m}, {"holds_stop", f.holds_stop}, {"log", f.log}};
 }
 
-// 6. Each source file read again and written corrected to out_dir/outputs[k] (without
-// opts.write_cloud only read): the recorded points of each fragment counted into `all_points`.
-// The CRS the reference declares (its first LAS file that declares one), and what each written
-// cloud declares: the corrected points lie in the reference's frame, so a drive delivered in
-// another CRS (another datum, another height system) is written declaring the reference's.
+// The CRS the reference declares: its first LAS file that declares one.
 io::CrsDeclaration reference_crs(const std::vector<std::string>& files) {
   for (const auto& f : files) {
     auto reader = io::open_reader(f);
@@ -214,6 +210,11 @@ io::CrsDeclaration reference_crs(const std::vector<std::string>& files) {
   return {};
 }
 
+// 6. Each source file read again and written corrected to out_dir/outputs[k] (without
+// opts.write_cloud only read): the recorded points of each fragment counted into `all_points`.
+// The corrected points lie in the reference's frame, so a drive delivered in another CRS
+// (another datum, another height system) or in none is written declaring `ref_crs`;
+// `crs_json` says what each declared and what was written.
 Status write_clouds(const std::vector<std::string>& sources, const std::vector<std::string>& outputs, const std::string& out_dir,
                     const RegisterOptions& opts, const drift::Correction& correction, std::vector<std::size_t>& all_points,
                     const io::CrsDeclaration& ref_crs, nlohmann::json& crs_json) {
