@@ -34,6 +34,7 @@ add_library(sscreg_core
   pipeline/config.cpp
   pipeline/initial_pose.cpp
   pipeline/register.cpp
+  pipeline/stand_in.cpp
   pipeline/stop_choice.cpp
   pipeline/stop_refits.cpp
   pipeline/input_checks.cpp

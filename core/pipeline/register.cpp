@@ -24,6 +24,7 @@
 #include "core/pipeline/stop_choice.hpp"
 #include "core/pipeline/stop_refits.hpp"
 #include "core/pipeline/input_checks.hpp"
+#include "core/pipeline/stand_in.hpp"
 #include "core/preprocess/static_filter.hpp"
 #include "core/preprocess/voxel_grid.hpp"
 
@@ -583,26 +584,20 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   std::vector<std::string> taken(frags.size());  // where a failed fragment's transform came from
   for (std::size_t k = 0; k < frags.size(); ++k) {
     if (ok[k]) continue;
-    taken[k] = "no fragment of the drive was registered: left as delivered (identity)";
-    std::ptrdiff_t a = static_cast<std::ptrdiff_t>(k) - 1, b = static_cast<std::ptrdiff_t>(k) + 1;
-    while (a >= 0 && !ok[static_cast<std::size_t>(a)]) --a;
-    while (b < static_cast<std::ptrdiff_t>(frags.size()) && !ok[static_cast<std::size_t>(b)]) ++b;
-    const bool ha = a >= 0, hb = b < static_cast<std::ptrdiff_t>(frags.size());
-    if (ha && hb) {
-      const double ta = 0.5 * (frags[static_cast<std::size_t>(a)].t_begin + frags[static_cast<std::size_t>(a)].t_end);
-      const double tb = 0.5 * (frags[static_cast<std::size_t>(b)].t_begin + frags[static_cast<std::size_t>(b)].t_end);
+    const StandIn s = stand_in(k, ok, frags);
+    taken[k] = s.describe();
+    if (s.before >= 0 && s.after >= 0) {
+      const auto a = static_cast<std::size_t>(s.before), b = static_cast<std::size_t>(s.after);
+      const double ta = 0.5 * (frags[a].t_begin + frags[a].t_end), tb = 0.5 * (frags[b].t_begin + frags[b].t_end);
       const double tk = 0.5 * (frags[k].t_begin + frags[k].t_end);
       // Blend in the job frame: at absolute UTM magnitudes the blend would be metres off.
-      const Eigen::Matrix4d la = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(a)], work.origin);
-      const Eigen::Matrix4d lb = cloud::absolute_to_local(T_abs[static_cast<std::size_t>(b)], work.origin);
+      const Eigen::Matrix4d la = cloud::absolute_to_local(T_abs[a], work.origin);
+      const Eigen::Matrix4d lb = cloud::absolute_to_local(T_abs[b], work.origin);
       T_abs[k] = cloud::local_to_absolute(drift::interpolate(la, lb, (tk - ta) / (tb - ta)), work.origin);
-      taken[k] = fmt::format("transform interpolated in time between fragments {} and {}", a, b);
-    } else if (ha) {
-      T_abs[k] = T_abs[static_cast<std::size_t>(a)];
-      taken[k] = fmt::format("transform of fragment {}, the last registered one before it (none after)", a);
-    } else if (hb) {
-      T_abs[k] = T_abs[static_cast<std::size_t>(b)];
-      taken[k] = fmt::format("transform of fragment {}, the first registered one after it (none before)", b);
+    } else if (s.before >= 0) {
+      T_abs[k] = T_abs[static_cast<std::size_t>(s.before)];
+    } else if (s.after >= 0) {
+      T_abs[k] = T_abs[static_cast<std::size_t>(s.after)];
     }
   }
 
