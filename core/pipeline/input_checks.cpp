@@ -89,11 +89,10 @@ Status check_drive_times(const std::string& file, const std::vector<double>& tim
 }
 
 Status check_first_times(const std::string& file, const std::vector<double>& first) {
-  if (first.size() < 2 || std::any_of(first.begin(), first.end(), [&](double t) { return t != first.front(); }))
-    return Status::ok_status();
-  return invalid_argument("{}: its first {} points all carry GPS time {:.3f} s; fragments cut the drive by recording time, so "
+  if (first.size() < 2 || std::any_of(first.begin(), first.end(), [](double t) { return t != 0.0; })) return Status::ok_status();
+  return invalid_argument("{}: its first {} points all carry GPS time 0.000 s; fragments cut the drive by recording time, so "
                           "each point needs the time it was recorded (an export without them writes zeros)",
-                          file, first.size(), first.front());
+                          file, first.size());
 }
 
 Status check_trajectory_times(const std::string& file, const io::Trajectory& traj, const std::vector<double>& drive_times) {

@@ -40,8 +40,9 @@ Status check_drive_times(const std::string& file, const std::vector<double>& tim
 
 /// The same refusal of times that do not advance, from a file's first points only (a first look
 /// before the whole drive is read, e.g. at upload): OK unless there are two or more and all carry
-/// the same GPS time. Exact equality, since a scanner's first points may lie within a few
-/// milliseconds; a drive whose times break later is refused by check_drive_times.
+/// GPS time 0 (an export that wrote none). Only zero: a scanner's first points may lie within a
+/// few milliseconds, and an export that rounds times to the second may give a whole batch one
+/// value and still be a drive; check_drive_times judges all of the times.
 Status check_first_times(const std::string& file, const std::vector<double>& first);
 
 /// OK when the trajectory covers at least half the drive's time and its poses lie by the drive;

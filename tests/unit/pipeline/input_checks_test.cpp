@@ -55,15 +55,17 @@ TEST(DriveTimes, TimesThatDoNotAdvanceOrComeFromElsewhereAreRefused) {
     EXPECT_NE(st.message().find(needle), std::string::npos) << needle << " in " << st.message();
 }
 
-TEST(DriveTimes, AFirstLookRefusesOnlyTimesThatAllAgree) {
+TEST(DriveTimes, AFirstLookRefusesOnlyAnExportThatWroteNoTimes) {
   // A scanner's first points may lie within milliseconds of each other: they pass.
   std::vector<double> first;
   for (int i = 0; i < 65536; ++i) first.push_back(302400.0 + 2.5e-7 * i);  // 4 M points/s: 16 ms
   EXPECT_TRUE(check_first_times("d.las", first).ok());
-  // One point apart from the rest is enough, and too few points say nothing.
+  // One point apart from the rest is enough, and too few points say nothing. Times rounded to
+  // the second give a batch one value that is not zero: the whole-drive test judges those.
   std::vector<double> one_apart(4000, 0.0);
   one_apart.back() = 1e-6;
   EXPECT_TRUE(check_first_times("d.las", one_apart).ok());
+  EXPECT_TRUE(check_first_times("d.las", std::vector<double>(65536, 302400.0)).ok());
   EXPECT_TRUE(check_first_times("d.las", {0.0}).ok());
   EXPECT_TRUE(check_first_times("d.las", {}).ok());
   // An export that wrote zeros, named by the file.
