@@ -225,9 +225,9 @@ Status write_clouds(const std::vector<std::string>& sources, const std::vector<s
     const io::CloudInfo& info = reader->info();
     const io::CrsDeclaration drive_crs = info.las ? io::las_crs_declaration(*info.las) : io::CrsDeclaration{};
     if (part == 0) crs_json["drive"] = drive_crs.to_json();
-    const bool differ = ref_crs.declared() && (!drive_crs.declared() || !io::same_crs(drive_crs, ref_crs));
     std::unique_ptr<io::PointWriter> writer;
     if (opts.write_cloud) {
+      const bool differ = ref_crs.declared() && (!drive_crs.declared() || !io::same_crs(drive_crs, ref_crs));
       io::las::LasHeader layout = info.las ? io::las::writable_layout(*info.las)
                                            : io::las::choose_layout(info.attrs, (info.origin / 1000.0).array().round() * 1000.0);
       std::string written = drive_crs.declared() ? "the drive's" : "none";
@@ -405,13 +405,14 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     reader.reset();
   }
   if (source_points == 0) return invalid_argument("{}: the source drive has no points", drive_name);
+  const cloud::Box drive_box = work.bounds();  // absolute, all the drive's points
   // The job frame: the prebuilt reference's, else the drive's own origin. A tiled
   // reference gives the index over the tiles around this drive.
   std::shared_ptr<const reference::ReferenceIndex> served = in.reference;
   double assemble_s = 0.0;
   if (served && served->tiled()) {
     const auto ta = Clock::now();
-    SSCREG_ASSIGN_OR_RETURN(served, served->for_drive(work.bounds()));
+    SSCREG_ASSIGN_OR_RETURN(served, served->for_drive(drive_box));
     assemble_s = since(ta);
   }
   if (served) work.rebase(served->origin());
@@ -423,7 +424,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     io::project_to_utm(tr);
     for (auto& p : tr.poses) p.position -= work.origin;
     traj = std::move(tr);
-    cloud::Box local = work.bounds();  // absolute: into the frame of the poses
+    cloud::Box local = drive_box;  // absolute: into the frame of the poses
     local.min -= work.origin;
     local.max -= work.origin;
     traj_fit = trajectory_fit(*traj, work.gps_time, local);
@@ -453,7 +454,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   if (!ref) {
     SSCREG_ASSIGN_OR_RETURN(ref, reference::ReferenceIndex::build(in.references, work.origin, reference_options(opts)));
   }
-  SSCREG_TRY(check_reference_overlap(drive_name, work.bounds(), ref->bounds()));
+  SSCREG_TRY(check_reference_overlap(drive_name, drive_box, ref->bounds()));
   const double reference_s = since(t) + assemble_s + in.reference_prepared_s;
   if (stop.stop_requested()) return cancelled;
 
