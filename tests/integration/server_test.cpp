@@ -470,6 +470,15 @@ TEST_F(Server, TheDashboardShowsProgressAndPlotsAndRefusesWithoutAToken) {
 TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
   auto d = start();
   auto c = connect(*d);
+  // A submission refused with INVALID_ARGUMENT, its message (kept in `said`) holding each part.
+  std::string said;
+  auto refused = [&](const client::SubmitArgs& a, std::initializer_list<std::string> parts) {
+    auto r = c->submit(a);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
+    said = r.status().message();
+    for (const auto& part : parts) EXPECT_NE(said.find(part), std::string::npos) << part << " in: " << said;
+  };
   // A checksum that does not match the bytes.
   {
     v1::SubmitRequest spec;
@@ -507,11 +516,7 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     client::SubmitArgs a;
     a.file = tmp_.path("cut.las");
     a.name = "cut.las";
-    auto r = c->submit(a);
-    ASSERT_FALSE(r.ok());
-    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
-    EXPECT_NE(r.status().message().find("upload 'cut.las'"), std::string::npos) << r.status().message();
-    EXPECT_NE(r.status().message().find("header"), std::string::npos) << r.status().message();
+    refused(a, {"upload 'cut.las'", "header"});
   }
   // A cloud without GPS time.
   {
@@ -538,23 +543,15 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     client::SubmitArgs a;
     a.file = tmp_.path("elsewhere.las");
     a.name = "elsewhere.las";
-    auto r = c->submit(a);
-    ASSERT_FALSE(r.ok());
-    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
-    EXPECT_NE(r.status().message().find("upload 'elsewhere.las': the drive (x "), std::string::npos) << r.status().message();
-    EXPECT_NE(r.status().message().find("m from the reference (x "), std::string::npos) << r.status().message();
+    refused(a, {"upload 'elsewhere.las': the drive (x ", "m from the reference (x "});
   }
   // A trajectory the job could not read: refused with the upload's spec, its line named.
   {
     test::write_file(tmp_.path("bad.csv"), "time,x,y,z\n302400.0,1,2,3\n302400.1,1,2\n");
     auto a = drive("badtraj");
     a.trajectory = tmp_.path("bad.csv");
-    auto r = c->submit(a);
-    ASSERT_FALSE(r.ok());
-    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
-    EXPECT_NE(r.status().message().find("JobSpec.trajectory_csv"), std::string::npos) << r.status().message();
-    EXPECT_NE(r.status().message().find("line 3"), std::string::npos) << r.status().message();
-    EXPECT_EQ(r.status().message().find("/blobs/"), std::string::npos) << r.status().message();
+    refused(a, {"JobSpec.trajectory_csv", "line 3"});
+    EXPECT_EQ(said.find("/blobs/"), std::string::npos) << said;
   }
   // A drive whose export wrote zeros for the GPS times: refused at upload, not queued to fail.
   {
@@ -565,12 +562,7 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     client::SubmitArgs a;
     a.file = tmp_.path("zeros.las");
     a.name = "zeros.las";
-    auto r = c->submit(a);
-    ASSERT_FALSE(r.ok());
-    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
-    EXPECT_NE(r.status().message().find("the drive of upload 'zeros.las': its first 65536 points all carry GPS time 0.000 s"),
-              std::string::npos)
-        << r.status().message();
+    refused(a, {"the drive of upload 'zeros.las': its first 65536 points all carry GPS time 0.000 s"});
   }
   // A real MLS delivery whose CRS is in US survey feet (EPSG:2229): refused at upload, its unit
   // named, before it becomes a job.
@@ -578,11 +570,7 @@ TEST_F(Server, BadUploadsAreNamedAndTheDaemonKeepsServing) {
     client::SubmitArgs a;
     a.file = test::real_data("mls_certainty3d/certainty3d-color-utm-feet-navd88.las");
     a.name = "feet.las";
-    auto r = c->submit(a);
-    ASSERT_FALSE(r.ok());
-    EXPECT_EQ(r.status().code(), Code::kInvalidArgument);
-    EXPECT_NE(r.status().message().find("upload 'feet.las'"), std::string::npos) << r.status().message();
-    EXPECT_NE(r.status().message().find("US survey foot"), std::string::npos) << r.status().message();
+    refused(a, {"upload 'feet.las'", "US survey foot"});
   }
   // Bad options.
   {
