@@ -949,27 +949,18 @@ TEST(Register, TheCorrectedCloudDeclaresTheReferencesCrs) {
     return h;
   };
   // PROJ's own WKT for the two codes (the test needs PROJ's database, as the product does).
-  auto wkt_of = [](const char* code) {
+  auto wkt_of = [](std::uint16_t code) {
     io::las::LasHeader h;
-    std::vector<std::uint16_t> keys = {1, 1, 0, 1, 3072, 0, 1, static_cast<std::uint16_t>(std::atoi(code))};
-    io::las::Vlr v;
-    v.user_id = "LASF_Projection";
-    v.record_id = 34735;
-    for (auto k : keys) {
-      v.data.push_back(static_cast<std::byte>(k & 0xff));
-      v.data.push_back(static_cast<std::byte>(k >> 8));
-    }
-    h.vlrs = {v};
+    h.vlrs = {test::geotiff_keys({{3072, code}})};  // ProjectedCSTypeGeoKey
     return io::las_crs_declaration(h).wkt;
   };
-  const std::string wgs84 = wkt_of("32632"), etrs89 = wkt_of("25832");
+  const std::string wgs84 = wkt_of(32632), etrs89 = wkt_of(25832);
   ASSERT_FALSE(wgs84.empty());
   ASSERT_FALSE(etrs89.empty());
-  io::WriteOptions dw, rw;
-  dw.las = declaring(io::las::writable_layout(*(*drive_info)->info().las), wgs84.c_str());
-  rw.las = declaring(io::las::writable_layout(*(*ref_info)->info().las), etrs89.c_str());
-  ASSERT_TRUE(io::write_cloud(tmp.path("drive.las"), *drive, dw).ok());
-  ASSERT_TRUE(io::write_cloud(tmp.path("ref.las"), *ref, rw).ok());
+  const io::las::LasHeader drive_layout = io::las::writable_layout(*(*drive_info)->info().las);
+  const io::las::LasHeader ref_layout = io::las::writable_layout(*(*ref_info)->info().las);
+  ASSERT_TRUE(io::write_cloud(tmp.path("drive.las"), *drive, test::las_options(declaring(drive_layout, wgs84.c_str()))).ok());
+  ASSERT_TRUE(io::write_cloud(tmp.path("ref.las"), *ref, test::las_options(declaring(ref_layout, etrs89.c_str()))).ok());
   pipeline::RegisterOptions fast;
   fast.quality = false;
   auto name_of = [](const std::string& path) {
@@ -991,11 +982,7 @@ TEST(Register, TheCorrectedCloudDeclaresTheReferencesCrs) {
   EXPECT_NE(html.find("<b>Notice:</b> the drive declares 'WGS 84 / UTM zone 32N'"), std::string::npos);
   EXPECT_NE(html.find("the corrected cloud is written declaring the reference's"), std::string::npos) << html.substr(0, 3000);
   // The same CRS on both sides: the drive's own records are written, as delivered.
-  ASSERT_TRUE(io::write_cloud(tmp.path("ref84.las"), *ref, [&] {
-                io::WriteOptions o;
-                o.las = declaring(io::las::writable_layout(*(*ref_info)->info().las), wgs84.c_str());
-                return o;
-              }()).ok());
+  ASSERT_TRUE(io::write_cloud(tmp.path("ref84.las"), *ref, test::las_options(declaring(ref_layout, wgs84.c_str()))).ok());
   in.references = {tmp.path("ref84.las")};
   in.out_dir = tmp.path("same");
   auto same = pipeline::register_drive(in, fast);

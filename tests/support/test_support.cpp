@@ -56,4 +56,18 @@ std::array<cloud::Cloud, 2> split_cloud(const cloud::Cloud& whole, const std::fu
   return part;
 }
 
+io::las::Vlr geotiff_keys(std::initializer_list<std::pair<std::uint16_t, std::uint16_t>> keys) {
+  std::vector<std::uint16_t> v = {1, 1, 0, static_cast<std::uint16_t>(keys.size())};
+  for (const auto& [id, value] : keys) v.insert(v.end(), {id, 0, 1, value});
+  io::las::Vlr vlr;
+  vlr.user_id = "LASF_Projection";
+  vlr.record_id = 34735;
+  vlr.data.resize(v.size() * 2);
+  for (std::size_t i = 0; i < v.size(); ++i) {  // little-endian
+    vlr.data[2 * i] = static_cast<std::byte>(v[i] & 0xff);
+    vlr.data[2 * i + 1] = static_cast<std::byte>(v[i] >> 8);
+  }
+  return vlr;
+}
+
 }  // namespace sscreg::test

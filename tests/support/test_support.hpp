@@ -4,6 +4,8 @@
 #include <array>
 #include <filesystem>
 #include <functional>
+#include <initializer_list>
+#include <utility>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -42,6 +44,10 @@ std::array<cloud::Cloud, 2> split_cloud(const cloud::Cloud& whole, const std::fu
 
 /// Write options for LAS output with exactly `layout`.
 io::WriteOptions las_options(io::las::LasHeader layout);
+
+/// A GeoTIFF key directory VLR (LASF_Projection 34735) holding `keys` (id, value) as codes, e.g.
+/// {{3072, 32633}}: ProjectedCSTypeGeoKey WGS 84 / UTM zone 33N.
+io::las::Vlr geotiff_keys(std::initializer_list<std::pair<std::uint16_t, std::uint16_t>> keys);
 
 }  // namespace sscreg::test
 

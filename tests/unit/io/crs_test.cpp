@@ -83,26 +83,11 @@ TEST(CrsUnits, RealFilesDeclareFeetMetresAndMixedUnits) {
   }
 }
 
-// A GeoTIFF key directory VLR holding `keys` (id, value) as codes.
-las::Vlr geo_keys(std::initializer_list<std::pair<std::uint16_t, std::uint16_t>> keys) {
-  std::vector<std::uint16_t> v = {1, 1, 0, static_cast<std::uint16_t>(keys.size())};
-  for (const auto& [id, value] : keys) v.insert(v.end(), {id, 0, 1, value});
-  las::Vlr vlr;
-  vlr.user_id = "LASF_Projection";
-  vlr.record_id = 34735;
-  vlr.data.resize(v.size() * 2);
-  for (std::size_t i = 0; i < v.size(); ++i) {  // little-endian
-    vlr.data[2 * i] = static_cast<std::byte>(v[i] & 0xff);
-    vlr.data[2 * i + 1] = static_cast<std::byte>(v[i] >> 8);
-  }
-  return vlr;
-}
-
 TEST(CrsUnits, GeoTiffKeysDecideWithoutAWkt) {
   las::LasHeader h;
   h.bounds.add(Eigen::Vector3d(500000, 5400000, 100));
   h.bounds.add(Eigen::Vector3d(501000, 5401000, 200));
-  h.vlrs = {geo_keys({{3072, 32633}})};  // WGS 84 / UTM zone 33N
+  h.vlrs = {test::geotiff_keys({{3072, 32633}})};  // WGS 84 / UTM zone 33N
   auto u = las_crs_units(h);
   ASSERT_TRUE(u.horizontal);
   EXPECT_TRUE(u.horizontal->metric());
@@ -110,7 +95,7 @@ TEST(CrsUnits, GeoTiffKeysDecideWithoutAWkt) {
   EXPECT_TRUE(require_metres("f", u).ok());
 
   // A linear-units key overrides the projection's own unit; a vertical-units key the heights'.
-  h.vlrs = {geo_keys({{3072, 32633}, {3076, 9002}, {4099, 9001}})};
+  h.vlrs = {test::geotiff_keys({{3072, 32633}, {3076, 9002}, {4099, 9001}})};
   u = las_crs_units(h);
   ASSERT_TRUE(u.horizontal && u.vertical);
   EXPECT_DOUBLE_EQ(u.horizontal->metres, 0.3048);
@@ -121,7 +106,7 @@ TEST(CrsUnits, GeoTiffKeysDecideWithoutAWkt) {
   las::LasHeader g;
   g.bounds.add(Eigen::Vector3d(16.3, 48.1, 150));
   g.bounds.add(Eigen::Vector3d(16.4, 48.2, 190));
-  g.vlrs = {geo_keys({{2048, 4326}})};
+  g.vlrs = {test::geotiff_keys({{2048, 4326}})};
   u = las_crs_units(g);
   ASSERT_TRUE(u.horizontal);
   EXPECT_TRUE(u.horizontal->angular);
@@ -129,7 +114,7 @@ TEST(CrsUnits, GeoTiffKeysDecideWithoutAWkt) {
   EXPECT_NE(st.message().find("angular"), std::string::npos) << st.message();
 
   // A code PROJ does not know declares nothing.
-  h.vlrs = {geo_keys({{3072, 1}})};
+  h.vlrs = {test::geotiff_keys({{3072, 1}})};
   EXPECT_FALSE(las_crs_units(h).declared());
 }
 
