@@ -29,6 +29,8 @@ void to_proto(const JobRecord& j, v1::Job& out) {
   out.set_error(j.error);
   out.set_upload_bytes(j.upload_bytes);
   out.set_attempts(j.attempts);
+  out.set_warning(j.warning);
+  out.set_fragments_failed(j.fragments_failed);
   for (const auto& f : client_file_names(j)) out.add_files(f);
   const auto st = nlohmann::json::parse(j.stage_seconds_json, nullptr, false);
   if (st.is_object())

@@ -111,14 +111,8 @@ int run_register(const RegisterArgs& given) {
   std::string clouds;
   for (const auto& c : pipeline::cloud_names(a.in, opts)) clouds += (clouds.empty() ? "" : ", ") + a.in.out_dir + "/" + c;
   std::fprintf(stderr, "sscreg: report in %s/report.json, corrected drive in %s\n", a.in.out_dir.c_str(), clouds.c_str());
-  const auto& sum = (*rep)["summary"];
-  if (sum["fragments"].get<std::size_t>() > 0 && sum["ok"].get<std::size_t>() == 0) {
-    print_error(fmt::format("no fragment of the drive was registered ({} failed; their reasons in report.json): the drive is "
-                            "written as delivered",
-                            sum["failed"].get<std::size_t>()));
-    return kNothingRegistered;
-  }
-  return kOk;
+  for (const std::string& w : pipeline::outcome_warnings(*rep)) print_error(w);
+  return pipeline::nothing_registered(*rep) ? kNothingRegistered : kOk;
 }
 }  // namespace
 

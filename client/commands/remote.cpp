@@ -81,8 +81,14 @@ Result<v1::Job> follow(client::RemoteClient& c, const std::string& id) {
   return last;
 }
 
+// Exit 0 for a succeeded job, 4 (as `register`) when it succeeded without registering any
+// fragment; its caveats on stderr.
 int end_code(const v1::Job& j) {
-  if (j.state() == v1::JOB_STATE_SUCCEEDED) return kOk;
+  if (j.state() == v1::JOB_STATE_SUCCEEDED) {
+    std::istringstream lines(j.warning());
+    for (std::string w; std::getline(lines, w);) print_error("job " + j.id() + ": " + w);
+    return j.fragments_total() > 0 && j.fragments_failed() == j.fragments_total() ? kNothingRegistered : kOk;
+  }
   if (!j.error().empty()) print_error("job " + j.id() + " " + state_name(j.state()) + ": " + j.error());
   return kFailure;
 }
@@ -125,7 +131,7 @@ Command add_submit(CLI::App& app) {
                   "Registration settings for this job (YAML or JSON, docs/CONFIG.md), over the daemon's; the flags above win")
       ->check(CLI::ExistingFile);
   sub->add_option("--priority", a->priority, "Higher runs first");
-  sub->add_flag("--wait", a->wait, "Follow the job until it ends; exit 0 only if it succeeded");
+  sub->add_flag("--wait", a->wait, "Follow the job until it ends; exit 0 only if it succeeded (4: it registered no fragment)");
   sub->add_option("--output-format", a->output_format,
                   "The corrected drive as registered.las or registered.laz (default: LAZ when the file is .laz)")
       ->check(CLI::IsMember({"las", "laz"}));
@@ -242,7 +248,7 @@ Command add_status(CLI::App& app) {
 }
 
 Command add_watch(CLI::App& app) {
-  auto* sub = app.add_subcommand("watch", "Follow a job's progress on sscregd until it ends; exit 0 only if it succeeded");
+  auto* sub = app.add_subcommand("watch", "Follow a job's progress on sscregd until it ends; exit 0 only if it succeeded (4: it registered no fragment)");
   struct Args {
     Remote r;
     std::string id;

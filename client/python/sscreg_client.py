@@ -10,7 +10,9 @@ build/proto/python (never committed); point SSCREG_PY_STUBS elsewhere if needed.
   sscreg_client.py health
 
 The token comes from --token or $SSCREG_TOKEN. Exit codes: 0 ok, 1 the job or call failed,
-2 usage, 3 the server refused the input (INVALID_ARGUMENT / NOT_FOUND).
+2 usage, 3 the server refused the input (INVALID_ARGUMENT / NOT_FOUND), 4 the job succeeded
+but registered no fragment (its cloud is the drive as delivered). A succeeded job's warnings
+go to stderr.
 """
 import argparse
 import hashlib
@@ -79,6 +81,17 @@ def watch(stub, args, job_id):
     return last
 
 
+def end_code(job):
+    """0 succeeded, 4 succeeded without registering a fragment, 1 otherwise; caveats on stderr."""
+    if job.state != pb.JOB_STATE_SUCCEEDED:
+        if job.error:
+            print("sscreg_client: job %s %s: %s" % (job.id, STATES[job.state], job.error), file=sys.stderr)
+        return 1
+    for line in filter(None, job.warning.split("\n")):
+        print("sscreg_client: job %s: %s" % (job.id, line), file=sys.stderr)
+    return 4 if job.fragments_total > 0 and job.fragments_failed == job.fragments_total else 0
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--server", default=os.environ.get("SSCREG_SERVER", "127.0.0.1:50051"))
@@ -120,11 +133,11 @@ def main():
             if args.wait:
                 job = watch(stub, args, job.id)
             print(job.id)
-            return 0 if (not args.wait or job.state == pb.JOB_STATE_SUCCEEDED) else 1
+            return end_code(job) if args.wait else 0
         if args.verb == "watch":
             job = watch(stub, args, args.id)
             print(STATES[job.state])
-            return 0 if job.state == pb.JOB_STATE_SUCCEEDED else 1
+            return end_code(job)
         if args.verb == "fetch":
             os.makedirs(args.out, exist_ok=True)
             artifacts = ["report.json", "report.html"]

@@ -810,4 +810,25 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   return rep;
 }
 
+bool nothing_registered(const nlohmann::json& report) {
+  const auto& s = report.at("summary");
+  return s.value("fragments", std::size_t{0}) > 0 && s.value("ok", std::size_t{0}) == 0;
+}
+
+std::vector<std::string> outcome_warnings(const nlohmann::json& report) {
+  std::vector<std::string> out;
+  const auto& s = report.at("summary");
+  const std::size_t n = s.value("fragments", std::size_t{0}), failed = s.value("failed", std::size_t{0});
+  if (nothing_registered(report))
+    out.push_back(fmt::format("no fragment of the drive was registered ({} failed; their reasons in report.json): the drive is "
+                              "written as delivered",
+                              failed));
+  else if (failed > 0)
+    out.push_back(fmt::format("{} of {} fragments were not registered (their reasons in report.json): their points carry the "
+                              "correction of registered neighbours",
+                              failed, n));
+  if (s.contains("crs") && s["crs"].is_object() && s["crs"].contains("warning")) out.push_back(s["crs"]["warning"].get<std::string>());
+  return out;
+}
+
 }  // namespace sscreg::pipeline

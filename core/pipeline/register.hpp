@@ -159,4 +159,14 @@ using Progress = std::function<void(const std::string& stage, std::size_t done, 
 Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOptions& opts = {},
                                       const Progress& progress = {}, std::stop_token stop = {});
 
+/// What a finished job's user must know though it finished (from register_drive's report):
+/// that no fragment registered, that some did not, that the corrected cloud could not declare
+/// the reference's CRS. Empty when there is nothing to say. The CLI prints them, the daemon
+/// keeps them with the job (Job.warning).
+std::vector<std::string> outcome_warnings(const nlohmann::json& report);
+
+/// True when the report has fragments and none of them registered: the corrected cloud is the
+/// drive as delivered (`sscreg register` exits 4; a daemon job says so in its warning).
+bool nothing_registered(const nlohmann::json& report);
+
 }  // namespace sscreg::pipeline

@@ -30,6 +30,8 @@ nlohmann::json job_json(const JobRecord& j, double now) {
           {"priority", j.priority},
           {"attempts", j.attempts},
           {"error", j.error},
+          {"warning", j.warning},                    // a succeeded job's caveats, one per line
+          {"fragments_failed", j.fragments_failed},  // of fragments_total, once it succeeded
           {"created_at", j.created_at},
           {"started_at", j.started_at},
           {"finished_at", j.finished_at},

@@ -14,7 +14,7 @@ table{border-collapse:collapse;width:100%} th,td{padding:3px 8px;border-bottom:1
 tr.job{cursor:pointer} tr.job:hover{background:#f4f7fb}
 .bar{display:inline-block;width:120px;height:9px;background:#e4e8ee;vertical-align:middle;margin-right:6px}
 .bar i{display:block;height:9px;background:#3a7bd5}
-.state-succeeded{color:#18794e}.state-failed{color:#b42318}.state-cancelled{color:#777}.state-running{color:#3a7bd5}
+.state-succeeded{color:#18794e}.state-warning{color:#b25e09}.warning{color:#b25e09}.state-failed{color:#b42318}.state-cancelled{color:#777}.state-running{color:#3a7bd5}
 #status{color:#666;font-size:.9em} #error{color:#b42318}
 .charts{display:flex;flex-wrap:wrap;gap:12px} .chart{border:1px solid #ddd;padding:4px}
 .chart text{font-size:10px;fill:#555}
@@ -42,6 +42,8 @@ function stamp(ok, msg) {
   document.getElementById("status").textContent = "updated " + new Date().toLocaleTimeString();
   document.getElementById("error").textContent = ok ? "" : msg;
 }
+// A succeeded job none of whose fragments registered: its cloud is the drive as delivered.
+function nothingRegistered(j) { return j.state === "succeeded" && j.fragments_total > 0 && j.fragments_failed === j.fragments_total; }
 async function listView() {
   try {
     const d = await api("/api/jobs?limit=200");
@@ -50,9 +52,11 @@ async function listView() {
     for (const j of d.jobs) {
       h += '<tr class="job" data-job-id="' + esc(j.id) + '" onclick="location.hash=\'' + link(j.id) + '\'">' +
            '<td>' + esc(j.name) + '</td><td><a href="' + link(j.id) + '">' + esc(j.id) + '</a></td><td>' + esc(j.tenant) +
-           '</td><td class="state state-' + esc(j.state) + '">' + esc(j.state) + '</td><td>' + esc(j.stage) + '</td><td>' +
-           bar(j.percent) + '<span class="pct">' + j.percent.toFixed(1) + '%</span></td><td>' + j.fragments_done + '/' +
-           j.fragments_total + '</td><td>' + fmtS(j.age_s) + '</td><td>' + (j.duration_s > 0 ? fmtS(j.duration_s) : "") + '</td></tr>';
+           '</td><td class="state state-' + (j.warning ? 'warning' : esc(j.state)) + '" title="' + esc(j.warning || "") + '">' +
+           esc(j.state) + (nothingRegistered(j) ? ', none registered' : (j.warning ? ' (!)' : '')) + '</td><td>' + esc(j.stage) +
+           '</td><td>' + bar(j.percent) + '<span class="pct">' + j.percent.toFixed(1) + '%</span></td><td>' + j.fragments_done +
+           '/' + j.fragments_total + (j.fragments_failed ? ' (' + j.fragments_failed + ' failed)' : '') + '</td><td>' +
+           fmtS(j.age_s) + '</td><td>' + (j.duration_s > 0 ? fmtS(j.duration_s) : "") + '</td></tr>';
     }
     view.innerHTML = h + '</table>' + (d.jobs.length ? '' : '<p id="no-jobs">No jobs yet.</p>');
     stamp(true);
@@ -85,6 +89,7 @@ async function jobView() {
             '<p id="job-state" class="state-' + esc(j.state) + '">' + esc(j.state) + ' &mdash; ' + esc(j.stage) + ' ' + bar(j.percent) +
             '<span class="pct">' + j.percent.toFixed(1) + '%</span> fragments ' + j.fragments_done + '/' + j.fragments_total +
             (j.error ? ' &mdash; ' + esc(j.error) : '') + '</p>';
+    if (j.warning) h += '<ul id="job-warning" class="warning">' + j.warning.split("\n").map(w => '<li>' + esc(w) + '</li>').join("") + '</ul>';
     if (j.state === "succeeded" && !report) report = await api("/api/jobs/" + encodeURIComponent(jobId) + "/report");
     if (report) {
       const s = report.summary, q = s.quality || {};

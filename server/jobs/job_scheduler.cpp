@@ -187,14 +187,19 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
   if (auto now = store_.get(job.id); now.ok()) client_cancel = now->cancel_requested;
   Status fin;
   if (result.ok()) {
-    fin = store_.finish(job.id, JobState::kSucceeded, "", (*result)["timing"].dump());
+    std::string warning;
+    for (const std::string& w : pipeline::outcome_warnings(*result)) warning += (warning.empty() ? "" : "\n") + w;
+    if (!warning.empty()) spdlog::warn("job {}: {}", job.id, warning);
+    const auto& sum = (*result)["summary"];
+    fin = store_.finish(job.id, JobOutcome::succeeded((*result)["timing"].dump(), warning, sum.value("fragments", 0u),
+                                                      sum.value("failed", 0u)));
     for (const auto& [k, v] : (*result)["timing"].items())
       if (v.is_number() && k.size() > 2) metrics_.stage_seconds(k.substr(0, k.size() - 2), v.get<double>());
   } else if (result.status().code() == Code::kCancelled && worker_stop.stop_requested() && !client_cancel) {
     fin = store_.requeue(job.id);  // shutdown, not a client: it runs again
     spdlog::info("job {}: stopped by shutdown, re-queued", job.id);
   } else if (result.status().code() == Code::kCancelled) {
-    fin = store_.finish(job.id, JobState::kCancelled, "cancelled by a client", "{}");
+    fin = store_.finish(job.id, JobOutcome::ended(JobState::kCancelled, "cancelled by a client"));
   } else {
     // Named as the client knows its files, not by our blob paths.
     std::string m = name_for_client(result.status().message(), job.trajectory_path, "the trajectory of upload '" + job.name + "'");
@@ -209,7 +214,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
       std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return path_of(a).size() > path_of(b).size(); });
       for (const std::size_t k : order) m = name_for_client(m, path_of(k), fmt::format("file '{}' of upload '{}'", names[k], job.name));
     }
-    fin = store_.finish(job.id, JobState::kFailed, m, "{}");
+    fin = store_.finish(job.id, JobOutcome::ended(JobState::kFailed, m));
   }
   if (!fin.ok()) spdlog::error("job {}: recording the outcome: {}", job.id, fin.to_string());
   if (auto j = store_.get(job.id); j.ok()) {

@@ -9,6 +9,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/base/status.hpp"
@@ -35,10 +36,41 @@ struct JobRecord {
   double percent = 0.0;
   double created_at = 0.0, started_at = 0.0, finished_at = 0.0;  ///< unix seconds
   std::string error;
+  /// A succeeded job's caveats (pipeline::outcome_warnings, one per line): "" when none.
+  std::string warning;
+  /// A succeeded job's fragments that did not register (of fragments_total).
+  std::uint32_t fragments_failed = 0;
   std::uint64_t upload_bytes = 0;
   std::uint32_t attempts = 0;
   std::string stage_seconds_json = "{}";
   bool cancel_requested = false;
+};
+
+/// How a job ended, as finish() records it.
+struct JobOutcome {
+  JobState state = JobState::kSucceeded;
+  std::string error;                    ///< FAILED / CANCELLED: why
+  std::string stage_seconds_json = "{}";
+  std::string warning;                  ///< SUCCEEDED: caveats, one per line ("" none)
+  /// SUCCEEDED: the report's fragments and how many of them did not register.
+  std::uint32_t fragments = 0, fragments_failed = 0;
+
+  static JobOutcome succeeded(std::string stage_seconds_json, std::string warning = "", std::uint32_t fragments = 0,
+                              std::uint32_t fragments_failed = 0) {
+    JobOutcome o;
+    o.stage_seconds_json = std::move(stage_seconds_json);
+    o.warning = std::move(warning);
+    o.fragments = fragments;
+    o.fragments_failed = fragments_failed;
+    return o;
+  }
+  /// FAILED or CANCELLED, and why.
+  static JobOutcome ended(JobState state, std::string error) {
+    JobOutcome o;
+    o.state = state;
+    o.error = std::move(error);
+    return o;
+  }
 };
 
 struct JobFilter {
@@ -70,8 +102,7 @@ class JobStore {
                                  double percent) = 0;
   /// RUNNING (or QUEUED, for cancellation) -> a terminal state. A job already terminal is
   /// left as it is (FAILED_PRECONDITION): results are written once.
-  virtual Status finish(const std::string& id, JobState state, const std::string& error,
-                        const std::string& stage_seconds_json) = 0;
+  virtual Status finish(const std::string& id, const JobOutcome& outcome) = 0;
   /// RUNNING -> QUEUED (drain on shutdown, or recovery).
   virtual Status requeue(const std::string& id) = 0;
   /// QUEUED -> CANCELLED at once; RUNNING: sets cancel_requested. Returns the job after.

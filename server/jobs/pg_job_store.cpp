@@ -50,12 +50,17 @@ CREATE INDEX jobs_tenant ON jobs (tenant, created_at DESC);
     // 2: a drive of several files.
     R"sql(
 ALTER TABLE jobs ADD COLUMN more_sources_json TEXT NOT NULL DEFAULT '[]';
+)sql",
+    // 3: a succeeded job's caveats and failed fragments.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN warning TEXT NOT NULL DEFAULT '';
+ALTER TABLE jobs ADD COLUMN fragments_failed BIGINT NOT NULL DEFAULT 0;
 )sql"};
 
 constexpr const char* kColumns =
     "id, tenant, name, state, options_json, priority, source_path, trajectory_path, stage, fragments_done, "
     "fragments_total, percent, created_at, started_at, finished_at, error, upload_bytes, attempts, "
-    "stage_seconds_json, cancel_requested, more_sources_json";
+    "stage_seconds_json, cancel_requested, more_sources_json, warning, fragments_failed";
 
 JobRecord row(const pqxx::row& r) {
   JobRecord j;
@@ -80,6 +85,8 @@ JobRecord row(const pqxx::row& r) {
   j.stage_seconds_json = r[18].as<std::string>();
   j.cancel_requested = r[19].as<bool>();
   j.more_sources = sources_from_json(r[20].as<std::string>());
+  j.warning = r[21].as<std::string>();
+  j.fragments_failed = static_cast<std::uint32_t>(r[22].as<std::int64_t>());
   return j;
 }
 
@@ -119,12 +126,13 @@ class PgJobStore final : public JobStore {
   Status create(const JobRecord& j) override {
     return run("create " + j.id, [&](pqxx::work& w) {
       w.exec_params(std::string("INSERT INTO jobs (") + kColumns +
-                        ") VALUES ($1,$2,$3,$4,$5,$6,$7,$8,$9,$10,$11,$12,$13,$14,$15,$16,$17,$18,$19,$20,$21)",
+                        ") VALUES ($1,$2,$3,$4,$5,$6,$7,$8,$9,$10,$11,$12,$13,$14,$15,$16,$17,$18,$19,$20,$21,$22,$23)",
                     j.id, j.tenant, j.name, static_cast<int>(j.state), j.options_json, j.priority, j.source_path,
                     j.trajectory_path, j.stage, static_cast<std::int64_t>(j.fragments_done),
                     static_cast<std::int64_t>(j.fragments_total), j.percent, j.created_at, j.started_at, j.finished_at,
                     j.error, static_cast<std::int64_t>(j.upload_bytes), static_cast<std::int64_t>(j.attempts),
-                    j.stage_seconds_json, j.cancel_requested, sources_json(j.more_sources));
+                    j.stage_seconds_json, j.cancel_requested, sources_json(j.more_sources), j.warning,
+                    static_cast<std::int64_t>(j.fragments_failed));
     });
   }
 
@@ -199,15 +207,19 @@ class PgJobStore final : public JobStore {
     });
   }
 
-  Status finish(const std::string& id, JobState state, const std::string& err, const std::string& stage_seconds) override {
+  Status finish(const std::string& id, const JobOutcome& o) override {
     std::size_t changed = 0;
     SSCREG_TRY(run("finish " + id, [&](pqxx::work& w) {
+      // A succeeded job's fragment counts are the report's (progress may not have seen the last).
       const pqxx::result r = w.exec_params(
           "UPDATE jobs SET state = $1, error = $2, stage_seconds_json = $3, finished_at = $4, stage = $5, "
-          "percent = CASE WHEN $1 = 3 THEN 100 ELSE percent END "
+          "percent = CASE WHEN $1 = 3 THEN 100 ELSE percent END, warning = $8, fragments_failed = $9, "
+          "fragments_done = CASE WHEN $1 = 3 THEN $10 ELSE fragments_done END, "
+          "fragments_total = CASE WHEN $1 = 3 THEN $10 ELSE fragments_total END "
           "WHERE id = $6 AND (state = 1 OR (state = 2 AND owner = $7))",
-          static_cast<int>(state), err, stage_seconds, unix_now(),
-          std::string(state == JobState::kSucceeded ? "done" : job_state_name(state)), id, owner_);
+          static_cast<int>(o.state), o.error, o.stage_seconds_json, unix_now(),
+          std::string(o.state == JobState::kSucceeded ? "done" : job_state_name(o.state)), id, owner_, o.warning,
+          static_cast<std::int64_t>(o.fragments_failed), static_cast<std::int64_t>(o.fragments));
       changed = r.affected_rows();
     }));
     if (changed == 0)

@@ -1,9 +1,11 @@
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <mutex>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "server/jobs/job_store.hpp"
@@ -69,7 +71,9 @@ CREATE TABLE IF NOT EXISTS jobs (
   attempts INTEGER NOT NULL,
   stage_seconds_json TEXT NOT NULL,
   cancel_requested INTEGER NOT NULL,
-  more_sources_json TEXT NOT NULL DEFAULT '[]'
+  more_sources_json TEXT NOT NULL DEFAULT '[]',
+  warning TEXT NOT NULL DEFAULT '',
+  fragments_failed INTEGER NOT NULL DEFAULT 0
 );
 CREATE INDEX IF NOT EXISTS jobs_queue ON jobs (state, priority DESC, created_at);
 CREATE INDEX IF NOT EXISTS jobs_tenant ON jobs (tenant, created_at DESC);
@@ -78,7 +82,7 @@ CREATE INDEX IF NOT EXISTS jobs_tenant ON jobs (tenant, created_at DESC);
 constexpr const char* kColumns =
     "id, tenant, name, state, options_json, priority, source_path, trajectory_path, stage, fragments_done, "
     "fragments_total, percent, created_at, started_at, finished_at, error, upload_bytes, attempts, "
-    "stage_seconds_json, cancel_requested, more_sources_json";
+    "stage_seconds_json, cancel_requested, more_sources_json, warning, fragments_failed";
 
 // A prepared statement, finalized on scope exit.
 class Stmt {
@@ -127,6 +131,8 @@ JobRecord row(sqlite3_stmt* s) {
   j.stage_seconds_json = text(s, 18);
   j.cancel_requested = sqlite3_column_int(s, 19) != 0;
   j.more_sources = sources_from_json(text(s, 20));
+  j.warning = text(s, 21);
+  j.fragments_failed = static_cast<std::uint32_t>(sqlite3_column_int64(s, 22));
   return j;
 }
 
@@ -137,7 +143,7 @@ class SqliteJobStore final : public JobStore {
 
   Status create(const JobRecord& j) override {
     std::lock_guard lock(mu_);
-    Stmt s(db_, std::string("INSERT INTO jobs (") + kColumns + ") VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+    Stmt s(db_, std::string("INSERT INTO jobs (") + kColumns + ") VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
     if (!s.ok()) return error("prepare insert");
     s.bind(1, j.id);
     s.bind(2, j.tenant);
@@ -160,6 +166,8 @@ class SqliteJobStore final : public JobStore {
     s.bind(19, j.stage_seconds_json);
     s.bind(20, static_cast<std::int64_t>(j.cancel_requested));
     s.bind(21, sources_json(j.more_sources));
+    s.bind(22, j.warning);
+    s.bind(23, static_cast<std::int64_t>(j.fragments_failed));
     if (s.step() != SQLITE_DONE) return error("insert job " + j.id);
     return {};
   }
@@ -232,17 +240,23 @@ class SqliteJobStore final : public JobStore {
     return {};
   }
 
-  Status finish(const std::string& id, JobState state, const std::string& err, const std::string& stage_seconds) override {
+  Status finish(const std::string& id, const JobOutcome& o) override {
     std::lock_guard lock(mu_);
+    // A succeeded job's fragment counts are the report's (progress may not have seen the last).
     Stmt s(db_,
            "UPDATE jobs SET state = ?1, error = ?2, stage_seconds_json = ?3, finished_at = ?4, stage = ?5, "
-           "percent = CASE WHEN ?1 = 3 THEN 100 ELSE percent END WHERE id = ?6 AND state IN (1, 2)");
-    s.bind(1, static_cast<std::int64_t>(state));
-    s.bind(2, err);
-    s.bind(3, stage_seconds);
+           "percent = CASE WHEN ?1 = 3 THEN 100 ELSE percent END, warning = ?7, fragments_failed = ?8, "
+           "fragments_done = CASE WHEN ?1 = 3 THEN ?9 ELSE fragments_done END, "
+           "fragments_total = CASE WHEN ?1 = 3 THEN ?9 ELSE fragments_total END WHERE id = ?6 AND state IN (1, 2)");
+    s.bind(1, static_cast<std::int64_t>(o.state));
+    s.bind(2, o.error);
+    s.bind(3, o.stage_seconds_json);
     s.bind(4, unix_now());
-    s.bind(5, std::string(state == JobState::kSucceeded ? "done" : job_state_name(state)));
+    s.bind(5, std::string(o.state == JobState::kSucceeded ? "done" : job_state_name(o.state)));
     s.bind(6, id);
+    s.bind(7, o.warning);
+    s.bind(8, static_cast<std::int64_t>(o.fragments_failed));
+    s.bind(9, static_cast<std::int64_t>(o.fragments));
     if (s.step() != SQLITE_DONE) return error("finish " + id);
     if (sqlite3_changes(db_) == 0)
       return make_status(Code::kFailedPrecondition, "job {} is not queued or running: its result is already final", id);
@@ -301,24 +315,31 @@ class SqliteJobStore final : public JobStore {
     if (!exec("PRAGMA journal_mode=WAL") || !exec("PRAGMA synchronous=FULL") || !exec("PRAGMA busy_timeout=5000"))
       return error("configure");
     if (!exec(kSchema)) return error("create schema");
-    // Version 2 added more_sources_json (a drive of several files): a version 1 store gets the
-    // column, its jobs none.
+    // Version 2 added more_sources_json (a drive of several files), version 3 a succeeded job's
+    // warning and failed fragments: an older store gets the columns, its jobs none.
+    constexpr int kVersion = 3;
+    const char* const kUpgrades[] = {
+        "",
+        "ALTER TABLE jobs ADD COLUMN more_sources_json TEXT NOT NULL DEFAULT '[]'",
+        "ALTER TABLE jobs ADD COLUMN warning TEXT NOT NULL DEFAULT ''; "
+        "ALTER TABLE jobs ADD COLUMN fragments_failed INTEGER NOT NULL DEFAULT 0"};
     int version = 0;
     {
       Stmt v(db_, "SELECT version FROM schema_version");
       if (v.step() == SQLITE_ROW) version = sqlite3_column_int(v.get(), 0);
     }
     if (version == 0) {
-      if (!exec("INSERT INTO schema_version VALUES (2)")) return error("schema version");
-    } else if (version == 1) {
-      if (!exec("BEGIN IMMEDIATE; ALTER TABLE jobs ADD COLUMN more_sources_json TEXT NOT NULL DEFAULT '[]'; "
-                "UPDATE schema_version SET version = 2; COMMIT")) {
-        const Status s = error("migrate schema version 1 to 2");
+      if (!exec(fmt::format("INSERT INTO schema_version VALUES ({})", kVersion))) return error("schema version");
+    } else if (version > kVersion) {
+      return make_status(Code::kFailedPrecondition, "{}: job store schema version {} is newer than this daemon's ({})", path_,
+                         version, kVersion);
+    }
+    for (int v = std::max(version, 1); v < kVersion && version != 0; ++v) {
+      if (!exec(fmt::format("BEGIN IMMEDIATE; {}; UPDATE schema_version SET version = {}; COMMIT", kUpgrades[v], v + 1))) {
+        const Status s = error(fmt::format("migrate schema version {} to {}", v, v + 1));
         exec("ROLLBACK");
         return s;
       }
-    } else if (version != 2) {
-      return make_status(Code::kFailedPrecondition, "{}: job store schema version {} is newer than this daemon's (2)", path_, version);
     }
     return {};
   }
@@ -333,6 +354,7 @@ class SqliteJobStore final : public JobStore {
     return error("get " + id);
   }
   bool exec(const char* sql) { return sqlite3_exec(db_, sql, nullptr, nullptr, nullptr) == SQLITE_OK; }
+  bool exec(const std::string& sql) { return exec(sql.c_str()); }
   Status error(const std::string& what) {
     return make_status(Code::kInternal, "{}: job store: {}: {}", path_, what, sqlite3_errmsg(db_));
   }

@@ -44,7 +44,7 @@ class Pg : public ::testing::Test {
     ASSERT_TRUE(s.ok()) << s.status().to_string();
     auto all = (*s)->list({});
     ASSERT_TRUE(all.ok());
-    for (const auto& j : all->jobs) (void)(*s)->finish(j.id, JobState::kCancelled, "test cleanup", "{}");
+    for (const auto& j : all->jobs) (void)(*s)->finish(j.id, server::JobOutcome::ended(JobState::kCancelled, "test cleanup"));
     cleanup_.clear();
   }
   static JobRecord job(const std::string& id, const std::string& tenant = "t") {
@@ -114,13 +114,21 @@ TEST_F(Pg, TheStoreKeepsTheContractAndOnlyTheOwnerWritesResults) {
   // Another daemon cannot write its progress, requeue it or finish it.
   ASSERT_TRUE((*a)->update_progress("c-high", "fine", 1, 3, 40).ok());
   EXPECT_EQ((*a)->get("c-high")->stage, "starting");
-  EXPECT_EQ((*a)->finish("c-high", JobState::kSucceeded, "", "{}").code(), Code::kFailedPrecondition);
+  EXPECT_EQ((*a)->finish("c-high", server::JobOutcome::succeeded("{}")).code(), Code::kFailedPrecondition);
   ASSERT_TRUE((*b)->update_progress("c-high", "fine", 2, 3, 60).ok());
   EXPECT_EQ((*a)->get("c-high")->percent, 60.0);
-  ASSERT_TRUE((*b)->finish("c-high", JobState::kSucceeded, "", "{\"total_s\": 1}").ok());
-  EXPECT_EQ((*b)->finish("c-high", JobState::kFailed, "again", "{}").code(), Code::kFailedPrecondition)
+  // A succeeded job keeps its caveats and the report's fragment counts, read by any daemon.
+  ASSERT_TRUE((*b)->finish("c-high", server::JobOutcome::succeeded("{\"total_s\": 1}", "2 of 5 fragments were not registered", 5, 2)).ok());
+  EXPECT_EQ((*b)->finish("c-high", server::JobOutcome::ended(JobState::kFailed, "again")).code(), Code::kFailedPrecondition)
       << "a result is written once";
-  EXPECT_EQ((*a)->get("c-high")->state, JobState::kSucceeded);
+  const auto done = (*a)->get("c-high");
+  ASSERT_TRUE(done.ok());
+  EXPECT_EQ(done->state, JobState::kSucceeded);
+  EXPECT_EQ(done->warning, "2 of 5 fragments were not registered");
+  EXPECT_EQ(done->fragments_failed, 2u);
+  EXPECT_EQ(done->fragments_total, 5u);
+  EXPECT_EQ(done->fragments_done, 5u);
+  EXPECT_TRUE((*a)->get("c-low")->warning.empty());
   // Cancel a queued job at once; counts; pages.
   auto cancelled = (*a)->request_cancel("c-low");
   ASSERT_TRUE(cancelled.ok());
@@ -168,7 +176,7 @@ TEST_F(Pg, AJobWhoseDaemonStopsRenewingItsLeaseIsClaimedAgain) {
   ASSERT_TRUE(again.ok() && again->has_value()) << "the expired job was not claimed again";
   EXPECT_EQ((*again)->id, "lease-1");
   EXPECT_EQ((*again)->attempts, 2u);
-  ASSERT_TRUE((*heir)->finish("lease-1", JobState::kSucceeded, "", "{}").ok());
+  ASSERT_TRUE((*heir)->finish("lease-1", server::JobOutcome::succeeded("{}")).ok());
 }
 
 TEST_F(Pg, TenJobsSubmittedToThreeDaemonsEachFinishExactlyOnce) {

@@ -745,8 +745,9 @@ TEST_F(Server, BadDrivesOfSeveralFilesAreNamedByFileAndNothingIsKept) {
 }
 
 TEST(JobStore, AStoreOfTheFirstSchemaIsMigratedAndKeepsItsJobs) {
-  // A job store written by a daemon of schema version 1 (before drives of several files): it
-  // opens, its job reads back with no further files, and new jobs keep theirs.
+  // A job store written by a daemon of schema version 1 (before drives of several files and a
+  // succeeded job's warnings): it opens, its job reads back with no further files and no
+  // warning, and new jobs keep theirs.
   test::TempDir tmp;
   const std::string path = tmp.path("jobs.db");
   {
@@ -775,6 +776,9 @@ INSERT INTO jobs VALUES ('old', 't', 'old drive', 3, '{}', 0, '/data/jobs/old/so
   EXPECT_EQ(old->upload_bytes, 1234u);
   EXPECT_TRUE(old->more_sources.empty());
   EXPECT_TRUE(server::client_file_names(*old).empty());
+  EXPECT_TRUE(old->warning.empty());
+  EXPECT_EQ(old->fragments_failed, 0u);
+  EXPECT_EQ(old->fragments_total, 5u);
   server::JobRecord j;
   j.id = "new";
   j.tenant = "t";
@@ -783,14 +787,20 @@ INSERT INTO jobs VALUES ('old', 't', 'old drive', 3, '{}', 0, '/data/jobs/old/so
   j.more_sources = {"/data/jobs/new/sources/b.las", "/data/jobs/new/sources/c.laz"};
   j.created_at = 4.0;
   ASSERT_TRUE((*store)->create(j).ok());
+  ASSERT_TRUE((*store)->claim_next().ok());
+  ASSERT_TRUE((*store)->finish("new", server::JobOutcome::succeeded("{}", "1 of 3 fragments were not registered", 3, 1)).ok());
   store->reset();
-  // Opened again (now version 2): both jobs as they were.
+  // Opened again (now version 3): both jobs as they were.
   auto again = server::open_sqlite_job_store(path);
   ASSERT_TRUE(again.ok()) << again.status().to_string();
   auto got = (*again)->get("new");
   ASSERT_TRUE(got.ok());
   EXPECT_EQ(got->more_sources, j.more_sources);
   EXPECT_EQ(server::client_file_names(*got), (std::vector<std::string>{"a.las", "b.las", "c.laz"}));
+  EXPECT_EQ(got->state, server::JobState::kSucceeded);
+  EXPECT_EQ(got->warning, "1 of 3 fragments were not registered");
+  EXPECT_EQ(got->fragments_failed, 1u);
+  EXPECT_EQ(got->fragments_total, 3u);
   auto page = (*again)->list({});
   ASSERT_TRUE(page.ok());
   EXPECT_EQ(page->jobs.size(), 2u);
@@ -1207,6 +1217,71 @@ TEST_F(Server, ThePythonClientSubmitsWatchesAndFetches) {
   auto [bs, bad] = python_client(server + " submit " + tmp_.path("junk.las"), tmp_.path("b"));
   EXPECT_EQ(bs, 3);
   EXPECT_TRUE(c->reference().ok());
+}
+
+TEST_F(Server, AJobThatRegisteredNoFragmentSucceedsAndSaysSo) {
+  // Settings under which no voxel qualifies: the job finishes with its report and the drive as
+  // delivered (as `sscreg register` does, which exits 4), and the job says so wherever it is
+  // shown: the API, both clients' exit codes and the dashboard.
+  if (std::system("command -v chromium >/dev/null 2>&1") != 0) FAIL() << "chromium is not installed (scripts/setup.sh installs it)";
+  ServerOptions o;
+  o.dashboard_listen = "127.0.0.1:0";
+  auto d = start(o);
+  auto c = connect(*d);
+  client::SubmitArgs none = drive("nothing fits");
+  none.options.set_settings("planar_voxels: {min_points: 1000000000}\nquality: {enabled: false}\n");
+  auto bad = c->submit(none);
+  auto good = c->submit(drive("fits"));
+  ASSERT_TRUE(bad.ok() && good.ok()) << bad.status().to_string() << good.status().to_string();
+  const v1::Job b = wait_end(*c, bad->id()), g = wait_end(*c, good->id());
+  ASSERT_EQ(b.state(), v1::JOB_STATE_SUCCEEDED) << b.error();
+  ASSERT_EQ(g.state(), v1::JOB_STATE_SUCCEEDED) << g.error();
+  auto rb = c->report(bad->id()), rg = c->report(good->id());
+  ASSERT_TRUE(rb.ok() && rg.ok());
+  ASSERT_GT(rb->fragments(), 0u);
+  EXPECT_EQ(rb->fragments_ok(), 0u);
+  // The job carries the report's counts and the caveat, in GetJob as in the watch's last event.
+  for (const v1::Job& j : {b, *c->get(bad->id())}) {
+    EXPECT_EQ(j.fragments_total(), rb->fragments());
+    EXPECT_EQ(j.fragments_failed(), rb->fragments());
+    EXPECT_NE(j.warning().find("no fragment of the drive was registered (" + std::to_string(rb->fragments()) + " failed"),
+              std::string::npos)
+        << j.warning();
+  }
+  EXPECT_EQ(g.fragments_total(), rg->fragments());
+  EXPECT_EQ(g.fragments_failed(), rg->fragments_failed());
+  EXPECT_EQ(g.warning().empty(), rg->fragments_failed() == 0) << g.warning();
+  // The dashboard's API.
+  const std::string api = http_get(d->dashboard_port(), "/api/jobs/" + bad->id());
+  const auto shown = nlohmann::json::parse(api.substr(api.find("\r\n\r\n") + 4), nullptr, false);
+  EXPECT_EQ(shown.value("fragments_failed", 0u), rb->fragments()) << api;
+  EXPECT_NE(shown.value("warning", std::string()).find("no fragment of the drive was registered"), std::string::npos) << api;
+  // Both clients exit 4 for it and 0 for the job that registered, the caveat on stderr.
+  const std::string server = "--server 127.0.0.1:" + std::to_string(d->port());
+  auto watch = [&](const std::string& id) {
+    const std::string cmd = std::string(SSCREG_CLI) + " watch " + server + " " + id + " > " + tmp_.path("w.out") + " 2> " + tmp_.path("w.err");
+    const int st = std::system(cmd.c_str());
+    return std::pair{WIFEXITED(st) ? WEXITSTATUS(st) : -1, test::read_file(tmp_.path("w.err"))};
+  };
+  const auto [wb, wb_err] = watch(bad->id());
+  EXPECT_EQ(wb, 4) << wb_err;
+  EXPECT_NE(wb_err.find("job " + bad->id() + ": no fragment of the drive was registered"), std::string::npos) << wb_err;
+  EXPECT_EQ(watch(good->id()).first, 0);
+  EXPECT_EQ(python_client(server + " watch " + bad->id(), tmp_.path("pw")).first, 4);
+  EXPECT_EQ(python_client(server + " watch " + good->id(), tmp_.path("pg")).first, 0);
+  // The dashboard: the job list marks it, and its page lists the caveat.
+  const std::string base = "http://127.0.0.1:" + std::to_string(d->dashboard_port()) + "/";
+  const std::string list = render(base + "#token=any", tmp_);
+  const auto row = list.find("data-job-id=\"" + bad->id() + "\"");
+  ASSERT_NE(row, std::string::npos) << list.substr(0, 3000);
+  const std::string bad_row = list.substr(row, list.find("</tr>", row) - row);
+  EXPECT_NE(bad_row.find("state-warning"), std::string::npos) << bad_row;
+  EXPECT_NE(bad_row.find("none registered"), std::string::npos) << bad_row;
+  EXPECT_NE(bad_row.find("(" + std::to_string(rb->fragments()) + " failed)"), std::string::npos) << bad_row;
+  const std::string page = render(base + "#job=" + bad->id() + "&token=any", tmp_);
+  const auto warn = page.find("id=\"job-warning\"");
+  ASSERT_NE(warn, std::string::npos) << page.substr(0, 3000);
+  EXPECT_NE(page.find("no fragment of the drive was registered", warn), std::string::npos);
 }
 
 }  // namespace
