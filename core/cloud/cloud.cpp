@@ -145,9 +145,10 @@ bool Cloud::consistent() const {
 
 Eigen::Vector3d origin_for(const Box& bounds) {
   if (bounds.empty()) return Eigen::Vector3d::Zero();
-  const Eigen::Vector3d c = bounds.center();
-  return {std::round(c.x()), std::round(c.y()), std::round(c.z())};
+  return origin_for(bounds.center());
 }
+
+Eigen::Vector3d origin_for(const Eigen::Vector3d& point) { return {std::round(point.x()), std::round(point.y()), std::round(point.z())}; }
 
 void transform_cloud(Cloud& cloud, const Transform& T) {
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();

@@ -148,6 +148,8 @@ std::vector<Eigen::Vector3f> placed_by(const Transform& T_local, const std::vect
 /// Picks an origin for data spanning `bounds`: the centre rounded to whole metres
 /// (zero for an empty box).
 Eigen::Vector3d origin_for(const Box& bounds);
+/// The same for data known only by one point (a reader's first): the point rounded to whole metres.
+Eigen::Vector3d origin_for(const Eigen::Vector3d& point);
 
 /// A transform between frames whose zero is at `origin` (T_local) as the same motion in
 /// absolute coordinates: Shift(origin) T_local Shift(-origin); and back.

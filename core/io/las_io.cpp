@@ -255,9 +255,7 @@ class LasReader final : public PointReader {
     const bool header_ok = !hb.empty() && hb.min.allFinite() && hb.max.allFinite() &&
                            (hb.max - hb.min).maxCoeff() < 1e7 &&
                            ((first - hb.center()).cwiseAbs().array() < 0.5 * (hb.max - hb.min).array() + 1e4).all();
-    cloud::Box b;
-    b.add(header_ok ? hb.center() : first);
-    info_.origin = cloud::origin_for(b);
+    info_.origin = cloud::origin_for(header_ok ? hb.center() : first);
     return {};
   }
 

@@ -176,11 +176,7 @@ class PcdReader final : public PointReader {
     if (info_.xyz_double && count_ > 0) {
       Cloud first;
       SSCREG_TRY(read_points(first, 1, true));
-      if (!first.empty()) {
-        cloud::Box b;
-        b.add(first.absolute(0));
-        info_.origin = cloud::origin_for(b);
-      }
+      if (!first.empty()) info_.origin = cloud::origin_for(first.absolute(0));
     }
     return {};
   }

@@ -173,9 +173,7 @@ class PlyReader final : public PointReader {
     if (info_.xyz_double && vertex_.count > 0) {
       Cloud first;
       SSCREG_TRY(read_points(first, 1, /*peek=*/true));
-      cloud::Box b;
-      b.add(first.origin + first.xyz[0].cast<double>());
-      info_.origin = cloud::origin_for(b);
+      info_.origin = cloud::origin_for(first.absolute(0));
     }
     return {};
   }

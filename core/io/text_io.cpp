@@ -92,11 +92,7 @@ class TextReader final : public PointReader {
       LineReader peek = *lines_;
       SSCREG_TRY(read_points(first, 1, peek));
     }
-    if (!first.empty()) {
-      cloud::Box b;
-      b.add(first.absolute(0));
-      info_.origin = cloud::origin_for(b);
-    }
+    if (!first.empty()) info_.origin = cloud::origin_for(first.absolute(0));
     return {};
   }
 
