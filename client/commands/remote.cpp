@@ -212,10 +212,16 @@ Command add_list(CLI::App& app) {
               std::printf("%s\n", to_json(*page).c_str());
               return kOk;
             }
-            std::printf("%-18s %-10s %-10s %-12s %6s  %s\n", "ID", "TENANT", "STATE", "STAGE", "%", "NAME");
-            for (const auto& j : page->jobs())
-              std::printf("%-18s %-10s %-10s %-12s %6.1f  %s\n", j.id().c_str(), j.tenant().c_str(), state_name(j.state()),
-                          j.stage().c_str(), j.percent(), j.name().c_str());
+            std::printf("%-18s %-10s %-11s %-12s %6s  %s\n", "ID", "TENANT", "STATE", "STAGE", "%", "NAME");
+            bool warned = false;
+            for (const auto& j : page->jobs()) {
+              // A succeeded job with warnings (fragments not registered, a CRS not declared) is marked.
+              const std::string state = std::string(state_name(j.state())) + (j.warning().empty() ? "" : "*");
+              warned = warned || !j.warning().empty();
+              std::printf("%-18s %-10s %-11s %-12s %6.1f  %s\n", j.id().c_str(), j.tenant().c_str(), state.c_str(), j.stage().c_str(),
+                          j.percent(), j.name().c_str());
+            }
+            if (warned) std::printf("* succeeded with warnings: sscreg status ID shows them\n");
             return kOk;
           }};
 }

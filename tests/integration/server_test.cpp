@@ -1267,6 +1267,14 @@ TEST_F(Server, AJobThatRegisteredNoFragmentSucceedsAndSaysSo) {
   EXPECT_EQ(wb, 4) << wb_err;
   EXPECT_NE(wb_err.find("job " + bad->id() + ": no fragment of the drive was registered"), std::string::npos) << wb_err;
   EXPECT_EQ(watch(good->id()).first, 0);
+  // sscreg list marks it.
+  const std::string list_cmd = std::string(SSCREG_CLI) + " list " + server + " > " + tmp_.path("l.out");
+  ASSERT_EQ(std::system(list_cmd.c_str()), 0);
+  const std::string table = test::read_file(tmp_.path("l.out"));
+  const auto bad_line = table.find(bad->id());
+  ASSERT_NE(bad_line, std::string::npos) << table;
+  EXPECT_NE(table.substr(bad_line, table.find('\n', bad_line) - bad_line).find("succeeded*"), std::string::npos) << table;
+  EXPECT_NE(table.find("* succeeded with warnings"), std::string::npos) << table;
   EXPECT_EQ(python_client(server + " watch " + bad->id(), tmp_.path("pw")).first, 4);
   EXPECT_EQ(python_client(server + " watch " + good->id(), tmp_.path("pg")).first, 0);
   // The dashboard: the job list marks it, and its page lists the caveat.
