@@ -191,6 +191,7 @@ void JobScheduler::run(JobRecord job, std::stop_token worker_stop) {
     for (const std::string& w : pipeline::outcome_warnings(*result)) warning += (warning.empty() ? "" : "\n") + w;
     if (!warning.empty()) spdlog::warn("job {}: {}", job.id, warning);
     const auto& sum = (*result)["summary"];
+    metrics_.fragments(sum.value("ok", std::size_t{0}), sum.value("failed", std::size_t{0}));
     fin = store_.finish(job.id, JobOutcome::succeeded((*result)["timing"].dump(), warning, sum.value("fragments", 0u),
                                                       sum.value("failed", 0u)));
     for (const auto& [k, v] : (*result)["timing"].items())

@@ -23,6 +23,17 @@ Metrics::Metrics() : registry_(std::make_shared<prometheus::Registry>()) {
   reference_points_ =
       &prometheus::BuildGauge().Name("sscreg_reference_points").Help("Working points of the loaded reference").Register(*registry_).Add({});
   rpc_ = &prometheus::BuildHistogram().Name("sscreg_rpc_seconds").Help("RPC handling time by method").Register(*registry_);
+  fragments_ = &prometheus::BuildCounter()
+                    .Name("sscreg_fragments_total")
+                    .Help("Fragments of the jobs this daemon finished successfully, by status (ok, failed)")
+                    .Register(*registry_);
+  fragments_->Add({{"status", "ok"}});
+  fragments_->Add({{"status", "failed"}});
+  nothing_registered_ = &prometheus::BuildCounter()
+                             .Name("sscreg_jobs_nothing_registered_total")
+                             .Help("Succeeded jobs none of whose fragments registered (the drive written as delivered)")
+                             .Register(*registry_)
+                             .Add({});
 }
 
 Metrics::~Metrics() = default;
@@ -57,5 +68,10 @@ void Metrics::upload(bool accepted, std::uint64_t bytes) {
 }
 void Metrics::reference_points(std::size_t n) { reference_points_->Set(static_cast<double>(n)); }
 void Metrics::rpc(const std::string& method, double seconds) { rpc_->Add({{"method", method}}, kRpcBuckets).Observe(seconds); }
+void Metrics::fragments(std::size_t ok, std::size_t failed) {
+  fragments_->Add({{"status", "ok"}}).Increment(static_cast<double>(ok));
+  fragments_->Add({{"status", "failed"}}).Increment(static_cast<double>(failed));
+  if (ok == 0 && failed > 0) nothing_registered_->Increment();
+}
 
 }  // namespace sscreg::server

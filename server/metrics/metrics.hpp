@@ -3,7 +3,9 @@
 /// --metrics-listen is set. Names: sscreg_jobs{state}, sscreg_queue_depth,
 /// sscreg_jobs_finished_total{state}, sscreg_stage_seconds{stage} (histogram),
 /// sscreg_upload_bytes_total, sscreg_uploads_total{result}, sscreg_reference_points,
-/// sscreg_rpc_seconds{method} (histogram).
+/// sscreg_rpc_seconds{method} (histogram), sscreg_fragments_total{status} (ok, failed: the
+/// fragments of the jobs that succeeded), sscreg_jobs_nothing_registered_total (succeeded jobs
+/// none of whose fragments registered).
 
 #include <map>
 #include <memory>
@@ -39,6 +41,8 @@ class Metrics {
   void upload(bool accepted, std::uint64_t bytes);
   void reference_points(std::size_t n);
   void rpc(const std::string& method, double seconds);
+  /// A succeeded job's fragments: registered and not.
+  void fragments(std::size_t ok, std::size_t failed);
 
  private:
   std::shared_ptr<prometheus::Registry> registry_;
@@ -51,6 +55,8 @@ class Metrics {
   prometheus::Family<prometheus::Counter>* uploads_;
   prometheus::Gauge* reference_points_;
   prometheus::Family<prometheus::Histogram>* rpc_;
+  prometheus::Family<prometheus::Counter>* fragments_;
+  prometheus::Counter* nothing_registered_;
 };
 
 }  // namespace sscreg::server

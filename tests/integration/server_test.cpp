@@ -1226,6 +1226,7 @@ TEST_F(Server, AJobThatRegisteredNoFragmentSucceedsAndSaysSo) {
   if (std::system("command -v chromium >/dev/null 2>&1") != 0) FAIL() << "chromium is not installed (scripts/setup.sh installs it)";
   ServerOptions o;
   o.dashboard_listen = "127.0.0.1:0";
+  o.metrics_listen = "127.0.0.1:0";
   auto d = start(o);
   auto c = connect(*d);
   client::SubmitArgs none = drive("nothing fits");
@@ -1251,6 +1252,13 @@ TEST_F(Server, AJobThatRegisteredNoFragmentSucceedsAndSaysSo) {
   EXPECT_EQ(g.fragments_total(), rg->fragments());
   EXPECT_EQ(g.fragments_failed(), rg->fragments_failed());
   EXPECT_EQ(g.warning().empty(), rg->fragments_failed() == 0) << g.warning();
+  // The metrics count it, and the fragments of both.
+  const std::string m = http_get(d->metrics_port(), "/metrics");
+  EXPECT_NE(m.find("sscreg_jobs_nothing_registered_total 1\n"), std::string::npos) << m;
+  EXPECT_NE(m.find("sscreg_fragments_total{status=\"ok\"} " + std::to_string(rg->fragments_ok()) + "\n"), std::string::npos) << m;
+  EXPECT_NE(m.find("sscreg_fragments_total{status=\"failed\"} " + std::to_string(rb->fragments() + rg->fragments_failed()) + "\n"),
+            std::string::npos)
+      << m;
   // The dashboard's API.
   const std::string api = http_get(d->dashboard_port(), "/api/jobs/" + bad->id());
   const auto shown = nlohmann::json::parse(api.substr(api.find("\r\n\r\n") + 4), nullptr, false);
