@@ -167,6 +167,17 @@ nlohmann::json fragment_quality(const IndexedCloud& fragment, const IndexedCloud
   } else if (mean_abs > opts.bad_mean_abs_m) {
     verdict = "bad";
     why = fmt::format("mean |M3C2| {:.3f} m above {:.3f} m", mean_abs, opts.bad_mean_abs_m);
+  } else {
+    // An error in one direction alone: the other axes' patches must not average it away (a
+    // fragment 15 mm off across the street on good ground would read 8 mm over all patches).
+    for (int a = 0; a < 3; ++a) {
+      if (count[a] < opts.patches.min_per_axis) continue;
+      const double axis_abs = abs_sum[a] / static_cast<double>(count[a]);
+      if (axis_abs <= opts.bad_mean_abs_m) continue;
+      verdict = "bad";
+      why += fmt::format("{}axis {} ({}): mean |M3C2| {:.3f} m above {:.3f} m", why.empty() ? "" : "; ",
+                         axis_name(static_cast<PatchAxis>(a)), meaning[a], axis_abs, opts.bad_mean_abs_m);
+    }
   }
   return {{"verdict", verdict},
           {"why", why},

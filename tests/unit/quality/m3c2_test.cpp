@@ -160,6 +160,17 @@ TEST(FragmentQuality, AxisMeansMeasureAKnownShiftAndABadFitIsFlagged) {
   fine::KdTree tfar(far);
   const auto bad = fragment_quality({&far, &tfar}, {&ref, &tr}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::Zero());
   EXPECT_EQ(bad["verdict"], "bad") << bad.dump();
+  // 15 mm across the street alone: over all patches the mean |M3C2| stays under 1 cm (the
+  // ground and the cross facade agree), but the facades along the street are 15 mm off: bad,
+  // naming that axis.
+  const auto across = corridor(2, Eigen::Vector3f(0.0f, 0.015f, 0.0f));
+  fine::KdTree tacross(across);
+  const auto one_axis = fragment_quality({&across, &tacross}, {&ref, &tr}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::Zero());
+  EXPECT_LT(one_axis["mean_abs_m"].get<double>(), 0.01) << one_axis["axes"].dump();
+  EXPECT_EQ(one_axis["verdict"], "bad") << one_axis.dump();
+  EXPECT_NE(one_axis["why"].get<std::string>().find("axis X (facades along the street (across-street error)): mean |M3C2| 0.01"),
+            std::string::npos)
+      << one_axis["why"];
   // A corridor without a cross facade says so.
   std::vector<Eigen::Vector3f> no_cross, no_cross_f;
   for (const auto& p : ref)
