@@ -41,7 +41,7 @@ sscreg_add_test(quality unit/quality/m3c2_test.cpp)
 sscreg_add_test(sim unit/sim/sim_test.cpp)
 sscreg_add_test(reference unit/reference/tiles_test.cpp)
 sscreg_add_test(pipeline unit/pipeline/config_test.cpp unit/pipeline/initial_pose_test.cpp unit/pipeline/stop_refit_test.cpp
-  unit/pipeline/input_checks_test.cpp unit/pipeline/stand_in_test.cpp)
+  unit/pipeline/input_checks_test.cpp unit/pipeline/stand_in_test.cpp unit/pipeline/outcome_test.cpp)
 
 # End to end: the binaries as users run them.
 sscreg_add_test(e2e e2e/cli_test.cpp e2e/register_test.cpp e2e/align_test.cpp e2e/daemon_test.cpp)

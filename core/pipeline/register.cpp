@@ -827,6 +827,10 @@ std::vector<std::string> outcome_warnings(const nlohmann::json& report) {
     out.push_back(fmt::format("{} of {} fragments were not registered (their reasons in report.json): their points carry the "
                               "correction of registered neighbours",
                               failed, n));
+  if (s.contains("quality") && s["quality"].is_object() && s["quality"].value("fragments_bad", std::size_t{0}) > 0)
+    out.push_back(fmt::format("{} of {} fragments fail the quality check (more than 1 cm from the reference over their stable patches "
+                              "or on one axis; fragments[].quality.why in report.json)",
+                              s["quality"]["fragments_bad"].get<std::size_t>(), n));
   if (s.contains("crs") && s["crs"].is_object() && s["crs"].contains("warning")) out.push_back(s["crs"]["warning"].get<std::string>());
   return out;
 }

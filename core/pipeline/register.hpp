@@ -160,8 +160,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
                                       const Progress& progress = {}, std::stop_token stop = {});
 
 /// What a finished job's user must know though it finished (from register_drive's report):
-/// that no fragment registered, that some did not, that the corrected cloud could not declare
-/// the reference's CRS. Empty when there is nothing to say. The CLI prints them, the daemon
+/// that no fragment registered, that some did not, that some fail the quality check, that the
+/// corrected cloud could not declare the reference's CRS. Empty when there is nothing to say. The CLI prints them, the daemon
 /// keeps them with the job (Job.warning).
 std::vector<std::string> outcome_warnings(const nlohmann::json& report);
 

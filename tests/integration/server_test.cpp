@@ -1251,7 +1251,8 @@ TEST_F(Server, AJobThatRegisteredNoFragmentSucceedsAndSaysSo) {
   }
   EXPECT_EQ(g.fragments_total(), rg->fragments());
   EXPECT_EQ(g.fragments_failed(), rg->fragments_failed());
-  EXPECT_EQ(g.warning().empty(), rg->fragments_failed() == 0) << g.warning();
+  const auto good_summary = nlohmann::json::parse(rg->json())["summary"];
+  EXPECT_EQ(g.warning().empty(), rg->fragments_failed() == 0 && good_summary["quality"].value("fragments_bad", 0) == 0) << g.warning();
   // The metrics count it, and the fragments of both.
   const std::string m = http_get(d->metrics_port(), "/metrics");
   EXPECT_NE(m.find("sscreg_jobs_nothing_registered_total 1\n"), std::string::npos) << m;
