@@ -13,8 +13,10 @@ namespace {
 
 template <typename T>
 void put(std::vector<std::byte>& out, T v) {
-  const auto* p = reinterpret_cast<const std::byte*>(&v);
-  out.insert(out.end(), p, p + sizeof(T));
+  // resize + memcpy rather than insert: GCC 12 warns (falsely) of an overflow on inserting into an empty vector.
+  const std::size_t at = out.size();
+  out.resize(at + sizeof(T));
+  std::memcpy(out.data() + at, &v, sizeof(T));
 }
 void put32(std::vector<std::uint8_t>& out, std::uint32_t v) {
   for (int i = 0; i < 4; ++i) out.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
@@ -75,6 +77,7 @@ Result<LazVlr> parse_vlr(std::span<const std::byte> d, const std::string& where)
 
 std::vector<std::byte> serialize_vlr(const LazVlr& v) {
   std::vector<std::byte> out;
+  out.reserve(34 + 6 * v.items.size());
   put<std::uint16_t>(out, v.compressor);
   put<std::uint16_t>(out, v.coder);
   put<std::uint8_t>(out, v.version_major);
