@@ -1,6 +1,7 @@
 # sscreg_core: the pipeline as a library (no gRPC, no server types).
 add_library(sscreg_core
   base/status.cpp
+  base/utf8.cpp
   coarse/coarse.cpp
   coarse/features.cpp
   coarse/gror.cpp

@@ -1,5 +1,7 @@
 #include "server/proto_convert.hpp"
 
+#include "core/base/utf8.hpp"
+
 namespace sscreg::server {
 
 void to_proto(const JobRecord& j, v1::Job& out) {
@@ -26,10 +28,10 @@ void to_proto(const JobRecord& j, v1::Job& out) {
   out.set_created_at(j.created_at);
   out.set_started_at(j.started_at);
   out.set_finished_at(j.finished_at);
-  out.set_error(j.error);
+  out.set_error(valid_utf8(j.error));
   out.set_upload_bytes(j.upload_bytes);
   out.set_attempts(j.attempts);
-  out.set_warning(j.warning);
+  out.set_warning(valid_utf8(j.warning));
   out.set_fragments_failed(j.fragments_failed);
   for (const auto& f : client_file_names(j)) out.add_files(f);
   const auto st = nlohmann::json::parse(j.stage_seconds_json, nullptr, false);

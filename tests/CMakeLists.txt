@@ -19,7 +19,7 @@ function(sscreg_add_test room)
   gtest_discover_tests(test_${room} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
-sscreg_add_test(base unit/base/status_test.cpp)
+sscreg_add_test(base unit/base/status_test.cpp unit/base/utf8_test.cpp)
 sscreg_add_test(cloud unit/cloud/cloud_test.cpp)
 sscreg_add_test(io
   unit/io/las_test.cpp

@@ -108,7 +108,7 @@ int run_align(const AlignArgs& a) {
                       {"coarse", coarse_json},
                       {"rotation_deg", Eigen::AngleAxisd(Eigen::Matrix3d(Ta.topLeftCorner<3, 3>())).angle() * 180.0 / M_PI},
                       {"translation_m", Ta.topRightCorner<3, 1>().norm()}};
-  std::printf("%s\n", j.dump(2).c_str());
+  std::printf("%s\n", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
   return kOk;
 }
 }  // namespace

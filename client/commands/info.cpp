@@ -52,7 +52,7 @@ Command add_info(CLI::App& app) {
               }
               all.push_back(*info);
             }
-            if (!all.empty() && !*brief) std::printf("%s\n", (all.size() == 1 ? all[0] : all).dump(2).c_str());
+            if (!all.empty() && !*brief) std::printf("%s\n", (all.size() == 1 ? all[0] : all).dump(2, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
             return rc;
           }};
 }

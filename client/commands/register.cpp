@@ -107,7 +107,7 @@ int run_register(const RegisterArgs& given) {
     print_error(rep.status().message());
     return rep.status().code() == Code::kInvalidArgument || rep.status().code() == Code::kDataLoss ? kBadInput : kFailure;
   }
-  std::printf("%s\n", (*rep)["summary"].dump(2).c_str());
+  std::printf("%s\n", (*rep)["summary"].dump(2, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
   std::string clouds;
   for (const auto& c : pipeline::cloud_names(a.in, opts)) clouds += (clouds.empty() ? "" : ", ") + a.in.out_dir + "/" + c;
   std::fprintf(stderr, "sscreg: report in %s/report.json, corrected drive in %s\n", a.in.out_dir.c_str(), clouds.c_str());
@@ -240,7 +240,7 @@ Command add_evaluate(CLI::App& app) {
               (*ev)["corrected_cloud"] = *cc;
               (*ev)["corrected_cloud"]["apply"] = rep.value("apply", "piecewise");
             }
-            std::printf("%s\n", ev->dump(2).c_str());
+            std::printf("%s\n", ev->dump(2, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
             return static_cast<int>(kOk);
           }};
 }

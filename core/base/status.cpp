@@ -1,6 +1,10 @@
 #include "core/base/status.hpp"
 
+#include "core/base/utf8.hpp"
+
 namespace sscreg {
+
+Status::Status(Code code, std::string message) : code_(code), message_(valid_utf8(message)) {}
 
 const char* code_name(Code code) {
   switch (code) {

@@ -38,7 +38,9 @@ const char* code_name(Code code);
 class [[nodiscard]] Status {
  public:
   Status() = default;
-  Status(Code code, std::string message) : code_(code), message_(std::move(message)) {}
+  /// The message is made valid UTF-8 (it may quote bytes of a file: a VLR's name, a CRS string)
+  /// so that it passes through JSON, protobuf and gRPC as text.
+  Status(Code code, std::string message);
 
   static Status ok_status() { return {}; }
 

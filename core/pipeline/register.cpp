@@ -803,7 +803,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     rep["timing"]["compare_fixed_s"] = frep["timing"]["total_s"];
   }
   SSCREG_ASSIGN_OR_RETURN(io::AtomicFile f, io::AtomicFile::create(in.out_dir + "/report.json"));
-  SSCREG_TRY(f.write(rep.dump(2) + "\n"));
+  // Strings from the files (CRS names, paths) need not be UTF-8: JSON gets U+FFFD for what is not.
+  SSCREG_TRY(f.write(rep.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n"));
   SSCREG_TRY(f.commit());
   if (opts.write_cloud) SSCREG_TRY(report::write_html(rep, in.out_dir + "/report.html"));
   report("done", 1, 1);

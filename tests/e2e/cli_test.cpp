@@ -228,6 +228,31 @@ TEST(Cli, RegisterTakesItsSettingsFromAConfigFileAndFlagsGivenOverrideIt) {
 
 // On a terminal `sscreg register` shows the stage, fragment i/n and points/s on one line
 // (script(1) gives it a pseudo-terminal); through a pipe it stays quiet.
+TEST(Cli, TextFromFilesThatIsNotUtf8ComesOutAsValidJson) {
+  // A delivery named in Latin-1 ("été") whose header's generating software holds bytes that are
+  // not UTF-8: info and register print and write valid JSON, the bytes as U+FFFD. (They ended
+  // the run with an uncaught JSON exception, after the whole registration.)
+  sscreg::test::TempDir tmp;
+  const std::string d = tmp.path("d");
+  ASSERT_EQ(run("simulate --preset tiny --seed 5 --out " + d).code, 0);
+  std::string las = sscreg::test::read_file(d + "/source.las");
+  las[58] = '\xFF';
+  las[59] = '\xFE';
+  const std::string latin1 = tmp.path("drive-\xE9t\xE9.las");
+  std::ofstream(latin1, std::ios::binary) << las;
+  const std::string fffd = "\xEF\xBF\xBD";
+  const CliRun info = run("info '" + latin1 + "'");
+  ASSERT_EQ(info.code, 0) << info.err;
+  const auto j = nlohmann::json::parse(info.out);
+  EXPECT_EQ(j["generating_software"].get<std::string>().rfind(fffd + fffd, 0), 0u) << j["generating_software"];
+  const CliRun reg = run("register --source '" + latin1 + "' --reference " + d + "/reference.las --trajectory " + d +
+                         "/trajectory.csv --out " + tmp.path("out"));
+  ASSERT_EQ(reg.code, 0) << reg.err;
+  const auto rep = nlohmann::json::parse(sscreg::test::read_file(tmp.path("out/report.json")));
+  EXPECT_NE(rep["source"].get<std::string>().find("drive-" + fffd + "t" + fffd + ".las"), std::string::npos) << rep["source"];
+  EXPECT_TRUE(nlohmann::json::accept(reg.out)) << "the summary on stdout: " << reg.out;
+}
+
 TEST(Cli, RegisterShowsProgressWithPointsPerSecondOnATerminalOnly) {
   sscreg::test::TempDir tmp;
   const std::string args = "register " + tiny_drive(tmp, 5) + " --coarse off";
