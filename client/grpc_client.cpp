@@ -2,7 +2,9 @@
 
 #include "grpc/health/v1/health.grpc.pb.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -17,6 +19,29 @@ Status from_grpc(const grpc::Status& s) {
   if (s.ok()) return {};
   return Status(static_cast<Code>(static_cast<int>(s.error_code())), s.error_message());
 }
+
+// Finishes (and frees) a digest: lower-case hex.
+std::string hex_digest(EVP_MD_CTX* ctx) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_DigestFinal_ex(ctx, md, &len);
+  EVP_MD_CTX_free(ctx);
+  std::string hex;
+  for (unsigned int i = 0; i < len; ++i) hex += fmt::format("{:02x}", md[i]);
+  return hex;
+}
+
+// The optional trajectory CSV, into the spec.
+Status read_trajectory(const SubmitArgs& a, v1::JobSpec& spec) {
+  if (a.trajectory.empty()) return {};
+  std::ifstream t(a.trajectory, std::ios::binary);
+  if (!t) return not_found("{}: cannot read the trajectory", a.trajectory);
+  std::stringstream ss;
+  ss << t.rdbuf();
+  spec.set_trajectory_csv(ss.str());
+  return {};
+}
+
 }  // namespace
 
 Result<std::string> sha256_file(const std::string& path) {
@@ -29,13 +54,7 @@ Result<std::string> sha256_file(const std::string& path) {
     in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
     EVP_DigestUpdate(ctx, buf.data(), static_cast<std::size_t>(in.gcount()));
   }
-  unsigned char md[EVP_MAX_MD_SIZE];
-  unsigned int len = 0;
-  EVP_DigestFinal_ex(ctx, md, &len);
-  EVP_MD_CTX_free(ctx);
-  std::string hex;
-  for (unsigned int i = 0; i < len; ++i) hex += fmt::format("{:02x}", md[i]);
-  return hex;
+  return hex_digest(ctx);
 }
 
 Result<std::unique_ptr<RemoteClient>> RemoteClient::connect(const Connection& c) {
@@ -91,13 +110,7 @@ Result<v1::Job> RemoteClient::submit(const SubmitArgs& a) {
       f->set_sha256(sha);
     }
   }
-  if (!a.trajectory.empty()) {
-    std::ifstream t(a.trajectory, std::ios::binary);
-    if (!t) return not_found("{}: cannot read the trajectory", a.trajectory);
-    std::stringstream ss;
-    ss << t.rdbuf();
-    spec->set_trajectory_csv(ss.str());
-  }
+  SSCREG_TRY(read_trajectory(a, *spec));
   grpc::ClientContext ctx;
   prepare(ctx, false);
   v1::Job job;
@@ -117,6 +130,53 @@ Result<v1::Job> RemoteClient::submit(const SubmitArgs& a) {
       sent += buf->size();
       if (a.progress) a.progress(sent, size);
     }
+  }
+  writer->WritesDone();
+  SSCREG_TRY(from_grpc(writer->Finish()));
+  return job;
+}
+
+std::vector<v1::PointBatch> point_batches(const cloud::Cloud& c, std::size_t per_batch) {
+  std::vector<v1::PointBatch> out;
+  per_batch = std::max<std::size_t>(per_batch, 1);
+  for (std::size_t from = 0; from < c.size(); from += per_batch) {
+    const std::size_t n = std::min(per_batch, c.size() - from);
+    v1::PointBatch& b = out.emplace_back();
+    b.set_origin_x(c.origin.x());
+    b.set_origin_y(c.origin.y());
+    b.set_origin_z(c.origin.z());
+    b.mutable_xyz()->resize(12 * n);
+    b.mutable_gps_time()->resize(8 * n);
+    for (std::size_t i = 0; i < n; ++i) {
+      std::memcpy(b.mutable_xyz()->data() + 12 * i, c.xyz[from + i].data(), 12);
+      std::memcpy(b.mutable_gps_time()->data() + 8 * i, &c.gps_time[from + i], 8);
+    }
+  }
+  return out;
+}
+
+Result<v1::Job> RemoteClient::submit_points(const SubmitArgs& a, const std::vector<v1::PointBatch>& batches) {
+  v1::SubmitRequest first;
+  auto* spec = first.mutable_spec();
+  spec->set_name(a.name);
+  *spec->mutable_options() = a.options;
+  EVP_MD_CTX* md = EVP_MD_CTX_new();
+  EVP_DigestInit_ex(md, EVP_sha256(), nullptr);
+  for (const auto& b : batches) {
+    EVP_DigestUpdate(md, b.xyz().data(), b.xyz().size());
+    EVP_DigestUpdate(md, b.gps_time().data(), b.gps_time().size());
+  }
+  spec->set_sha256(hex_digest(md));
+  SSCREG_TRY(read_trajectory(a, *spec));
+  grpc::ClientContext ctx;
+  prepare(ctx, false);
+  v1::Job job;
+  auto writer = stub_->Submit(&ctx, &job);
+  bool ok = writer->Write(first);
+  v1::SubmitRequest msg;
+  for (std::size_t k = 0; ok && k < batches.size(); ++k) {
+    *msg.mutable_points() = batches[k];
+    ok = writer->Write(msg);  // false: the server ended the call (its status says why)
   }
   writer->WritesDone();
   SSCREG_TRY(from_grpc(writer->Finish()));

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/base/status.hpp"
+#include "core/cloud/cloud.hpp"
 #include "sscreg/v1/registration.grpc.pb.h"
 
 namespace sscreg::client {
@@ -38,6 +39,9 @@ class RemoteClient {
   static Result<std::unique_ptr<RemoteClient>> connect(const Connection& c);
 
   Result<v1::Job> submit(const SubmitArgs& a);
+  /// Uploads a drive as point batches (a scanner's live feed) instead of a file: `a.file` and
+  /// `a.more_files` unused; JobSpec.sha256 is that of the batches' payloads.
+  Result<v1::Job> submit_points(const SubmitArgs& a, const std::vector<v1::PointBatch>& batches);
   Result<v1::Job> get(const std::string& id);
   Result<v1::ListJobsResponse> list(v1::JobState state, std::uint32_t page_size, const std::string& page_token);
   /// Calls `on_event` for every event until the job ends; returns the last job.
@@ -60,6 +64,10 @@ class RemoteClient {
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Registration::Stub> stub_;
 };
+
+/// A cloud with GPS times as PointBatch messages of at most `per_batch` points each: its origin,
+/// its float local coordinates and its times.
+std::vector<v1::PointBatch> point_batches(const cloud::Cloud& c, std::size_t per_batch = 65536);
 
 /// The SHA-256 of a file, lower-case hex.
 Result<std::string> sha256_file(const std::string& path);

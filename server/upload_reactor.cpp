@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <optional>
@@ -12,6 +13,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/io/crs.hpp"
+#include "core/io/las_header.hpp"
 #include "core/io/point_io.hpp"
 #include "core/io/trajectory.hpp"
 #include "core/pipeline/config.hpp"
@@ -242,22 +244,44 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     if (b.gps_time().size() != 8 * n)
       return invalid_argument("message {}: PointBatch.gps_time holds {} bytes, expected {} (8 per point)", messages_,
                               b.gps_time().size(), 8 * n);
+    const Eigen::Vector3d origin(b.origin_x(), b.origin_y(), b.origin_z());
+    if (!origin.allFinite())
+      return invalid_argument("message {}: PointBatch origin ({}, {}, {}) is not finite: expected the absolute coordinates (m) the "
+                              "batch's float offsets are relative to",
+                              messages_, origin.x(), origin.y(), origin.z());
     point_count_ += n;
     if (point_count_ > core_.limits.max_points)
       return make_status(Code::kResourceExhausted, "upload exceeds the limit of {} points", core_.limits.max_points);
-    if (!points_) {
-      points_path_ = core_.blobs.job_dir(id_) + "/source.las";
-      std::error_code ec;
-      std::filesystem::create_directories(core_.blobs.job_dir(id_), ec);
-      SSCREG_ASSIGN_OR_RETURN(points_, io::open_writer(points_path_));
-    }
-    hash_.update(b.xyz().data(), b.xyz().size());
-    hash_.update(b.gps_time().data(), b.gps_time().size());
     cloud::Cloud c;
-    c.origin = Eigen::Vector3d(b.origin_x(), b.origin_y(), b.origin_z());
+    c.origin = origin;
     c.resize(n, cloud::kGpsTime);
     std::memcpy(static_cast<void*>(c.xyz.data()), b.xyz().data(), b.xyz().size());
     std::memcpy(c.gps_time.data(), b.gps_time().data(), b.gps_time().size());
+    if (!points_) {
+      // Stored as LAS with GPS time, 1 mm, its offset the first batch's origin to the whole km:
+      // the drive's batches may lie up to 2,000 km from it.
+      batches_offset_ = (origin / 1000.0).array().round() * 1000.0;
+      points_path_ = core_.blobs.job_dir(id_) + "/source.las";
+      std::error_code ec;
+      std::filesystem::create_directories(core_.blobs.job_dir(id_), ec);
+      io::WriteOptions o;
+      o.las = io::las::choose_layout(cloud::kGpsTime, batches_offset_);
+      SSCREG_ASSIGN_OR_RETURN(points_, io::open_writer(points_path_, o));
+    }
+    constexpr double kReach = 2.0e6;  // m: within the 32-bit range of 1 mm around the offset
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d p = c.absolute(i);
+      if (!p.allFinite() || !std::isfinite(c.gps_time[i]))
+        return invalid_argument("message {}: PointBatch point {} is not finite: ({}, {}, {}) at GPS time {}", messages_, i,
+                                c.xyz[i].x(), c.xyz[i].y(), c.xyz[i].z(), c.gps_time[i]);
+      if (((p - batches_offset_).cwiseAbs().array() > kReach).any())
+        return invalid_argument("message {}: PointBatch point {} at ({:.3f}, {:.3f}, {:.3f}) lies more than {:.0f} km from the first "
+                                "batch's origin ({:.0f}, {:.0f}, {:.0f}): expected the points of one drive",
+                                messages_, i, p.x(), p.y(), p.z(), kReach / 1000.0, batches_offset_.x(), batches_offset_.y(),
+                                batches_offset_.z());
+    }
+    hash_.update(b.xyz().data(), b.xyz().size());
+    hash_.update(b.gps_time().data(), b.gps_time().size());
     return points_->write(c);
   }
 
@@ -312,6 +336,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       commit_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_commit).count();
       source = file_->final_path();
     } else if (points_) {
+      if (point_count_ == 0) return invalid_argument("the upload's point batches hold no points");
       const std::string got = hash_.hex();
       if (got != spec_.sha256())
         return invalid_argument("checksum mismatch: the point payloads have SHA-256 {}, JobSpec.sha256 is {}", got, spec_.sha256());
@@ -407,6 +432,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   std::unique_ptr<io::PointWriter> points_;
   std::string points_path_;
   std::uint64_t point_count_ = 0;
+  Eigen::Vector3d batches_offset_ = Eigen::Vector3d::Zero();  ///< the stored LAS's offset (the first batch's origin, whole km)
   Sha256 hash_;
   std::chrono::steady_clock::time_point t_start_;
   double commit_s_ = 0.0;

@@ -744,6 +744,63 @@ TEST_F(Server, BadDrivesOfSeveralFilesAreNamedByFileAndNothingIsKept) {
   expect_nothing_kept_and_still_serving(*c);
 }
 
+TEST_F(Server, APointBatchUploadRegistersAsTheFileDoes) {
+  // The drive sent as point batches (a scanner's live feed), its second half relative to
+  // another origin 1 km away: stored, checked and registered like the LAS file itself. (Batches
+  // were stored without GPS time and with a zero offset, so no batch upload at UTM coordinates
+  // could be accepted.)
+  auto d = start({});
+  auto c = connect(*d);
+  auto src = io::read_cloud(sim("source.las"));
+  ASSERT_TRUE(src.ok());
+  const std::size_t half = src->size() / 2;
+  auto parts = test::split_cloud(*src, [&](std::size_t i) { return i < half ? 0 : 1; });
+  cloud::Cloud& a = parts[0];
+  cloud::Cloud& b = parts[1];
+  b.rebase(b.origin + Eigen::Vector3d(1000, 0, 0));
+  std::vector<v1::PointBatch> batches = client::point_batches(a, 100000);
+  for (auto& x : client::point_batches(b, 100000)) batches.push_back(std::move(x));
+  ASSERT_GT(batches.size(), 2u);
+  client::SubmitArgs args = drive("batches");
+  auto file_job = c->submit(drive("file"));
+  auto batch_job = c->submit_points(args, batches);
+  ASSERT_TRUE(file_job.ok() && batch_job.ok()) << file_job.status().to_string() << batch_job.status().to_string();
+  ASSERT_EQ(wait_end(*c, file_job->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  const v1::Job last = wait_end(*c, batch_job->id());
+  ASSERT_EQ(last.state(), v1::JOB_STATE_SUCCEEDED) << last.error();
+  auto rf = c->report(file_job->id()), rb = c->report(batch_job->id());
+  ASSERT_TRUE(rf.ok() && rb.ok());
+  EXPECT_EQ(rb->source_points(), src->size());
+  ASSERT_EQ(rb->fragment_size(), rf->fragment_size());
+  for (int f = 0; f < rf->fragment_size(); ++f) {
+    EXPECT_EQ(rb->fragment(f).status(), rf->fragment(f).status()) << f;
+    for (int e = 0; e < 16; ++e) EXPECT_NEAR(rb->fragment(f).transform(e), rf->fragment(f).transform(e), 1e-6) << f << " " << e;
+  }
+  // Bad batches are refused naming the message and the point, and nothing is kept.
+  auto refused = [&](std::vector<v1::PointBatch> bad, const std::string& needle) {
+    auto r = c->submit_points(args, bad);
+    ASSERT_FALSE(r.ok()) << needle;
+    EXPECT_EQ(r.status().code(), Code::kInvalidArgument) << r.status().to_string();
+    EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
+    EXPECT_EQ(r.status().message().find(tmp_.path("data")), std::string::npos) << "no blob path: " << r.status().message();
+  };
+  std::vector<v1::PointBatch> nan_point = batches;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(nan_point[1].mutable_xyz()->data() + 12 * 7, &nan, 4);
+  refused(nan_point, "message 2: PointBatch point 7 is not finite: (nan, ");
+  std::vector<v1::PointBatch> nan_origin = batches;
+  nan_origin[0].set_origin_y(std::numeric_limits<double>::quiet_NaN());
+  refused(nan_origin, "message 1: PointBatch origin (");
+  std::vector<v1::PointBatch> far = batches;
+  far[1].set_origin_x(far[1].origin_x() + 3.0e6);
+  refused(far, "message 2: PointBatch point 0 at (");
+  refused({v1::PointBatch()}, "the upload's point batches hold no points");
+  auto list = c->list(v1::JOB_STATE_UNSPECIFIED, 50, "");
+  ASSERT_TRUE(list.ok());
+  EXPECT_EQ(list->jobs_size(), 2) << "only the two accepted jobs";
+  EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
+}
+
 TEST(JobStore, AStoreOfTheFirstSchemaIsMigratedAndKeepsItsJobs) {
   // A job store written by a daemon of schema version 1 (before drives of several files and a
   // succeeded job's warnings): it opens, its job reads back with no further files and no
