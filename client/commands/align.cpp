@@ -59,6 +59,17 @@ int run_align(const AlignArgs& a) {
   const double voxel = a.voxel_m > 0 ? a.voxel_m : std::max(0.05, 2.0 * spacing(tgt->xyz, probe));
   const auto s = preprocess::voxel_downsample(*src, {voxel, 1}).cloud.xyz;
   const auto t = preprocess::voxel_downsample(*tgt, {voxel, 1}).cloud.xyz;
+  // A pose needs points to stand on: refused rather than answered with the identity.
+  constexpr std::size_t kMinPoints = 6;
+  for (int k = 0; k < 2; ++k) {
+    const std::string& path = k == 0 ? a.source : a.target;
+    const std::size_t read = k == 0 ? src->size() : tgt->size(), kept = k == 0 ? s.size() : t.size();
+    if (kept < kMinPoints) {
+      print_error(fmt::format("{}: {} points ({} at the {:.3f} m working resolution); aligning needs at least {}{}", path, read, kept,
+                              voxel, kMinPoints, read >= kMinPoints ? " (a smaller --voxel keeps more)" : ""));
+      return kBadInput;
+    }
+  }
   fine::KdTree ts(s), tt(t);
   const auto cs = fine::estimate_covariances(s, ts), ct = fine::estimate_covariances(t, tt);
 
@@ -102,6 +113,7 @@ int run_align(const AlignArgs& a) {
                       {"rmse_m", r.rmse_m},
                       {"iterations", iterations},
                       {"converged", r.converged},
+                      {"stop_reason", r.reason},
                       {"voxel_m", voxel},
                       {"source_points", s.size()},
                       {"target_points", t.size()},

@@ -164,3 +164,37 @@ TEST(AlignCoarse, IdentityKeptWhenTheScansAreAlreadyAligned) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(AlignInput, TooFewPointsAreRefusedNamingTheFileNotAnsweredWithTheIdentity) {
+  // An empty export or a single point has no pose to find: exit 3 with the file and the counts.
+  // (align printed the identity with converged false and exit 0.) Also: a pair that aligns says
+  // why its fit stopped.
+  sscreg::test::TempDir tmp;
+  std::ofstream(tmp.path("empty.csv")) << "x,y,z\n";
+  std::ofstream(tmp.path("one.csv")) << "x,y,z\n1,2,3\n";
+  {
+    std::ofstream plane(tmp.path("plane.csv"));
+    plane << "x,y,z\n";
+    for (int i = 0; i < 100; ++i)
+      for (int j = 0; j < 100; ++j) plane << 0.1 * i << "," << 0.1 * j << "," << 0.01 * ((i * 7 + j * 3) % 5) << "\n";
+  }
+  for (const char* bad : {"empty.csv", "one.csv"}) {
+    for (const bool as_source : {true, false}) {
+      const std::string src = tmp.path(as_source ? bad : "plane.csv"), tgt = tmp.path(as_source ? "plane.csv" : bad);
+      const std::string cmd = std::string(SSCREG_CLI) + " align --source " + src + " --target " + tgt + " > " + tmp.path("out") +
+                              " 2> " + tmp.path("err");
+      const int status = std::system(cmd.c_str());
+      EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 3) << cmd;
+      const std::string err = sscreg::test::read_file(tmp.path("err"));
+      EXPECT_NE(err.find(tmp.path(bad) + ": " + (std::string(bad) == "one.csv" ? "1 points" : "0 points")), std::string::npos) << err;
+      EXPECT_NE(err.find("aligning needs at least 6"), std::string::npos) << err;
+      EXPECT_TRUE(sscreg::test::read_file(tmp.path("out")).empty());
+    }
+  }
+  const Aligned ok = run_align_json(tmp.path("plane.csv"), tmp.path("plane.csv"), "--coarse off");
+  EXPECT_FALSE(ok.out["stop_reason"].get<std::string>().empty()) << ok.out.dump();
+}
+
+}  // namespace
