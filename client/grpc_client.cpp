@@ -111,26 +111,33 @@ Result<v1::Job> RemoteClient::submit(const SubmitArgs& a) {
     }
   }
   SSCREG_TRY(read_trajectory(a, *spec));
+  return upload(first, [&](grpc::ClientWriter<v1::SubmitRequest>& writer) {
+    std::uint64_t sent = 0;
+    v1::SubmitRequest chunk;
+    bool ok = true;
+    for (const auto& p : paths) {  // the files' bytes one after another
+      std::ifstream in(p, std::ios::binary);
+      while (ok && in) {
+        std::string* buf = chunk.mutable_chunk();
+        buf->resize(1 << 20);
+        in.read(buf->data(), static_cast<std::streamsize>(buf->size()));
+        buf->resize(static_cast<std::size_t>(in.gcount()));
+        if (buf->empty()) break;
+        ok = writer.Write(chunk);
+        sent += buf->size();
+        if (a.progress) a.progress(sent, size);
+      }
+    }
+  });
+}
+
+Result<v1::Job> RemoteClient::upload(const v1::SubmitRequest& first,
+                                     const std::function<void(grpc::ClientWriter<v1::SubmitRequest>&)>& send) {
   grpc::ClientContext ctx;
   prepare(ctx, false);
   v1::Job job;
   auto writer = stub_->Submit(&ctx, &job);
-  bool ok = writer->Write(first);
-  std::uint64_t sent = 0;
-  v1::SubmitRequest chunk;
-  for (const auto& p : paths) {  // the files' bytes one after another
-    std::ifstream in(p, std::ios::binary);
-    while (ok && in) {
-      std::string* buf = chunk.mutable_chunk();
-      buf->resize(1 << 20);
-      in.read(buf->data(), static_cast<std::streamsize>(buf->size()));
-      buf->resize(static_cast<std::size_t>(in.gcount()));
-      if (buf->empty()) break;
-      ok = writer->Write(chunk);  // false: the server ended the call (its status says why)
-      sent += buf->size();
-      if (a.progress) a.progress(sent, size);
-    }
-  }
+  if (writer->Write(first)) send(*writer);
   writer->WritesDone();
   SSCREG_TRY(from_grpc(writer->Finish()));
   return job;
@@ -168,19 +175,13 @@ Result<v1::Job> RemoteClient::submit_points(const SubmitArgs& a, const std::vect
   }
   spec->set_sha256(hex_digest(md));
   SSCREG_TRY(read_trajectory(a, *spec));
-  grpc::ClientContext ctx;
-  prepare(ctx, false);
-  v1::Job job;
-  auto writer = stub_->Submit(&ctx, &job);
-  bool ok = writer->Write(first);
-  v1::SubmitRequest msg;
-  for (std::size_t k = 0; ok && k < batches.size(); ++k) {
-    *msg.mutable_points() = batches[k];
-    ok = writer->Write(msg);  // false: the server ended the call (its status says why)
-  }
-  writer->WritesDone();
-  SSCREG_TRY(from_grpc(writer->Finish()));
-  return job;
+  return upload(first, [&](grpc::ClientWriter<v1::SubmitRequest>& writer) {
+    v1::SubmitRequest msg;
+    for (std::size_t k = 0; k < batches.size(); ++k) {
+      *msg.mutable_points() = batches[k];
+      if (!writer.Write(msg)) break;
+    }
+  });
 }
 
 Result<v1::Job> RemoteClient::get(const std::string& id) {

@@ -60,6 +60,9 @@ class RemoteClient {
 
  private:
   void prepare(grpc::ClientContext& ctx, bool unary) const;
+  /// Submit: sends `first` (the JobSpec) and what `send` writes after it (each Write false once
+  /// the server ended the call: its status says why); the accepted job.
+  Result<v1::Job> upload(const v1::SubmitRequest& first, const std::function<void(grpc::ClientWriter<v1::SubmitRequest>&)>& send);
   Connection conn_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Registration::Stub> stub_;
