@@ -32,7 +32,12 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? kOk : kUsage;
   }
   spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::warn);
-  for (const auto& c : commands)
-    if (c.sub->parsed()) return c.run();
+  try {
+    for (const auto& c : commands)
+      if (c.sub->parsed()) return c.run();
+  } catch (const std::exception& e) {  // a bug, or input no check foresaw: said, not an abort
+    print_error(std::string("internal error: ") + e.what() + " (please report it with the command and its input)");
+    return kFailure;
+  }
   return kUsage;
 }

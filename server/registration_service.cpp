@@ -126,7 +126,11 @@ grpc::ServerUnaryReactor* RegistrationService::GetReport(grpc::CallbackServerCon
   ss << in.rdbuf();
   const auto rep = nlohmann::json::parse(ss.str(), nullptr, false);
   if (!in || rep.is_discarded()) return reply(ctx, make_status(Code::kDataLoss, "job {}: {} is missing or unreadable", j->id, path));
-  to_proto(j->id, rep, ss.str(), *resp);
+  try {
+    to_proto(j->id, rep, ss.str(), *resp);
+  } catch (const nlohmann::json::exception& e) {  // a report of another version: an error, not a crash
+    return reply(ctx, make_status(Code::kDataLoss, "job {}: report.json lacks the fields of sscreg.report/1 ({})", j->id, e.what()));
+  }
   return reply(ctx, grpc::Status::OK);
 }
 

@@ -262,14 +262,16 @@ Command add_report(CLI::App& app) {
               print_error(*dir + "/report.json: not JSON: " + e.what());
               return kBadInput;
             }
-            if (rep.value("schema", "") != "sscreg.report/1") {
-              print_error(*dir + "/report.json: schema '" + rep.value("schema", "") + "', expected sscreg.report/1");
+            const auto schema = rep.is_object() ? rep.find("schema") : rep.end();
+            if (schema == rep.end() || !schema->is_string() || *schema != "sscreg.report/1") {
+              print_error(*dir + "/report.json: schema " + (schema == rep.end() ? std::string("missing") : schema->dump()) +
+                          ", expected \"sscreg.report/1\"");
               return kBadInput;
             }
             const Status s = report::write_html(rep, *dir + "/report.html");
             if (!s.ok()) {
-              print_error(s.message());
-              return kFailure;
+              print_error(s.code() == Code::kInvalidArgument ? *dir + "/report.json: " + s.message() : s.message());
+              return s.code() == Code::kInvalidArgument ? kBadInput : kFailure;
             }
             std::fprintf(stderr, "sscreg: %s/report.html\n", dir->c_str());
             return kOk;

@@ -383,8 +383,16 @@ tr.failed{background:#fde0e0}.chart{margin:4px;background:#fff}.title{font-size:
 }
 
 Status write_html(const json& report, const std::string& path) {
+  std::string html;
+  try {
+    html = render_html(report);
+  } catch (const json::exception& e) {
+    // A report edited by hand, or of another version: named, not an abort.
+    return invalid_argument("rendering {}: the report lacks a field sscreg.report/1 has, or holds it as another type ({})", path,
+                            e.what());
+  }
   SSCREG_ASSIGN_OR_RETURN(io::AtomicFile f, io::AtomicFile::create(path));
-  SSCREG_TRY(f.write(render_html(report)));
+  SSCREG_TRY(f.write(html));
   return f.commit();
 }
 

@@ -2,10 +2,13 @@
 // and registration moving every fragment towards the truth.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 
 #include <Eigen/Core>
 #include <fmt/format.h>
@@ -67,6 +70,25 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   const std::string cmd = std::string(SSCREG_CLI) + " report " + out + " 2>/dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   EXPECT_EQ(test::read_file(out + "/report.html"), html);
+  // A report.json edited by hand or of another version: refused naming the file (exit 3), not
+  // an abort (fields of the wrong type threw out of the renderer), and report.html left alone.
+  for (const auto& [edit, needle] : std::vector<std::pair<std::function<void(nlohmann::json&)>, std::string>>{
+           {[](nlohmann::json& r) { r["fragments"][0]["gps_time"] = "yesterday"; }, "lacks a field sscreg.report/1 has"},
+           {[](nlohmann::json& r) { r["fragments"][0]["status"] = 5; }, "lacks a field sscreg.report/1 has"},
+           {[](nlohmann::json& r) { r["summary"] = nlohmann::json::array(); }, "lacks a field sscreg.report/1 has"},
+           {[](nlohmann::json& r) { r["schema"] = nlohmann::json::array(); }, "schema [], expected \"sscreg.report/1\""}}) {
+    test::TempDir edited;
+    nlohmann::json r = j;
+    edit(r);
+    std::ofstream(edited.path("report.json")) << r.dump();
+    const std::string again = std::string(SSCREG_CLI) + " report " + edited.path("") + " 2> " + edited.path("err");
+    const int status = std::system(again.c_str());
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 3) << needle << " " << r.dump().substr(0, 200);
+    const std::string err = test::read_file(edited.path("err"));
+    EXPECT_NE(err.find("report.json: "), std::string::npos) << err;
+    EXPECT_NE(err.find(needle), std::string::npos) << err;
+    EXPECT_FALSE(std::filesystem::exists(edited.path("report.html")));
+  }
 
   // Every input point comes out, attributes kept.
   auto src = io::read_cloud(sim_dir + "/source.las");

@@ -801,6 +801,26 @@ TEST_F(Server, APointBatchUploadRegistersAsTheFileDoes) {
   EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
 }
 
+TEST_F(Server, AStoredReportItCannotReadIsDataLossAndTheDaemonKeepsServing) {
+  // A report.json that lacks the contract's fields (another version's, or damaged on disk):
+  // GetReport says so. (Its conversion threw inside the RPC handler.)
+  auto d = start({});
+  auto c = connect(*d);
+  auto job = c->submit(drive("report"));
+  ASSERT_TRUE(job.ok());
+  ASSERT_EQ(wait_end(*c, job->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  const std::string path = tmp_.path("data") + "/blobs/jobs/" + job->id() + "/out/report.json";
+  ASSERT_TRUE(std::filesystem::exists(path));
+  std::ofstream(path) << R"({"schema": "sscreg.report/1", "summary": {"fragments": 1}, "fragments": [{"gps_time": "noon"}]})";
+  auto rep = c->report(job->id());
+  ASSERT_FALSE(rep.ok());
+  EXPECT_EQ(rep.status().code(), Code::kDataLoss) << rep.status().to_string();
+  EXPECT_NE(rep.status().message().find("job " + job->id() + ": report.json lacks the fields of sscreg.report/1"), std::string::npos)
+      << rep.status().message();
+  EXPECT_TRUE(c->get(job->id()).ok()) << "the daemon still serves";
+  EXPECT_TRUE(c->reference().ok());
+}
+
 TEST(JobStore, AStoreOfTheFirstSchemaIsMigratedAndKeepsItsJobs) {
   // A job store written by a daemon of schema version 1 (before drives of several files and a
   // succeeded job's warnings): it opens, its job reads back with no further files and no
