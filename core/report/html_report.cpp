@@ -315,8 +315,10 @@ std::string fragment_table(const json& frags) {
     const auto& q = f.value("quality", json());
     std::string flags;
     if (fine.value("weak_translation", false)) flags += "weak translation; ";
-    if (q.is_object())
+    if (q.is_object()) {
+      if (q.value("verdict", "") == "bad") flags += "quality: " + q.value("why", "") + "; ";  // which axis, or over all patches
       for (const auto& w : q.value("warnings", json::array())) flags += w.get<std::string>() + "; ";
+    }
     const bool ok = f.value("status", "") == "ok";
     h += fmt::format(
         "<tr class='{}'><td>{}</td><td>{:.1f} - {:.1f}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} it, rmse {:.1f} mm</td>"

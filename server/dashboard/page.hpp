@@ -102,7 +102,7 @@ async function jobView() {
         h += '<tr><td>' + f.index + '</td><td class="state-' + (f.status === "ok" ? "succeeded" : "failed") + '">' + esc(f.status) +
              '</td><td>' + f.gps_time[0].toFixed(1) + '&ndash;' + f.gps_time[1].toFixed(1) + '</td><td>' + f.points + '</td><td>' +
              esc(fq.verdict) + '</td><td>' + (fq.mean_abs_m != null ? (fq.mean_abs_m * 1000).toFixed(1) + ' mm' : '') + '</td><td>' +
-             (fq.patches != null ? fq.patches : '') + '</td><td>' + esc(f.reason || (fq.warnings || []).join("; ")) + '</td></tr>';
+             (fq.patches != null ? fq.patches : '') + '</td><td>' + esc([f.reason, fq.verdict === "bad" ? "quality: " + fq.why : "", ...(fq.warnings || [])].filter(x => x).join("; ")) + '</td></tr>';
       }
       h += '</table><h2>Drift (correction relative to the first fragment, along GPS time)</h2><div class="charts" id="drift">';
       const rows = (report.drift && report.drift.ssc && report.drift.ssc.rows) || [];

@@ -70,6 +70,17 @@ TEST(Register, TinyDriveReportAndCorrectedCloud) {
   const std::string cmd = std::string(SSCREG_CLI) + " report " + out + " 2>/dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   EXPECT_EQ(test::read_file(out + "/report.html"), html);
+  // A fragment whose quality is bad says why in its row.
+  {
+    test::TempDir edited;
+    nlohmann::json r = j;
+    r["fragments"][0]["quality"]["verdict"] = "bad";
+    r["fragments"][0]["quality"]["why"] = "axis X (facades along the street): mean |M3C2| 0.015 m above 0.010 m";
+    std::ofstream(edited.path("report.json")) << r.dump();
+    ASSERT_EQ(std::system((std::string(SSCREG_CLI) + " report " + edited.path("") + " 2>/dev/null").c_str()), 0);
+    EXPECT_NE(test::read_file(edited.path("report.html")).find("quality: axis X (facades along the street): mean |M3C2| 0.015 m"),
+              std::string::npos);
+  }
   // A report.json edited by hand or of another version: refused naming the file (exit 3), not
   // an abort (fields of the wrong type threw out of the renderer), and report.html left alone.
   for (const auto& [edit, needle] : std::vector<std::pair<std::function<void(nlohmann::json&)>, std::string>>{

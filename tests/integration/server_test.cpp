@@ -1376,6 +1376,15 @@ TEST_F(Server, AJobThatRegisteredNoFragmentSucceedsAndSaysSo) {
   const auto warn = page.find("id=\"job-warning\"");
   ASSERT_NE(warn, std::string::npos) << page.substr(0, 3000);
   EXPECT_NE(page.find("no fragment of the drive was registered", warn), std::string::npos);
+  // A fragment whose quality is bad says why in its row (its report edited to make one so).
+  const std::string report_path = tmp_.path("data") + "/blobs/jobs/" + good->id() + "/out/report.json";
+  auto edited = nlohmann::json::parse(test::read_file(report_path));
+  edited["fragments"][0]["quality"]["verdict"] = "bad";
+  edited["fragments"][0]["quality"]["why"] = "axis Y (facades across the street): mean |M3C2| 0.012 m above 0.010 m";
+  std::ofstream(report_path) << edited.dump();
+  const std::string good_page = render(base + "#job=" + good->id() + "&token=any", tmp_);
+  EXPECT_NE(good_page.find("quality: axis Y (facades across the street): mean |M3C2| 0.012 m above 0.010 m"), std::string::npos)
+      << good_page.substr(0, 4000);
 }
 
 }  // namespace
