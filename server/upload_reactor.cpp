@@ -257,6 +257,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     c.resize(n, cloud::kGpsTime);
     std::memcpy(static_cast<void*>(c.xyz.data()), b.xyz().data(), b.xyz().size());
     std::memcpy(c.gps_time.data(), b.gps_time().data(), b.gps_time().size());
+    if (n == 0) return {};  // an empty batch (a feed's keep-alive) neither stores nor places anything
     if (!points_) {
       // Stored as LAS with GPS time, 1 mm, its offset the first batch's origin to the whole km:
       // the drive's batches may lie up to 2,000 km from it.
@@ -336,7 +337,6 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       commit_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_commit).count();
       source = file_->final_path();
     } else if (points_) {
-      if (point_count_ == 0) return invalid_argument("the upload's point batches hold no points");
       const std::string got = hash_.hex();
       if (got != spec_.sha256())
         return invalid_argument("checksum mismatch: the point payloads have SHA-256 {}, JobSpec.sha256 is {}", got, spec_.sha256());

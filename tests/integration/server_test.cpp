@@ -794,10 +794,16 @@ TEST_F(Server, APointBatchUploadRegistersAsTheFileDoes) {
   std::vector<v1::PointBatch> far = batches;
   far[1].set_origin_x(far[1].origin_x() + 3.0e6);
   refused(far, "message 2: PointBatch point 0 at (");
-  refused({v1::PointBatch()}, "the upload's point batches hold no points");
+  // Empty batches (a feed's keep-alives, at origin 0) place nothing: alone they are no upload,
+  // before the drive's batches they do not move its origin.
+  refused({v1::PointBatch()}, "the upload carried a JobSpec but no file bytes or points");
+  std::vector<v1::PointBatch> keep_alive = {v1::PointBatch()};
+  keep_alive.insert(keep_alive.end(), batches.begin(), batches.begin() + 2);
+  auto kept = c->submit_points(args, keep_alive);
+  EXPECT_TRUE(kept.ok()) << kept.status().to_string();
   auto list = c->list(v1::JOB_STATE_UNSPECIFIED, 50, "");
   ASSERT_TRUE(list.ok());
-  EXPECT_EQ(list->jobs_size(), 2) << "only the two accepted jobs";
+  EXPECT_EQ(list->jobs_size(), 3) << "only the three accepted jobs";
   EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
 }
 
