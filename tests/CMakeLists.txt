@@ -52,7 +52,7 @@ add_dependencies(test_e2e sscreg sscregd)
 # The daemon in-process on loopback, through the real client code.
 sscreg_add_test(integration integration/server_test.cpp)
 sscreg_add_test(postgres integration/pg_test.cpp)
-target_link_libraries(test_postgres PRIVATE sscreg_server sscreg_client)
+target_link_libraries(test_postgres PRIVATE sscreg_server sscreg_client PkgConfig::PQXX)
 target_compile_definitions(test_postgres PRIVATE SSCREGD="$<TARGET_FILE:sscregd>")
 add_dependencies(test_postgres sscregd)
 sscreg_add_test(deploy deploy/deploy_test.cpp)

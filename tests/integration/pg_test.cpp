@@ -13,6 +13,8 @@
 #include <set>
 #include <thread>
 
+#include <pqxx/pqxx>
+
 #include "client/grpc_client.hpp"
 #include "core/sim/urban_drive.hpp"
 #include "server/daemon.hpp"
@@ -152,6 +154,57 @@ TEST_F(Pg, TheStoreKeepsTheContractAndOnlyTheOwnerWritesResults) {
   EXPECT_GE((*counts)["queued"], 5u);
   f.page_token = "no-such-job";
   EXPECT_EQ((*a)->list(f).status().code(), Code::kInvalidArgument);
+}
+
+TEST_F(Pg, AStoreOfSchemaTwoIsMigratedAndKeepsItsJobs) {
+  // A queue written by daemons of schema version 2 (before a succeeded job's warnings), in a
+  // database of its own: a new daemon applies migration 3 and its jobs read back with none.
+  {
+    pqxx::connection admin(pg_->url());
+    pqxx::nontransaction n(admin);
+    n.exec("DROP DATABASE IF EXISTS v2store");
+    n.exec("CREATE DATABASE v2store");
+  }
+  const std::string url = pg_->url().substr(0, pg_->url().rfind('/')) + "/v2store";
+  {
+    pqxx::connection c(url);
+    pqxx::work w(c);
+    w.exec(R"sql(
+CREATE TABLE schema_version (version INTEGER NOT NULL);
+INSERT INTO schema_version VALUES (1), (2);
+CREATE TABLE jobs (id TEXT PRIMARY KEY, tenant TEXT NOT NULL, name TEXT NOT NULL, state INTEGER NOT NULL,
+  options_json TEXT NOT NULL, priority INTEGER NOT NULL, source_path TEXT NOT NULL, trajectory_path TEXT NOT NULL,
+  stage TEXT NOT NULL, fragments_done BIGINT NOT NULL, fragments_total BIGINT NOT NULL, percent DOUBLE PRECISION NOT NULL,
+  created_at DOUBLE PRECISION NOT NULL, started_at DOUBLE PRECISION NOT NULL, finished_at DOUBLE PRECISION NOT NULL,
+  error TEXT NOT NULL, upload_bytes BIGINT NOT NULL, attempts BIGINT NOT NULL, stage_seconds_json TEXT NOT NULL,
+  cancel_requested BOOLEAN NOT NULL, owner TEXT NOT NULL DEFAULT '', lease_until DOUBLE PRECISION NOT NULL DEFAULT 0,
+  more_sources_json TEXT NOT NULL DEFAULT '[]');
+INSERT INTO jobs VALUES ('old', 't', 'old drive', 3, '{}', 0, '/data/jobs/old/source.las', '', 'done', 5, 5, 100.0,
+  1.0, 2.0, 3.0, '', 1234, 1, '{}', false, '', 0, '[]');
+)sql");
+    w.commit();
+  }
+  auto store = server::open_pg_job_store(url, "upgrader", 30);
+  ASSERT_TRUE(store.ok()) << store.status().to_string();
+  auto old = (*store)->get("old");
+  ASSERT_TRUE(old.ok()) << old.status().to_string();
+  EXPECT_EQ(old->state, JobState::kSucceeded);
+  EXPECT_EQ(old->fragments_total, 5u);
+  EXPECT_TRUE(old->warning.empty());
+  EXPECT_EQ(old->fragments_failed, 0u);
+  ASSERT_TRUE((*store)->create(job("new")).ok());
+  auto claimed = (*store)->claim_next();
+  ASSERT_TRUE(claimed.ok() && claimed->has_value());
+  ASSERT_TRUE((*store)->finish("new", server::JobOutcome::succeeded("{}", "1 of 4 fragments were not registered", 4, 1)).ok());
+  auto again = server::open_pg_job_store(url, "reader", 30);  // at version 3 now: opens as is
+  ASSERT_TRUE(again.ok()) << again.status().to_string();
+  auto got = (*again)->get("new");
+  ASSERT_TRUE(got.ok());
+  EXPECT_EQ(got->warning, "1 of 4 fragments were not registered");
+  EXPECT_EQ(got->fragments_failed, 1u);
+  pqxx::connection c(url);
+  pqxx::nontransaction n(c);
+  EXPECT_EQ(n.exec("SELECT MAX(version) FROM schema_version")[0][0].as<int>(), 3);
 }
 
 TEST_F(Pg, AJobWhoseDaemonStopsRenewingItsLeaseIsClaimedAgain) {
