@@ -26,6 +26,10 @@ int free_port() {
   return port;
 }
 
+std::string fmt_attempt(int attempt, int port) {
+  return "\n(attempt " + std::to_string(attempt + 1) + ", port " + std::to_string(port) + "; the server's log:)\n";
+}
+
 std::string find_bin() {
   for (const char* v : {"17", "16", "15", "14", "13"}) {
     const std::string dir = std::string("/usr/lib/postgresql/") + v + "/bin";
@@ -52,12 +56,22 @@ TestPostgres::TestPostgres() {
     std::ofstream(log_).close();
     std::system(("chown postgres " + log_ + " " + tmp_.dir().string()).c_str());
   }
-  port_ = free_port();
   if (const std::string e = run(bin_ + "/initdb -D " + data_ + " -A trust -U postgres --no-sync -E UTF8"); !e.empty()) {
     error_ = "initdb failed: " + e;
     return;
   }
-  ok_ = start();
+  // The free port is only free until someone binds it: tests start servers side by side (ctest
+  // -j), so a start that fails is tried again on another port, and the error keeps the log.
+  for (int attempt = 0; attempt < 3 && !ok_; ++attempt) {
+    port_ = free_port();
+    ok_ = start();
+    if (!ok_) {
+      std::ifstream f(log_);
+      const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+      error_ += fmt_attempt(attempt, port_) + text.substr(text.size() > 2000 ? text.size() - 2000 : 0);
+    }
+  }
+  if (ok_) error_.clear();
 }
 
 TestPostgres::~TestPostgres() {
