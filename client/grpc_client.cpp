@@ -154,10 +154,9 @@ std::vector<v1::PointBatch> point_batches(const cloud::Cloud& c, std::size_t per
     b.set_origin_z(c.origin.z());
     b.mutable_xyz()->resize(12 * n);
     b.mutable_gps_time()->resize(8 * n);
-    for (std::size_t i = 0; i < n; ++i) {
-      std::memcpy(b.mutable_xyz()->data() + 12 * i, c.xyz[from + i].data(), 12);
-      std::memcpy(b.mutable_gps_time()->data() + 8 * i, &c.gps_time[from + i], 8);
-    }
+    // Packed as the daemon reads them: n x 3 float32, then n float64 (std::vector keeps both dense).
+    std::memcpy(b.mutable_xyz()->data(), c.xyz[from].data(), 12 * n);
+    std::memcpy(b.mutable_gps_time()->data(), &c.gps_time[from], 8 * n);
   }
   return out;
 }

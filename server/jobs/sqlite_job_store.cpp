@@ -1,6 +1,5 @@
 #include <sqlite3.h>
 
-#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <mutex>
@@ -328,13 +327,14 @@ class SqliteJobStore final : public JobStore {
       Stmt v(db_, "SELECT version FROM schema_version");
       if (v.step() == SQLITE_ROW) version = sqlite3_column_int(v.get(), 0);
     }
-    if (version == 0) {
+    if (version == 0) {  // a new store: kSchema made it at the current version
       if (!exec(fmt::format("INSERT INTO schema_version VALUES ({})", kVersion))) return error("schema version");
-    } else if (version > kVersion) {
+      return {};
+    }
+    if (version > kVersion)
       return make_status(Code::kFailedPrecondition, "{}: job store schema version {} is newer than this daemon's ({})", path_,
                          version, kVersion);
-    }
-    for (int v = std::max(version, 1); v < kVersion && version != 0; ++v) {
+    for (int v = version; v < kVersion; ++v) {
       if (!exec(fmt::format("BEGIN IMMEDIATE; {}; UPDATE schema_version SET version = {}; COMMIT", kUpgrades[v], v + 1))) {
         const Status s = error(fmt::format("migrate schema version {} to {}", v, v + 1));
         exec("ROLLBACK");
