@@ -89,6 +89,12 @@ int run_convert(const ConvertArgs& a) {
     }
     if (*got == 0) break;
     if (auto s = (*writer)->write(batch); !s.ok()) {
+      // Points the output cannot hold (a LAS file's 32-bit integers at its scale and offset)
+      // are the input's, not a failure of ours.
+      if (s.code() == Code::kInvalidArgument) {
+        print_error(s.message() + (is_las_family(out_format) ? "; the input spans more than a LAS file holds at that scale: write .ply or .pcd, which keep doubles" : ""));
+        return kBadInput;
+      }
       print_error(s.message());
       return kFailure;
     }

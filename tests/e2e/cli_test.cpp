@@ -130,6 +130,20 @@ TEST(Cli, ConvertCompressesToLazAndBackLosslessly) {
   EXPECT_THAT(bad.err, ::testing::HasSubstr("cut.laz"));
 }
 
+// Text whose points lie farther apart than a LAS file holds at the text's millimetre scale (one
+// at the UTM origin, one 5,334 km north): refused as bad input (exit 3), naming the output, the
+// point and the coordinate, and saying what holds it; PLY does.
+TEST(Cli, ConvertRefusesPointsALasFileCannotHoldAsBadInput) {
+  sscreg::test::TempDir tmp;
+  sscreg::test::write_file(tmp.path("wide.xyz"), "691000.123 5334000.123 500.123\n0.001 0.001 0.001\n");
+  const CliRun r = run("convert " + tmp.path("wide.xyz") + " " + tmp.path("wide.las"));
+  EXPECT_EQ(r.code, 3) << r.err;
+  EXPECT_THAT(r.err, ::testing::HasSubstr("wide.las: point 1: y = 0 cannot be stored"));
+  EXPECT_THAT(r.err, ::testing::HasSubstr("write .ply or .pcd"));
+  const CliRun ply = run("convert " + tmp.path("wide.xyz") + " " + tmp.path("wide.ply"));
+  EXPECT_EQ(ply.code, 0) << ply.err;
+}
+
 TEST(Cli, SimulateWritesADriveAndRefusesUnknownPresets) {
   sscreg::test::TempDir tmp;
   const CliRun r = run("simulate --preset tiny --seed 2 --threads 1 --out " + tmp.path("d"));
