@@ -390,7 +390,7 @@ struct PoseAtTau {
 // (d_mid, d_rate, d_curve, ...) is [J, tau J, tau^2 J, ...] to first order.
 void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                               const std::vector<float>& tau, const GicpTarget& tgt, const PoseAtTau& pose, float max_sq,
-                              NearestMemo* memo, bool use_memo, DriftingSums& acc) {
+                              NearestMemo* memo, bool use_memo, const std::vector<Eigen::Vector3f>* blind, DriftingSums& acc) {
   const double ti = static_cast<double>(tau[i]);
   Eigen::Matrix3d R;
   Eigen::Vector3d p;
@@ -399,7 +399,12 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
   float d2 = 0.0f;
   if (!nearest_target(tgt, p.cast<float>(), max_sq, memo ? &memo[i] : nullptr, use_memo, j, d2)) return;
   const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
-  const Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
+  Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
+  if (blind && !(*blind)[i].isZero()) {  // no information along the point's blind direction
+    const Eigen::Vector3d h = R * (*blind)[i].cast<double>().normalized();
+    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - h * h.transpose();
+    W = P * W * P;
+  }
   Eigen::Matrix<double, 3, 6> J;
   J.leftCols<3>() = skew(p - pose.c);
   J.rightCols<3>() = -Eigen::Matrix3d::Identity();
@@ -443,12 +448,12 @@ void linearise_anchor(const DriftAnchor& a, const PoseAtTau& pose, DriftingSums&
 DriftingLinearisation linearise_drifting(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
                                          const std::vector<float>& tau, const GicpTarget& tgt, const DriftingPose& pose, float max_sq,
                                          bool parallel, NearestMemo* memo, bool use_memo, int order,
-                                         const std::vector<DriftAnchor>* anchors) {
+                                         const std::vector<DriftAnchor>* anchors, const std::vector<Eigen::Vector3f>* blind) {
   const PoseAtTau at(pose);
   DriftingSums zero;
   zero.order = order;
   auto sums = sum_over_points<DriftingSums>(
-      src.size(), parallel, [&](std::size_t i, DriftingSums& acc) { linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, memo, use_memo, acc); },
+      src.size(), parallel, [&](std::size_t i, DriftingSums& acc) { linearise_drifting_point(i, src, src_cov, tau, tgt, at, max_sq, memo, use_memo, blind, acc); },
       zero);
   if (anchors)
     for (const auto& a : *anchors) linearise_anchor(a, at, sums);
@@ -520,7 +525,7 @@ Eigen::Matrix4d DriftingPose::at(double tau) const {
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
                                  const GicpOptions& opts, double rate_prior, int order, std::vector<NearestMemo>* memo_io,
-                                 const std::vector<DriftAnchor>* anchors) {
+                                 const std::vector<DriftAnchor>* anchors, const std::vector<Eigen::Vector3f>* blind) {
   DriftingGicpResult res;
   res.pose.mid = initial;
   if (source.empty() || target.points == nullptr || target.points->empty() || tau.size() != source.size()) {
@@ -555,7 +560,7 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   StepExtrapolation<12> extrapolation;      // to_fixed_point, linear
   StepExtrapolation<Eigen::Dynamic> extrapolation_n(n);
   for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
-    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, memo, opts.memo_searches, order, anchors);
+    lin = linearise_drifting(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, memo, opts.memo_searches, order, anchors, blind);
     if (lin.count < static_cast<std::size_t>(n)) {
       res.reason = fmt::format("fewer than {} correspondences", n);
       break;

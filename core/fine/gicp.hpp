@@ -183,10 +183,13 @@ struct DriftAnchor {
 /// curve through the moving parts on either side rather than the straight line.
 /// `memo` as in gicp() (the caller may seed it, e.g. with each point's nearest from a rigid fit).
 /// `anchors` (DriftAnchor) add their factors to every linearisation (not to the correspondences
-/// counted).
+/// counted). `blind` (one per source point, or null): a point's direction (source frame, turned
+/// with its pose; zero: none) along which its factor carries no information (W -> P W P with P
+/// the projection off that direction).
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
                                  const GicpOptions& opts = {}, double rate_prior = 1e-4, int order = 1,
-                                 std::vector<NearestMemo>* memo = nullptr, const std::vector<DriftAnchor>* anchors = nullptr);
+                                 std::vector<NearestMemo>* memo = nullptr, const std::vector<DriftAnchor>* anchors = nullptr,
+                                 const std::vector<Eigen::Vector3f>* blind = nullptr);
 
 }  // namespace sscreg::fine

@@ -511,8 +511,23 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
     for (const auto& a : *anchors)
       drift_anchors.push_back({a.point, static_cast<float>((a.time - res.t_mid) / res.half_duration_s), a.target, a.weight});
   const auto td = std::chrono::steady_clock::now();
+  // Points recorded within a blind span (a stand, along its heading) fit no information along it.
+  std::vector<Eigen::Vector3f> blind;
+  std::size_t blinded = 0;
+  if (!opts.blind.empty()) {
+    blind.assign(dp.size(), Eigen::Vector3f::Zero());
+    for (std::size_t q = 0; q < dp.size(); ++q) {
+      const double tq = res.t_mid + static_cast<double>(tau[q]) * res.half_duration_s;
+      for (const auto& span : opts.blind)
+        if (tq >= span.t_begin && tq < span.t_end && span.direction.squaredNorm() > 0) {
+          blind[q] = span.direction;
+          ++blinded;
+          break;
+        }
+    }
+  }
   const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order,
-                                             &drift_memo, drift_anchors.empty() ? nullptr : &drift_anchors);
+                                             &drift_memo, drift_anchors.empty() ? nullptr : &drift_anchors, blind.empty() ? nullptr : &blind);
   gicp_s += since(td);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || !d.pose.curve.allFinite() || !d.pose.cubic.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");
@@ -529,6 +544,7 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
   res.curve_covariance = d.curve_covariance;
   res.drift = d.pose;
   res.drift_iterations = d.iterations;
+  res.blind_points = blinded;
   res.rate_information_ratio = d.rate_information_ratio;
   res.seconds_gicp = gicp_s;
   return finish(res);

@@ -16,6 +16,13 @@
 
 namespace sscreg::fine {
 
+/// A span of GPS time whose points carry no information along `direction` (a unit vector in the
+/// source's frame, turned with the pose): a drifting fit drops that component of their factors.
+struct BlindSpan {
+  double t_begin = 0.0, t_end = 0.0;
+  Eigen::Vector3f direction = Eigen::Vector3f::Zero();
+};
+
 struct PvGicpOptions {
   double source_voxel_m = 0.05;   ///< working resolution of the fragment (centroids)
   double target_margin_m = 2.0;   ///< reference crop: fragment AABB grown by this
@@ -82,6 +89,19 @@ struct PvGicpOptions {
   /// stop's own points there (false, the default: the neighbours' fits extrapolated into the
   /// stop). The neighbours' side was worse on seeds 12-16 (coarse 15: 10.0 mm against 1.35).
   bool stop_anchor_neighbour_side = false;
+  /// A stop's refits treat the points recorded while the platform stood (fragment::Stand) as
+  /// blind along its heading: standing, a profiler rescans the same lines, and the few surfaces
+  /// that face along the street there (window reveals, a pole) pull the drift along it by
+  /// centimetres (on coarse seed 7 its middle is 29 mm off the truth along the street, 0.3 mm
+  /// across). The drift along the street over a stand is then the curve's interpolation between
+  /// the moving seconds either side of it; across it and up, and the rotations, the stand's own
+  /// records still fit it. Off by default: on 41 simulated stops it helps as many as it hurts,
+  /// because that interpolation is only as good as the cubic over the whole span and the
+  /// neighbours' linear fits at its ends (docs/BENCHMARKS.md, "A stand blind along its heading").
+  bool stop_blind_heading = false;
+  /// Drifting fits: the points recorded within these spans carry no information along their
+  /// directions (a stop's refits with stop_blind_heading: the stands, along their headings).
+  std::vector<BlindSpan> blind;
   /// A stop's refits also fit the points its neighbours recorded within this many seconds of
   /// each join (0: the stop's own points only): the drift there, where the platform moved, is
   /// seen in the data, and the curve must pass through it. The stop's transform stays the rigid
@@ -155,6 +175,8 @@ struct PvGicpResult {
   double t_mid = 0.0, half_duration_s = 0.0;
   Eigen::Vector3d drift_centre = Eigen::Vector3d::Zero();  ///< the working points' centroid (local)
   int drift_iterations = 0;
+  /// The drifting fit's working points within a blind span (PvGicpOptions::blind).
+  std::size_t blind_points = 0;
   double rate_information_ratio = 0.0;
   double translation_information_ratio = 0.0;  ///< of the rigid fit, at the selection's centroid
   std::string motion_note;  ///< why a fragment with times stayed rigid

@@ -29,6 +29,45 @@ class Path {
     }
     return len;
   }
+  /// The spans over which the path moved slower than `max_speed` (m per unit of key: s) for at
+  /// least `min_span`, with the heading of each (Stand): the horizontal direction of the last 10 m
+  /// travelled before it (within 10 s), else of the first 10 m after; a span without 0.5 m of
+  /// travel either side has none and is left out. Two spans less than `min_span` apart are one.
+  /// Keys ascending.
+  std::vector<Stand> stands(double max_speed, double min_span) const {
+    std::vector<Stand> out;
+    const auto& s = samples_;
+    auto slow = [&](std::size_t a) {
+      const double dk = s[a + 1].first - s[a].first;
+      return dk > 0 && (s[a + 1].second - s[a].second).head<2>().norm() < max_speed * dk;
+    };
+    for (std::size_t i = 0; i + 1 < s.size();) {
+      if (!slow(i)) {
+        ++i;
+        continue;
+      }
+      std::size_t j = i;  // samples i..j stand
+      while (j + 1 < s.size() && slow(j)) ++j;
+      if (s[j].first - s[i].first >= min_span) {
+        // The last 10 m before (within 10 s; a trajectory's few metres would do, a path of point
+        // centroids needs the distance to point along the street).
+        auto far = [](const Eigen::Vector3d& p, const Eigen::Vector3d& q) { return (p - q).head<2>().norm() >= 10.0; };
+        std::size_t b = i, e = j;
+        while (b > 0 && s[b - 1].first >= s[i].first - 10.0 && !far(s[b].second, s[i].second)) --b;
+        while (e + 1 < s.size() && s[e + 1].first <= s[j].first + 10.0 && !far(s[e].second, s[j].second)) ++e;
+        Eigen::Vector2d d = (s[i].second - s[b].second).head<2>();
+        if (d.norm() < 0.5) d = (s[e].second - s[j].second).head<2>();
+        if (!out.empty() && s[i].first - out.back().t_end < min_span) {
+          out.back().t_end = s[j].first;  // a stand broken for a moment (a creep, a jittering centroid)
+        } else if (d.norm() >= 0.5) {
+          d.normalize();
+          out.push_back({s[i].first, s[j].first, Eigen::Vector3f(static_cast<float>(d.x()), static_cast<float>(d.y()), 0.0f)});
+        }
+      }
+      i = j;
+    }
+    return out;
+  }
 
  private:
   std::vector<std::pair<double, Eigen::Vector3d>> samples_;
@@ -253,6 +292,12 @@ Result<std::vector<Fragment>> fragment_drive(const cloud::Cloud& drive, const io
       g0 = g1;
     }
   }
+  // Each fragment's stands, cut to its span.
+  if (by_time && opts.min_stand_s > 0)
+    for (const Stand& st : path.stands(opts.stand_speed_mps, opts.min_stand_s))
+      for (auto& fr : out)
+        if (st.t_begin < fr.t_end && st.t_end > fr.t_begin)
+          fr.stands.push_back({std::max(st.t_begin, fr.t_begin), std::min(st.t_end, fr.t_end), st.heading});
   return out;
 }
 

@@ -30,7 +30,21 @@ struct FragmenterOptions {
   /// in half between the fragments around it.
   double stationary_frame_m = 1.0;
   double max_stop_join_s = 30.0;
+  /// Stands (Fragment::stands): the platform moved slower than this (m/s) ...
+  double stand_speed_mps = 0.2;
+  /// ... for at least this long (s; 0: no stands recorded).
+  double min_stand_s = 2.0;
   SscOptions ssc;
+};
+
+/// A span of GPS time over which the platform stood (moved slower than
+/// FragmenterOptions::stand_speed_mps), and the heading it stood at: the horizontal direction
+/// of the last 10 m it travelled before (after, for a drive that opens standing), a unit vector
+/// in the drive's frame. Standing, a profiler scans the same lines over and over: its records
+/// see the street's cross-section, and nothing of a drift along the street it faces.
+struct Stand {
+  double t_begin = 0.0, t_end = 0.0;
+  Eigen::Vector3f heading = Eigen::Vector3f::Zero();
 };
 
 /// One fragment and how it came to be.
@@ -45,6 +59,8 @@ struct Fragment {
   /// Holds a stop with moving frames on both sides (the stop and the frame the platform moves
   /// off in joined here): the drift over the stop can only be interpolated between them.
   bool holds_stop = false;
+  /// The stands within [t_begin, t_end), cut to it (by GPS time only).
+  std::vector<Stand> stands;
   /// A recording gap (frames without points) follows it, at its end: the next fragment begins
   /// after the gap and the drift is not continuous between them.
   bool ends_at_gap = false;

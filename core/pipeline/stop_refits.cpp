@@ -51,6 +51,15 @@ nlohmann::json gaps_json(const std::array<double, 2>& e) {
   return j;
 }
 
+// The report's record of a refit's blind spans (fine.stop_blind_heading): each stand and
+// heading, and how many of the fit's working points lay within them.
+nlohmann::json stands_json(const std::vector<fine::BlindSpan>& spans, std::size_t points) {
+  nlohmann::json stands = nlohmann::json::array();
+  for (const auto& b : spans)
+    stands.push_back({{"gps_time", {b.t_begin, b.t_end}}, {"heading", {b.direction.x(), b.direction.y()}}});
+  return {{"stands", std::move(stands)}, {"points", points}};
+}
+
 }  // namespace
 
 StopRefits::StopRefits(const RegisterOptions& opts, const std::vector<fragment::Fragment>& frags, const cloud::Cloud& work,
@@ -79,6 +88,12 @@ nlohmann::json StopRefits::refit_at(std::size_t k, Input& in, int order, std::op
   const fine::PvGicpResult& r = fits_[k];
   fine::PvGicpOptions fo = opts_.fine;
   fo.drift_order = order;
+  if (fo.stop_blind_heading) {  // the stands of the stop and of the neighbours' seconds it fits
+    for (std::size_t n = k == 0 ? 0 : k - 1; n <= k + 1 && n < frags_.size(); ++n)
+      for (const auto& st : frags_[n].stands)
+        if (st.t_end > frags_[k].t_begin - fo.stop_neighbour_window_s && st.t_begin < frags_[k].t_end + fo.stop_neighbour_window_s)
+          fo.blind.push_back({st.t_begin, st.t_end, st.heading});
+  }
   // A curve models the drift over a fragment as long as SSC grows one (a straight drift only
   // over max_drift_span_s), and over the neighbours' seconds the refit also fits.
   fo.max_drift_span_s = std::max(fo.max_drift_span_s, opts_.fragmenter.max_duration_s) + 2.0 * fo.stop_neighbour_window_s;
@@ -102,6 +117,7 @@ nlohmann::json StopRefits::refit_at(std::size_t k, Input& in, int order, std::op
                       {"poles_say", poles_closer(first, refit, opts_.fine.stop_pole_gain)},
                       {"kept", false},
                       {"why", drifts ? "" : "the refit did not drift on a curve (" + alt.motion_note + ")"}};
+  if (fo.stop_blind_heading) j["blind_along_heading"] = stands_json(fo.blind, alt.blind_points);
   if (drifts) into = std::move(alt);
   return j;
 }

@@ -457,5 +457,61 @@ TEST(GicpDrifting, AnchorsDecideTheDirectionTheDataDoNotSee) {
   EXPECT_NEAR(v_split / v_together, 1.0, 0.05);
 }
 
+// A span whose points are blind along a direction (a platform standing: fine.stop_blind_heading)
+// fits nothing along it. The corner's middle half of the span (|tau| < 0.5) is recorded 2 cm off
+// along the target's x, the only direction the cross facade sees there: fitted as it is, the
+// cubic bends towards those 2 cm; with the span blind along x (the direction given in the source's
+// frame, the pose turned by 60 degrees), the drift along x there is the curve through the rest,
+// and the fit follows the drift everywhere. Given in the target's frame instead (not turned with
+// the pose), much of the 2 cm leaks in.
+TEST(GicpDrifting, ASpanBlindAlongADirectionFitsNothingAlongIt) {
+  DriftingPose drift;
+  drift.mid = make_T(0.05, -0.02, 60.0, {0.03, -0.02, 0.01});
+  drift.rate << 0.0003, -0.0002, 0.0008, 0.01, -0.006, 0.003;
+  drift.curve << 0.0002, 0.0001, -0.0005, -0.015, 0.010, 0.006;
+  drift.cubic << -0.0003, 0.0, 0.0006, 0.025, -0.015, -0.008;
+  DriftScene sc = drift_scene(drift, 7);
+  const Eigen::Vector3d bias(0.02, 0.0, 0.0);  // in the target's frame
+  for (std::size_t i = 0; i < sc.source.size(); ++i)
+    if (std::abs(sc.tau[i]) < 0.5f)
+      sc.source[i] = (drift.at(sc.tau[i]).inverse() * ((drift.at(sc.tau[i]) * sc.source[i].cast<double>().homogeneous()).head<3>() + bias).homogeneous())
+                         .head<3>()
+                         .cast<float>();
+  sc.source_tree = std::make_unique<KdTree>(sc.source);
+  sc.source_cov = estimate_covariances(sc.source, *sc.source_tree);
+  const Eigen::Matrix3d R = drift.mid.topLeftCorner<3, 3>();
+  auto blind_along = [&](const Eigen::Vector3d& d) {
+    std::vector<Eigen::Vector3f> b(sc.source.size(), Eigen::Vector3f::Zero());
+    for (std::size_t i = 0; i < b.size(); ++i)
+      if (std::abs(sc.tau[i]) < 0.5f) b[i] = d.cast<float>();
+    return b;
+  };
+  const auto in_source = blind_along(R.transpose() * Eigen::Vector3d::UnitX()), in_target = blind_along(Eigen::Vector3d::UnitX());
+  // The worst offset outside the biased span (where the drift is the truth), and inside it.
+  auto worst = [&](const DriftingGicpResult& r) {
+    double w = 0;
+    for (std::size_t i = 0; i < sc.source.size(); i += 31) {
+      if (std::abs(sc.tau[i]) < 0.5f) continue;
+      const Eigen::Vector4d p = sc.source[i].cast<double>().homogeneous();
+      w = std::max(w, ((r.pose.at(sc.tau[i]) - drift.at(sc.tau[i])) * p).head<3>().norm());
+    }
+    for (const float t : {-0.4f, -0.2f, 0.0f, 0.2f, 0.4f})  // the true drift of a point at the facade, inside the span
+      w = std::max(w, ((r.pose.at(t) - drift.at(t)) * Eigen::Vector4d(14.0, 0.0, 6.0, 1.0)).head<3>().norm());
+    return w;
+  };
+  const GicpOptions opts;
+  const DriftingGicpResult fitted = gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), drift.mid, opts, 1e-8, 3);
+  const DriftingGicpResult blind = gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), drift.mid, opts, 1e-8, 3, nullptr, nullptr, &in_source);
+  const DriftingGicpResult unturned =
+      gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), drift.mid, opts, 1e-8, 3, nullptr, nullptr, &in_target);
+  std::printf("2 cm along x in the middle: worst %.2f mm fitted, %.2f mm blind along x, %.2f mm blind along the unturned x\n",
+              1e3 * worst(fitted), 1e3 * worst(blind), 1e3 * worst(unturned));
+  EXPECT_TRUE(blind.converged) << blind.reason;
+  EXPECT_GT(worst(fitted), 0.005) << "the biased span pulls the fit that sees it";
+  EXPECT_LT(worst(blind), 0.0015);
+  EXPECT_GT(worst(unturned), 0.004) << "a blind direction not turned with the pose lets the bias in";
+  EXPECT_EQ(blind.correspondences, fitted.correspondences) << "blind points still correspond";
+}
+
 }  // namespace
 }  // namespace sscreg::fine

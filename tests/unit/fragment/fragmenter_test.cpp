@@ -194,6 +194,49 @@ TEST(Fragmenter, AStopJoinsTheFragmentBeforeItWithTheFrameThePlatformMovesOffIn)
   EXPECT_TRUE(split_logged);
 }
 
+// The stand at the light (Fragment::stands): the fragments it falls in record it, cut to each,
+// together from within a second of the simulator's stop to within a second of its end, with the
+// heading the platform drove in before it; nothing else is a stand. So from the trajectory and,
+// without it, from the points' centroids (less precisely: they lie off the platform).
+TEST(Fragmenter, FragmentsRecordTheStandTheyHoldAndTheHeadingItFaced) {
+  const Drive& dr = drive();
+  const auto [s0, s1] = dr.d.stop_interval();
+  // The heading: where the platform went over the 2 s before it stopped.
+  const Eigen::Vector3d a = dr.traj.position_at(s0 - 2.5), b = dr.traj.position_at(s0 - 0.5);
+  const Eigen::Vector2d heading = (b - a).head<2>().normalized();
+  for (const bool with_traj : {true, false}) {
+    SCOPED_TRACE(with_traj ? "with the trajectory" : "without it");
+    auto f = fragment_drive(dr.cloud, with_traj ? &dr.traj : nullptr);
+    ASSERT_TRUE(f.ok()) << f.status().to_string();
+    std::vector<Stand> joined;  // the fragments' stands, joined where one fragment hands over to the next
+    for (std::size_t k = 0; k < f->size(); ++k) {
+      const Fragment& x = (*f)[k];
+      for (const Stand& st : x.stands) {
+        EXPECT_GE(st.t_begin, x.t_begin) << k;
+        EXPECT_LE(st.t_end, x.t_end) << k;
+        EXPECT_LT(st.t_begin, st.t_end) << k;
+        EXPECT_NEAR(st.heading.norm(), 1.0f, 1e-5f);
+        EXPECT_EQ(st.heading.z(), 0.0f);
+        // Within 2.5 degrees of it from the trajectory, 8 from the points' centroids.
+        EXPECT_GT(st.heading.head<2>().cast<double>().dot(heading), with_traj ? 0.999 : 0.99) << st.heading.transpose();
+        if (!joined.empty() && joined.back().t_end == st.t_begin)
+          joined.back().t_end = st.t_end;
+        else
+          joined.push_back(st);
+      }
+    }
+    ASSERT_EQ(joined.size(), 1u) << "one stand";
+    EXPECT_NEAR(joined.front().t_begin, s0, 1.0);
+    EXPECT_NEAR(joined.front().t_end, s1, 1.0);
+  }
+  // Off (min_stand_s 0): none.
+  FragmenterOptions off;
+  off.min_stand_s = 0.0;
+  auto f = fragment_drive(dr.cloud, &dr.traj, off);
+  ASSERT_TRUE(f.ok());
+  for (const auto& x : *f) EXPECT_TRUE(x.stands.empty());
+}
+
 TEST(Fragmenter, NoFragmentSpansARecordingGap) {
   // The tiny drive with its recording paused for half an hour after 20 s (its times and its
   // trajectory's moved on by 1800 s): before, the fragment at the pause grew through 180 empty
