@@ -161,7 +161,7 @@ std::vector<v1::PointBatch> point_batches(const cloud::Cloud& c, std::size_t per
   return out;
 }
 
-Result<v1::Job> RemoteClient::submit_points(const SubmitArgs& a, const std::vector<v1::PointBatch>& batches) {
+Result<v1::Job> RemoteClient::submit_points(const SubmitArgs& a, const std::vector<v1::PointBatch>& batches, bool checksum_last) {
   v1::SubmitRequest first;
   auto* spec = first.mutable_spec();
   spec->set_name(a.name);
@@ -172,13 +172,18 @@ Result<v1::Job> RemoteClient::submit_points(const SubmitArgs& a, const std::vect
     EVP_DigestUpdate(md, b.xyz().data(), b.xyz().size());
     EVP_DigestUpdate(md, b.gps_time().data(), b.gps_time().size());
   }
-  spec->set_sha256(hex_digest(md));
+  const std::string digest = hex_digest(md);
+  if (!checksum_last) spec->set_sha256(digest);
   SSCREG_TRY(read_trajectory(a, *spec));
   return upload(first, [&](grpc::ClientWriter<v1::SubmitRequest>& writer) {
     v1::SubmitRequest msg;
     for (std::size_t k = 0; k < batches.size(); ++k) {
       *msg.mutable_points() = batches[k];
-      if (!writer.Write(msg)) break;
+      if (!writer.Write(msg)) return;
+    }
+    if (checksum_last) {
+      msg.set_points_sha256(digest);
+      writer.Write(msg);
     }
   });
 }

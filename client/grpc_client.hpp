@@ -41,7 +41,9 @@ class RemoteClient {
   Result<v1::Job> submit(const SubmitArgs& a);
   /// Uploads a drive as point batches (a scanner's live feed) instead of a file: `a.file` and
   /// `a.more_files` unused; JobSpec.sha256 is that of the batches' payloads.
-  Result<v1::Job> submit_points(const SubmitArgs& a, const std::vector<v1::PointBatch>& batches);
+  /// `checksum_last`: the payloads' SHA-256 goes after the last batch (points_sha256), as a
+  /// live feed sends it, instead of in the JobSpec.
+  Result<v1::Job> submit_points(const SubmitArgs& a, const std::vector<v1::PointBatch>& batches, bool checksum_last = false);
   Result<v1::Job> get(const std::string& id);
   Result<v1::ListJobsResponse> list(v1::JobState state, std::uint32_t page_size, const std::string& page_token);
   /// Calls `on_event` for every event until the job ends; returns the last job.

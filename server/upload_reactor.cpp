@@ -127,6 +127,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     if (req_.has_spec()) return invalid_argument("message {}: a second JobSpec (only the first message carries one)", messages_);
     if (req_.has_chunk()) return take_chunk(req_.chunk());
     if (req_.has_points()) return take_points(req_.points());
+    if (req_.payload_case() == v1::SubmitRequest::kPointsSha256) return take_points_sha256(req_.points_sha256());
     return invalid_argument("message {}: empty SubmitRequest (expected chunk or points)", messages_);
   }
 
@@ -149,7 +150,9 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       SSCREG_TRY(take_files(s));
     } else {
       if (!v1::FileFormat_IsValid(s.format())) return invalid_argument("JobSpec.format: unknown value {}", static_cast<int>(s.format()));
-      if (!sha256_hex(s.sha256())) return invalid_argument("JobSpec.sha256: expected 64 lower-case hex digits, got '{}'", s.sha256());
+      // A point stream (no expected_size) may send its checksum after its last batch instead.
+      if (!(s.sha256().empty() && s.expected_size() == 0) && !sha256_hex(s.sha256()))
+        return invalid_argument("JobSpec.sha256: expected 64 lower-case hex digits, got '{}'", s.sha256());
       if (s.expected_size() > core_.limits.max_upload_bytes)
         return make_status(Code::kResourceExhausted, "JobSpec.expected_size {} bytes exceeds the upload limit of {} bytes",
                            s.expected_size(), core_.limits.max_upload_bytes);
@@ -234,8 +237,21 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
     return file_->append(data.data(), data.size());
   }
 
+  // A point stream's checksum after its last batch (JobSpec.sha256 left empty).
+  Status take_points_sha256(const std::string& hex) {
+    if (file_ || !stored_.empty() || spec_.files_size() > 0 || spec_.expected_size() > 0)
+      return invalid_argument("message {}: points_sha256 in a file upload (its checksum is JobSpec.sha256)", messages_);
+    if (!spec_.sha256().empty())
+      return invalid_argument("message {}: points_sha256, but JobSpec.sha256 already gave the stream's checksum", messages_);
+    if (!points_sha256_.empty()) return invalid_argument("message {}: a second points_sha256 (it ends the stream, once)", messages_);
+    if (!sha256_hex(hex)) return invalid_argument("message {}: points_sha256: expected 64 lower-case hex digits, got '{}'", messages_, hex);
+    points_sha256_ = hex;
+    return {};
+  }
+
   Status take_points(const v1::PointBatch& b) {
     if (file_ || !stored_.empty()) return invalid_argument("message {}: point batch after file bytes (one upload is one or the other)", messages_);
+    if (!points_sha256_.empty()) return invalid_argument("message {}: a point batch after points_sha256 (it ends the stream)", messages_);
     if (spec_.files_size() > 0)
       return invalid_argument("message {}: a point batch, but JobSpec.files declares files (their bytes come as chunks)", messages_);
     if (b.xyz().size() % 12 != 0)
@@ -338,8 +354,14 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
       source = file_->final_path();
     } else if (points_) {
       const std::string got = hash_.hex();
-      if (got != spec_.sha256())
-        return invalid_argument("checksum mismatch: the point payloads have SHA-256 {}, JobSpec.sha256 is {}", got, spec_.sha256());
+      if (spec_.sha256().empty() && points_sha256_.empty())
+        return invalid_argument("the point stream ended without its checksum: expected JobSpec.sha256 up front or points_sha256 after "
+                                "the last batch");
+      const bool up_front = !spec_.sha256().empty();
+      const std::string& want = up_front ? spec_.sha256() : points_sha256_;
+      if (got != want)
+        return invalid_argument("checksum mismatch: the point payloads have SHA-256 {}, {} is {}", got,
+                                up_front ? "JobSpec.sha256" : "points_sha256", want);
       SSCREG_TRY(points_->close());
       points_.reset();
       source = points_path_;
@@ -434,6 +456,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::SubmitRequest> {
   std::uint64_t point_count_ = 0;
   Eigen::Vector3d batches_offset_ = Eigen::Vector3d::Zero();  ///< the stored LAS's offset (the first batch's origin, whole km)
   Sha256 hash_;
+  std::string points_sha256_;  // a point stream's checksum sent after its last batch
   std::chrono::steady_clock::time_point t_start_;
   double commit_s_ = 0.0;
   std::uint64_t bytes_ = 0;

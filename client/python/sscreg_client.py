@@ -5,9 +5,15 @@ Stubs are generated from proto/sscreg/v1/registration.proto at build time into
 build/proto/python (never committed); point SSCREG_PY_STUBS elsewhere if needed.
 
   sscreg_client.py --server 127.0.0.1:50051 submit DRIVE.las [MORE.las ...] [--trajectory T.csv] [--wait]
+  scanner_feed | sscreg_client.py stream - --name live-1 [--trajectory T.csv] [--wait]
   sscreg_client.py watch JOB_ID
   sscreg_client.py fetch JOB_ID --out DIR
   sscreg_client.py health
+
+`stream` sends points as they come (a scanner's live feed): text lines "x y z gps_time"
+(absolute metres and GPS seconds, separated by spaces, tabs or commas; '#' lines skipped) from a
+file or '-' for stdin, in batches of --batch points, each relative to its first point's whole
+kilometre, and the batches' checksum after the last one.
 
 The token comes from --token or $SSCREG_TOKEN. Exit codes: 0 ok, 1 the job or call failed,
 2 usage, 3 the server refused the input (INVALID_ARGUMENT / NOT_FOUND), 4 the job succeeded
@@ -15,8 +21,10 @@ but registered no fragment (its cloud is the drive as delivered). A succeeded jo
 go to stderr.
 """
 import argparse
+import array
 import hashlib
 import json
+import math
 import os
 import sys
 
@@ -53,6 +61,15 @@ def requests(args):
     else:
         for path in args.files:
             spec.files.add(name=os.path.basename(path), size=os.path.getsize(path), sha256=sha256_of(path))
+    job_options(spec, args)
+    yield pb.SubmitRequest(spec=spec)
+    for path in args.files:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(CHUNK), b""):
+                yield pb.SubmitRequest(chunk=block)
+
+
+def job_options(spec, args):
     spec.options.fragmentation = args.fragmentation
     spec.options.coarse = args.coarse
     spec.options.motion = args.motion
@@ -63,11 +80,61 @@ def requests(args):
     if args.trajectory:
         with open(args.trajectory, "rb") as t:
             spec.trajectory_csv = t.read()
+
+
+class FeedError(Exception):
+    pass
+
+
+def batch_message(xyz, times, origin):
+    b = pb.PointBatch(origin_x=origin[0], origin_y=origin[1], origin_z=origin[2])
+    a, t = array.array("f", xyz), array.array("d", times)
+    if sys.byteorder == "big":  # the daemon reads little-endian float32 and float64
+        a.byteswap()
+        t.byteswap()
+    b.xyz, b.gps_time = a.tobytes(), t.tobytes()
+    return b
+
+
+def stream_requests(args, source, digest):
+    """JobSpec, then the feed's lines as point batches, then their checksum (points_sha256)."""
+    spec = pb.JobSpec(name=args.name or ("stdin" if args.input == "-" else os.path.basename(args.input)))
+    job_options(spec, args)
     yield pb.SubmitRequest(spec=spec)
-    for path in args.files:
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(CHUNK), b""):
-                yield pb.SubmitRequest(chunk=block)
+    xyz, times, origin, sent = [], [], None, 0
+    for number, line in enumerate(source, 1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        fields = line.replace(",", " ").split()
+        try:
+            if len(fields) < 4:
+                raise ValueError("%d fields" % len(fields))
+            x, y, z, t = (float(v) for v in fields[:4])
+        except ValueError as e:
+            raise FeedError("%s: line %d: expected x y z gps_time (numbers), got '%s' (%s)" % (args.input, number, line[:80], e))
+        if not all(math.isfinite(v) for v in (x, y, z, t)):
+            raise FeedError("%s: line %d: expected finite x y z gps_time, got '%s'" % (args.input, number, line[:80]))
+        if origin is None:
+            origin = (round(x / 1000.0) * 1000.0, round(y / 1000.0) * 1000.0, round(z / 1000.0) * 1000.0)
+        xyz += (x - origin[0], y - origin[1], z - origin[2])
+        times.append(t)
+        if len(times) == args.batch:
+            b = batch_message(xyz, times, origin)
+            digest.update(b.xyz)
+            digest.update(b.gps_time)
+            sent += len(times)
+            print("sscreg_client: sent %d points" % sent, file=sys.stderr)
+            yield pb.SubmitRequest(points=b)
+            xyz, times, origin = [], [], None
+    if times:
+        b = batch_message(xyz, times, origin)
+        digest.update(b.xyz)
+        digest.update(b.gps_time)
+        sent += len(times)
+        yield pb.SubmitRequest(points=b)
+    print("sscreg_client: sent %d points in all" % sent, file=sys.stderr)
+    yield pb.SubmitRequest(points_sha256=digest.hexdigest())
 
 
 STATES = {v: k[len("JOB_STATE_"):].lower() for k, v in pb.JobState.items()}
@@ -99,15 +166,19 @@ def main():
     sub = p.add_subparsers(dest="verb", required=True)
     s = sub.add_parser("submit")
     s.add_argument("files", nargs="+", help="the drive; several files are registered as one drive")
-    s.add_argument("--trajectory")
-    s.add_argument("--name")
-    # Not given: sent empty, the daemon's registration settings decide.
-    s.add_argument("--fragmentation", default="")
-    s.add_argument("--coarse", default="")
-    s.add_argument("--motion", default="", choices=["", "linear", "rigid"])
-    s.add_argument("--stops", default="", choices=["", "join", "off"])
-    s.add_argument("--config", help="registration settings for this job (YAML or JSON, docs/CONFIG.md)")
-    s.add_argument("--wait", action="store_true")
+    st = sub.add_parser("stream")
+    st.add_argument("input", help="text lines 'x y z gps_time', or - for stdin")
+    st.add_argument("--batch", type=int, default=50000, help="points per batch (default 50000)")
+    for q in (s, st):
+        q.add_argument("--trajectory")
+        q.add_argument("--name")
+        # Not given: sent empty, the daemon's registration settings decide.
+        q.add_argument("--fragmentation", default="")
+        q.add_argument("--coarse", default="")
+        q.add_argument("--motion", default="", choices=["", "linear", "rigid"])
+        q.add_argument("--stops", default="", choices=["", "join", "off"])
+        q.add_argument("--config", help="registration settings for this job (YAML or JSON, docs/CONFIG.md)")
+        q.add_argument("--wait", action="store_true")
     w = sub.add_parser("watch")
     w.add_argument("id")
     f = sub.add_parser("fetch")
@@ -130,6 +201,32 @@ def main():
             return 0 if status == "SERVING" else 1
         if args.verb == "submit":
             job = stub.Submit(requests(args), metadata=metadata(args))
+            if args.wait:
+                job = watch(stub, args, job.id)
+            print(job.id)
+            return end_code(job) if args.wait else 0
+        if args.verb == "stream":
+            if args.batch < 1:
+                print("sscreg_client: --batch: expected at least 1 point, got %d" % args.batch, file=sys.stderr)
+                return 2
+            source = sys.stdin if args.input == "-" else open(args.input, encoding="utf-8", errors="replace")
+            feed_errors = []
+
+            def guarded():  # gRPC swallows a request iterator's exception: keep it, end the stream unchecked
+                try:
+                    yield from stream_requests(args, source, hashlib.sha256())
+                except FeedError as e:
+                    feed_errors.append(e)
+
+            with source:
+                try:
+                    job = stub.Submit(guarded(), metadata=metadata(args))
+                except grpc.RpcError:
+                    if feed_errors:
+                        raise feed_errors[0]
+                    raise
+                if feed_errors:  # (the daemon refuses a stream without its checksum; should it not)
+                    raise feed_errors[0]
             if args.wait:
                 job = watch(stub, args, job.id)
             print(job.id)
@@ -161,6 +258,12 @@ def main():
                     artifacts += [c for c in clouds if os.path.basename(c) == c]
             print(args.out)
             return 0
+    except FeedError as e:
+        print("sscreg_client: %s" % e, file=sys.stderr)
+        return 3
+    except OSError as e:
+        print("sscreg_client: %s" % e, file=sys.stderr)
+        return 3
     except grpc.RpcError as e:
         print("sscreg_client: %s: %s" % (e.code().name.lower(), e.details()), file=sys.stderr)
         return 3 if e.code() in (grpc.StatusCode.INVALID_ARGUMENT, grpc.StatusCode.NOT_FOUND) else 1

@@ -801,9 +801,49 @@ TEST_F(Server, APointBatchUploadRegistersAsTheFileDoes) {
   keep_alive.insert(keep_alive.end(), batches.begin(), batches.begin() + 2);
   auto kept = c->submit_points(args, keep_alive);
   EXPECT_TRUE(kept.ok()) << kept.status().to_string();
+  // A live feed cannot know its checksum up front: it sends points_sha256 after its last batch.
+  auto last_sum = c->submit_points(args, batches, true);
+  ASSERT_TRUE(last_sum.ok()) << last_sum.status().to_string();
+  EXPECT_EQ(wait_end(*c, last_sum->id()).state(), v1::JOB_STATE_SUCCEEDED);
+  // Raw streams: neither checksum, a wrong one, batches after it, or one in a file upload: refused
+  // naming what was expected.
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(d->port()), grpc::InsecureChannelCredentials());
+  auto stub = v1::Registration::NewStub(channel);
+  auto raw = [&](std::vector<v1::SubmitRequest> msgs, const std::string& needle) {
+    grpc::ClientContext ctx;
+    v1::Job resp;
+    auto w = stub->Submit(&ctx, &resp);
+    for (const auto& m : msgs)
+      if (!w->Write(m)) break;
+    w->WritesDone();
+    const grpc::Status st = w->Finish();
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << needle << ": " << st.error_message();
+    EXPECT_NE(st.error_message().find(needle), std::string::npos) << st.error_message();
+  };
+  v1::SubmitRequest spec_msg, sum_msg, wrong_msg;
+  spec_msg.mutable_spec()->set_name("raw feed");
+  sum_msg.set_points_sha256(std::string(64, 'a'));
+  wrong_msg.set_points_sha256("not hex");
+  std::vector<v1::SubmitRequest> feed = {spec_msg};
+  for (std::size_t k = 0; k < 2; ++k) feed.emplace_back().mutable_points()->CopyFrom(batches[k]);
+  raw(feed, "the point stream ended without its checksum: expected JobSpec.sha256 up front or points_sha256 after the last batch");
+  auto with = [&](std::vector<v1::SubmitRequest> m, const v1::SubmitRequest& x) {
+    m.push_back(x);
+    return m;
+  };
+  raw(with(feed, sum_msg), "checksum mismatch: the point payloads have SHA-256 ");
+  raw(with(feed, wrong_msg), "message 3: points_sha256: expected 64 lower-case hex digits, got 'not hex'");
+  raw(with(with(feed, sum_msg), feed[1]), "message 4: a point batch after points_sha256 (it ends the stream)");
+  v1::SubmitRequest file_spec = spec_msg;
+  file_spec.mutable_spec()->set_expected_size(100);
+  file_spec.mutable_spec()->set_sha256(std::string(64, '0'));
+  raw({file_spec, sum_msg}, "message 1: points_sha256 in a file upload (its checksum is JobSpec.sha256)");
+  v1::SubmitRequest no_sum = spec_msg;
+  no_sum.mutable_spec()->set_expected_size(100);
+  raw({no_sum}, "JobSpec.sha256: expected 64 lower-case hex digits, got ''");
   auto list = c->list(v1::JOB_STATE_UNSPECIFIED, 50, "");
   ASSERT_TRUE(list.ok());
-  EXPECT_EQ(list->jobs_size(), 3) << "only the three accepted jobs";
+  EXPECT_EQ(list->jobs_size(), 4) << "only the four accepted jobs";
   EXPECT_TRUE(std::filesystem::is_empty(tmp_.path("data") + "/blobs/uploads"));
 }
 
@@ -1268,6 +1308,45 @@ TEST_F(Server, ThePythonClientSubmitsWatchesAndFetches) {
   EXPECT_EQ(cj->options().settings(), "gicp: {max_iterations: 25}\n");
   EXPECT_EQ(cj->options().motion(), "rigid");
   EXPECT_EQ(cj->options().fragmentation(), "") << "sscreg submit leaves what it is not told to the daemon";
+  // A live feed: the drive as text lines "x y z gps_time" on stdin, streamed as point batches
+  // with their checksum last, registered as the file is; a line it cannot read is exit 3 naming
+  // the line, and leaves no job.
+  {
+    auto full = io::read_cloud(sim("source.las"));
+    ASSERT_TRUE(full.ok());
+    {
+      std::ofstream feed(tmp_.path("feed.txt"));
+      for (std::size_t i = 0; i < full->size(); ++i) {
+        const Eigen::Vector3d p = full->absolute(i);
+        feed << fmt::format("{:.3f} {:.3f} {:.3f} {:.6f}\n", p.x(), p.y(), p.z(), full->gps_time[i]);
+      }
+    }
+    auto [fs2, fout] = python_client(server + " stream - --name feed --batch 100000 --trajectory " + sim("trajectory.csv") +
+                                         " --wait < " + tmp_.path("feed.txt"),
+                                     tmp_.path("fo"));
+    ASSERT_EQ(fs2, 0) << fout;
+    auto fj = c->get(fout.substr(0, fout.find('\n')));
+    ASSERT_TRUE(fj.ok()) << fout;
+    EXPECT_EQ(fj->state(), v1::JOB_STATE_SUCCEEDED);
+    auto fr = c->report(fj->id());
+    ASSERT_TRUE(fr.ok());
+    EXPECT_EQ(fr->source_points(), full->size());
+    EXPECT_GT(fr->fragment_size(), 1);
+    test::write_file(tmp_.path("bad-feed.txt"), "691000.1 5334000.2 520.3 302400.5\n691000.2 5334000.2 five 302400.6\n");
+    const auto before = c->list(v1::JOB_STATE_UNSPECIFIED, 100, "");
+    ASSERT_TRUE(before.ok());
+    const std::string err = tmp_.path("bad-feed.err");
+    const std::string cmd = std::string("SSCREG_PY_STUBS=") + SSCREG_PY_STUBS + " /usr/bin/python3 " + SSCREG_PY_CLIENT + " " + server +
+                            " stream " + tmp_.path("bad-feed.txt") + " > /dev/null 2> " + err;
+    const int bs2 = std::system(cmd.c_str());
+    EXPECT_EQ(WIFEXITED(bs2) ? WEXITSTATUS(bs2) : -1, 3);
+    EXPECT_NE(test::read_file(err).find("bad-feed.txt: line 2: expected x y z gps_time (numbers), got '691000.2 5334000.2 five 302400.6'"),
+              std::string::npos)
+        << test::read_file(err);
+    const auto after = c->list(v1::JOB_STATE_UNSPECIFIED, 100, "");
+    ASSERT_TRUE(after.ok());
+    EXPECT_EQ(after->jobs_size(), before->jobs_size()) << "a refused feed leaves no job";
+  }
   // A drive of several files: the same drive split in two by time, registered as one job, and
   // each file fetched corrected.
   {
