@@ -361,7 +361,12 @@ DriftingLinearisation assemble(const DriftingSums& s) {
 
 // The pose's exponent at tau, sum over k of tau^k * term_k (rate, curve, cubic).
 Eigen::Matrix<double, 6, 1> drift_exponent(const DriftingPose& pose, double tau) {
-  return tau * pose.rate + (tau * tau) * pose.curve + (tau * tau * tau) * pose.cubic;
+  Eigen::Matrix<double, 6, 1> x = tau * pose.rate + (tau * tau) * pose.curve + (tau * tau * tau) * pose.cubic;
+  if (pose.knots.size() >= 2) {
+    const auto [j, w] = knot_segment(pose, tau);
+    x += (1.0 - w) * pose.knots[j] + w * pose.knots[j + 1];
+  }
+  return x;
 }
 
 // The pose at tau, p -> c + Exp(a) (R_mid p + t_mid - c) + s with (a, s) = drift_exponent
@@ -460,7 +465,194 @@ DriftingLinearisation linearise_drifting(const std::vector<Eigen::Vector3f>& src
   return assemble(sums);
 }
 
+// The sums of one pass of the knotted drift: a point between knots j and j+1 (weights 1 - w, w)
+// adds (1-w)^2 A, (1-w) w A, w^2 A to the blocks (j, j), (j, j+1), (j+1, j+1) and (1-w) b, w b to
+// the gradient's j and j+1: a block tridiagonal Hessian.
+struct KnotSums {
+  std::vector<Eigen::Matrix<double, 6, 6>> diag, off;  // off[j]: block (j, j + 1)
+  std::vector<Eigen::Matrix<double, 6, 1>> b;
+  double error = 0.0;
+  std::size_t count = 0;
+  explicit KnotSums(std::size_t k = 0)
+      : diag(k, Eigen::Matrix<double, 6, 6>::Zero()), off(k ? k - 1 : 0, Eigen::Matrix<double, 6, 6>::Zero()), b(k, Eigen::Matrix<double, 6, 1>::Zero()) {}
+  void add(std::size_t j, double w, const Eigen::Matrix<double, 6, 6>& A, const Eigen::Matrix<double, 6, 1>& g) {
+    const double a = 1.0 - w;
+    diag[j] += (a * a) * A;
+    diag[j + 1] += (w * w) * A;
+    off[j] += (a * w) * A;
+    b[j] += a * g;
+    b[j + 1] += w * g;
+  }
+  void join(const KnotSums& o) {
+    for (std::size_t j = 0; j < diag.size(); ++j) diag[j] += o.diag[j];
+    for (std::size_t j = 0; j < off.size(); ++j) off[j] += o.off[j];
+    for (std::size_t j = 0; j < b.size(); ++j) b[j] += o.b[j];
+    error += o.error;
+    count += o.count;
+  }
+};
+
+KnotSums linearise_knots(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov, const std::vector<float>& tau,
+                         const GicpTarget& tgt, const DriftingPose& pose, float max_sq, bool parallel, NearestMemo* memo, bool use_memo,
+                         const std::vector<DriftAnchor>* anchors, const std::vector<Eigen::Vector3f>* blind) {
+  const PoseAtTau at(pose);
+  const KnotSums zero(pose.knots.size());
+  KnotSums sums = sum_over_points<KnotSums>(
+      src.size(), parallel,
+      [&](std::size_t i, KnotSums& acc) {
+        Eigen::Matrix3d R;
+        Eigen::Vector3d p;
+        at.at(static_cast<double>(tau[i]), src[i].cast<double>(), R, p);
+        std::uint32_t j = 0;
+        float d2 = 0.0f;
+        if (!nearest_target(tgt, p.cast<float>(), max_sq, memo ? &memo[i] : nullptr, use_memo, j, d2)) return;
+        const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
+        Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
+        if (blind && !(*blind)[i].isZero()) {
+          const Eigen::Vector3d h = R * (*blind)[i].cast<double>().normalized();
+          const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - h * h.transpose();
+          W = P * W * P;
+        }
+        Eigen::Matrix<double, 3, 6> J;
+        J.leftCols<3>() = skew(p - at.c);
+        J.rightCols<3>() = -Eigen::Matrix3d::Identity();
+        const Eigen::Matrix<double, 6, 3> JtW = J.transpose() * W;
+        const auto [k, w] = knot_segment(pose, static_cast<double>(tau[i]));
+        acc.add(k, w, JtW * J, JtW * r);
+        acc.error += r.dot(W * r);
+        ++acc.count;
+      },
+      zero);
+  if (anchors)
+    for (const auto& a : *anchors) {
+      Eigen::Matrix3d R;
+      Eigen::Vector3d p;
+      at.at(static_cast<double>(a.tau), a.point.cast<double>(), R, p);
+      const Eigen::Vector3d r = a.target - p;
+      Eigen::Matrix<double, 3, 6> J;
+      J.leftCols<3>() = skew(p - at.c);
+      J.rightCols<3>() = -Eigen::Matrix3d::Identity();
+      const auto [k, w] = knot_segment(pose, static_cast<double>(a.tau));
+      sums.add(k, w, a.weight * J.transpose() * J, a.weight * J.transpose() * r);
+      sums.error += a.weight * r.squaredNorm();
+    }
+  return sums;
+}
+
 }  // namespace
+
+DriftingGicpResult gicp_drifting_knots(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
+                                       const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
+                                       const GicpOptions& opts, double knot_dtau, double smoothing, std::vector<NearestMemo>* memo_io,
+                                       const std::vector<DriftAnchor>* anchors, const std::vector<Eigen::Vector3f>* blind) {
+  DriftingGicpResult res;
+  res.pose.mid = initial;
+  if (source.empty() || target.points == nullptr || target.points->empty() || tau.size() != source.size() || !(knot_dtau > 0)) {
+    res.reason = tau.size() != source.size() ? "one time per source point expected" : !(knot_dtau > 0) ? "knot spacing must be positive"
+                                                                                                      : "empty source or target";
+    return res;
+  }
+  const std::size_t K = static_cast<std::size_t>(std::ceil(2.0 / knot_dtau - 1e-9)) + 1;
+  res.pose.knot_dtau = 2.0 / static_cast<double>(K - 1);
+  res.pose.knots.assign(K, Eigen::Matrix<double, 6, 1>::Zero());
+  for (const auto& p : source) res.pose.centre += (initial * p.cast<double>().homogeneous()).head<3>();
+  res.pose.centre /= static_cast<double>(source.size());
+  const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
+  std::vector<NearestMemo> own;
+  if (!memo_io || memo_io->size() != source.size()) {
+    own.assign(source.size(), NearestMemo{});
+    if (memo_io) memo_io->swap(own);
+  }
+  NearestMemo* const memo = memo_io ? memo_io->data() : own.data();
+  const int n = static_cast<int>(6 * K);
+  // The smoothing's weights, per parameter: `smoothing` times its information over all points
+  // (the first pass's), over dtau^3 (a curvature integral: the same smoothness at any spacing).
+  Eigen::Matrix<double, 6, 1> lambda = Eigen::Matrix<double, 6, 1>::Zero();
+  constexpr int kStall = 3;
+  constexpr double kRelative = 1e-4;
+  double best_mean = std::numeric_limits<double>::infinity();
+  DriftingPose best = res.pose;
+  int stall = 0;
+  KnotSums lin;
+  auto penalty = [&](const DriftingPose& p) {
+    double c = 0.0;
+    for (std::size_t j = 1; j + 1 < K; ++j) c += (p.knots[j - 1] - 2.0 * p.knots[j] + p.knots[j + 1]).cwiseAbs2().dot(lambda);
+    return c;
+  };
+  for (res.iterations = 0; res.iterations < opts.max_iterations; ++res.iterations) {
+    lin = linearise_knots(source, source_covariances, tau, target, res.pose, max_sq, opts.parallel, memo, opts.memo_searches, anchors, blind);
+    if (lin.count < static_cast<std::size_t>(n)) {
+      res.reason = fmt::format("fewer than {} correspondences", n);
+      break;
+    }
+    if (res.iterations == 0) {
+      Eigen::Matrix<double, 6, 6> total = Eigen::Matrix<double, 6, 6>::Zero();
+      for (std::size_t j = 0; j < K; ++j) total += lin.diag[j];
+      for (std::size_t j = 0; j + 1 < K; ++j) total += 2.0 * lin.off[j];
+      const double d3 = res.pose.knot_dtau * res.pose.knot_dtau * res.pose.knot_dtau;
+      lambda = smoothing * total.diagonal() / d3;
+    }
+    const double mean = (lin.error + penalty(res.pose)) / static_cast<double>(lin.count);
+    if (mean < best_mean * (1.0 - 1e-9)) {
+      const bool settled = best_mean - mean < kRelative * best_mean;
+      best_mean = mean;
+      best = res.pose;
+      stall = 0;
+      if (settled) {
+        res.converged = true;
+        res.reason = "cost decrease below 1e-4 of the cost";
+        break;
+      }
+    } else if (++stall >= kStall) {
+      res.pose = best;
+      res.converged = true;
+      res.reason = "cost stalled: no decrease in 3 iterations (best pose kept)";
+      break;
+    }
+    // The normal equations: the data's block tridiagonal part, then the second differences'
+    // penalty sum_j lambda (x_{j-1} - 2 x_j + x_{j+1})^2 (its Hessian D^T D per parameter).
+    Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
+    for (std::size_t j = 0; j < K; ++j) {
+      H.block<6, 6>(6 * j, 6 * j) = lin.diag[j];
+      g.segment<6>(6 * j) = lin.b[j];
+      if (j + 1 < K) {
+        H.block<6, 6>(6 * j, 6 * (j + 1)) = lin.off[j];
+        H.block<6, 6>(6 * (j + 1), 6 * j) = lin.off[j].transpose();
+      }
+    }
+    for (std::size_t j = 1; j + 1 < K; ++j) {
+      const std::size_t idx[3] = {j - 1, j, j + 1};
+      const double c[3] = {1.0, -2.0, 1.0};
+      const Eigen::Matrix<double, 6, 1> second = res.pose.knots[j - 1] - 2.0 * res.pose.knots[j] + res.pose.knots[j + 1];
+      for (int a = 0; a < 3; ++a) {
+        g.segment<6>(6 * idx[a]) += c[a] * lambda.cwiseProduct(second);
+        for (int b = 0; b < 3; ++b) H.block<6, 6>(6 * idx[a], 6 * idx[b]).diagonal() += (c[a] * c[b]) * lambda;
+      }
+    }
+    // A whisper of ridge: a knot no point reaches and the penalty leaves free stays put.
+    H.diagonal().array() += 1e-12 * H.diagonal().maxCoeff();
+    const Eigen::VectorXd delta = H.ldlt().solve(-g);
+    if (!delta.allFinite()) {
+      res.reason = "singular system";
+      break;
+    }
+    bool small = true;
+    for (std::size_t j = 0; j < K; ++j) {
+      res.pose.knots[j] += delta.segment<6>(6 * j);
+      small = small && delta.segment<3>(6 * j).norm() < opts.rotation_eps_rad && delta.segment<3>(6 * j + 3).norm() < opts.translation_eps_m;
+    }
+    if (small) {
+      res.converged = true;
+      res.reason = "update below tolerance";
+      ++res.iterations;
+      break;
+    }
+  }
+  if (res.reason.empty()) res.reason = "iteration limit";
+  res.correspondences = lin.count;
+  return res;
+}
 
 double translation_information_ratio(const Eigen::Matrix<double, 6, 6>& H0, const Eigen::Vector3d& centre,
                                      Eigen::Vector3d* weakest_direction) {
@@ -519,7 +711,7 @@ Eigen::Matrix4d DriftingPose::at(double tau) const {
   Eigen::Matrix4d C = Eigen::Matrix4d::Identity(), Ci = Eigen::Matrix4d::Identity();
   C.topRightCorner<3, 1>() = centre;
   Ci.topRightCorner<3, 1>() = -centre;
-  return C * exp_se3(tau * rate + (tau * tau) * curve + (tau * tau * tau) * cubic) * Ci * mid;
+  return C * exp_se3(drift_exponent(*this, tau)) * Ci * mid;
 }
 
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,

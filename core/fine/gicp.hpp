@@ -4,8 +4,11 @@
 /// with a parallel, deterministic reduction. Everything runs in one job-local float frame;
 /// callers convert to absolute transforms.
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -139,12 +142,16 @@ GicpResult gicp_evaluate(const std::vector<Eigen::Vector3f>& source, const std::
 /// to it), so the rate does not depend on the frame's origin. `curve` and `cubic` (rotation,
 /// translation, like the rate) bend the path: the pose is
 /// C Exp(tau * rate + tau^2 * curve + tau^3 * cubic) C^-1 mid (both zero: the linear drift).
+/// `knots` (gicp_drifting_knots), when not empty, add a piecewise linear exponent: knot j at
+/// tau = -1 + j * knot_dtau, linear between knots, held beyond the ends.
 struct DriftingPose {
   Eigen::Matrix4d mid = Eigen::Matrix4d::Identity();
   Eigen::Matrix<double, 6, 1> rate = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   Eigen::Matrix<double, 6, 1> curve = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Matrix<double, 6, 1> cubic = Eigen::Matrix<double, 6, 1>::Zero();
+  std::vector<Eigen::Matrix<double, 6, 1>> knots;
+  double knot_dtau = 0.0;
   Eigen::Matrix4d at(double tau) const;
 };
 
@@ -161,6 +168,14 @@ struct DriftingGicpResult {
   std::size_t correspondences = 0;
   std::string reason;
 };
+
+/// The knots' segment of tau and the weight of its second knot (DriftingPose::knots).
+inline std::pair<std::size_t, double> knot_segment(const DriftingPose& p, double tau) {
+  const double u = (tau + 1.0) / p.knot_dtau;
+  const double last = static_cast<double>(p.knots.size() - 2);
+  const double j = std::clamp(std::floor(u), 0.0, last);
+  return {static_cast<std::size_t>(j), std::clamp(u - j, 0.0, 1.0)};
+}
 
 /// Where another fit puts a source point: a soft constraint on the drifting pose, the squared
 /// distance between where the pose puts `point` at `tau` and `target`, times `weight` (m^-2),
@@ -186,6 +201,20 @@ struct DriftAnchor {
 /// counted). `blind` (one per source point, or null): a point's direction (source frame, turned
 /// with its pose; zero: none) along which its factor carries no information (W -> P W P with P
 /// the projection off that direction).
+/// GICP with a drift that is piecewise linear in time (DriftingPose::knots): a knot every
+/// `knot_dtau` of tau over [-1, 1] (6 parameters each, the pose `initial` held as `mid`), each
+/// point moved by the exponent interpolated at its tau, and the knots' second differences
+/// penalised (a discrete smoothing spline): `smoothing` times each parameter's information
+/// summed over the points, over knot_dtau^3. Where the data see a direction the knots follow
+/// them; where they do not (a stand blind along its heading), the drift there is the smoothest
+/// curve through what they see around it. Same correspondences, stopping rules, `memo`,
+/// `anchors` and `blind` as gicp_drifting.
+DriftingGicpResult gicp_drifting_knots(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
+                                       const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
+                                       const GicpOptions& opts, double knot_dtau, double smoothing,
+                                       std::vector<NearestMemo>* memo = nullptr, const std::vector<DriftAnchor>* anchors = nullptr,
+                                       const std::vector<Eigen::Vector3f>* blind = nullptr);
+
 DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                  const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
                                  const GicpOptions& opts = {}, double rate_prior = 1e-4, int order = 1,

@@ -526,8 +526,13 @@ PvGicpResult pv_gicp(const std::vector<Eigen::Vector3f>& source, const std::vect
         }
     }
   }
-  const DriftingGicpResult d = gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order,
-                                             &drift_memo, drift_anchors.empty() ? nullptr : &drift_anchors, blind.empty() ? nullptr : &blind);
+  const DriftingGicpResult d =
+      opts.drift_knot_s > 0
+          ? gicp_drifting_knots(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.drift_knot_s / res.half_duration_s,
+                                opts.drift_knot_smoothing, &drift_memo, drift_anchors.empty() ? nullptr : &drift_anchors,
+                                blind.empty() ? nullptr : &blind)
+          : gicp_drifting(dp, dc, tau, sel_target(), rigid.T_target_source, opts.gicp, opts.rate_prior, opts.drift_order, &drift_memo,
+                          drift_anchors.empty() ? nullptr : &drift_anchors, blind.empty() ? nullptr : &blind);
   gicp_s += since(td);
   if (!d.pose.mid.allFinite() || !d.pose.rate.allFinite() || !d.pose.curve.allFinite() || !d.pose.cubic.allFinite() || d.correspondences < 12)
     return stay_rigid("the drifting fit failed (" + d.reason + "): the rigid fit kept");

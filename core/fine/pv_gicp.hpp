@@ -69,7 +69,10 @@ struct PvGicpOptions {
   /// closer to the reference's by stop_pole_gain. Over the 19 stop fragments of street and coarse
   /// seeds 1-11 it is kept on 12, each better than the fit it replaces (coarse seed 7 16.9 -> 9.1 mm,
   /// street seed 4 4.98 -> 0.45), and refused on 7 (docs/BENCHMARKS.md "A stop held to its neighbours").
-  double stop_anchor_weight = 1000.0;
+  /// 10 since the refits run on knots (stop_knot_s): the neighbours' seconds in the fit hold its
+  /// ends, and 1000 tied them to the neighbours' linear fits, millimetres off there (street seed
+  /// 7: 5.8 mm at the join); on coarse seed 7 1000 leaves 3.4 mm above the floor, 10 1.1 mm.
+  double stop_anchor_weight = 10.0;
   bool stop_poles_choose = true;
   bool stop_ends_choose = true;
   double stop_pole_gain = 0.2;
@@ -95,18 +98,31 @@ struct PvGicpOptions {
   /// centimetres (on coarse seed 7 its middle is 29 mm off the truth along the street, 0.3 mm
   /// across). The drift along the street over a stand is then the curve's interpolation between
   /// the moving seconds either side of it; across it and up, and the rotations, the stand's own
-  /// records still fit it. Off by default: on 41 simulated stops it helps as many as it hurts,
-  /// because that interpolation is only as good as the cubic over the whole span and the
-  /// neighbours' linear fits at its ends (docs/BENCHMARKS.md, "A stand blind along its heading").
-  bool stop_blind_heading = false;
+  /// records still fit it. With a cubic it helped as many stops as it hurt (the cubic over the
+  /// whole span could not follow the moving seconds); on knots (stop_knot_s) it is the default
+  /// (docs/BENCHMARKS.md, "A stand blind along its heading", "A stop's drift on knots").
+  bool stop_blind_heading = true;
+  /// Drifting fits: with drift_knot_s > 0 the drift is piecewise linear in time, a knot every
+  /// drift_knot_s seconds, smoothed by drift_knot_smoothing (gicp_drifting_knots) instead of a
+  /// polynomial of drift_order (a stop's refits with fine.stop_knot_s).
+  double drift_knot_s = 0.0;
+  double drift_knot_smoothing = 1e-3;
+  /// A stop's refits on knots every this many seconds (0: the polynomial of stop_drift_order, and
+  /// its lower-order refit), smoothed by stop_knot_smoothing. On the 44 street and coarse drives
+  /// (with stop_neighbour_window_s 4, stop_blind_heading, stop_anchor_weight 10) the 41 stops'
+  /// excess sums to a third of the cubic's, and the worst falls 6.28 -> 3.13 mm (docs/BENCHMARKS.md,
+  /// "A stop's drift on knots").
+  double stop_knot_s = 2.0;
+  double stop_knot_smoothing = 1e-6;
   /// Drifting fits: the points recorded within these spans carry no information along their
   /// directions (a stop's refits with stop_blind_heading: the stands, along their headings).
   std::vector<BlindSpan> blind;
   /// A stop's refits also fit the points its neighbours recorded within this many seconds of
   /// each join (0: the stop's own points only): the drift there, where the platform moved, is
   /// seen in the data, and the curve must pass through it. The stop's transform stays the rigid
-  /// summary of its own time span (summary_from_s .. summary_to_s). 1 and 5 s were worse than 2.
-  double stop_neighbour_window_s = 2.0;
+  /// summary of its own time span (summary_from_s .. summary_to_s). With a cubic 1 and 5 s were
+  /// worse than 2; on knots 4 s, which give the curve the moving seconds around the stop.
+  double stop_neighbour_window_s = 4.0;
   /// The rigid summary of a drifting fit over the working points recorded in [summary_from_s,
   /// summary_to_s) (GPS s; NaN: all of them): a fit on more than one fragment's points,
   /// summarised for one of them.

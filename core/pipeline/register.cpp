@@ -48,6 +48,18 @@ nlohmann::json motion_json(const fine::PvGicpResult& r) {
   const Eigen::Vector3d placed = (r.gicp.T_target_source * r.drift_centre.homogeneous()).head<3>();
   const Eigen::Vector3d at_centre = w.cross(placed - r.drift.centre) + v;  // displacement per unit tau
   const double h = r.half_duration_s;
+  if (!r.drift.knots.empty()) {  // knotted (fine.stop_knot_s): the shift and turn between its ends at its centroid
+    const Eigen::Matrix4d D = r.drift.at(1.0) * r.drift.at(-1.0).inverse();
+    const Eigen::Vector3d shift = (D * placed.homogeneous()).head<3>() - placed;
+    return {{"model", "knots"},
+            {"knots", r.drift.knots.size()},
+            {"knot_s", r.drift.knot_dtau * h},
+            {"iterations", r.drift_iterations},
+            {"t_mid", r.t_mid},
+            {"half_duration_s", h},
+            {"start_to_end_turn_deg", Eigen::AngleAxisd(Eigen::Matrix3d(D.topLeftCorner<3, 3>())).angle() * 180.0 / M_PI},
+            {"start_to_end_shift_m", shift.norm()}};
+  }
   static const char* models[4] = {"linear", "linear", "quadratic", "cubic"};
   nlohmann::json j = {{"model", models[std::clamp(r.drift_order, 1, 3)]},
           {"iterations", r.drift_iterations},

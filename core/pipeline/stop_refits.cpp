@@ -88,6 +88,8 @@ nlohmann::json StopRefits::refit_at(std::size_t k, Input& in, int order, std::op
   const fine::PvGicpResult& r = fits_[k];
   fine::PvGicpOptions fo = opts_.fine;
   fo.drift_order = order;
+  fo.drift_knot_s = fo.stop_knot_s;
+  fo.drift_knot_smoothing = fo.stop_knot_smoothing;
   if (fo.stop_blind_heading) {  // the stands of the stop and of the neighbours' seconds it fits
     for (std::size_t n = k == 0 ? 0 : k - 1; n <= k + 1 && n < frags_.size(); ++n)
       for (const auto& st : frags_[n].stands)
@@ -125,7 +127,8 @@ nlohmann::json StopRefits::refit_at(std::size_t k, Input& in, int order, std::op
 void StopRefits::refit_unanchored(std::size_t k, Input& in) {
   const int order = opts_.fine.stop_drift_order;
   for (std::size_t slot = 0; slot < kRefits; ++slot) {
-    if (slot == 1 && !(opts_.fine.stop_refit_lower_order && order > 2)) break;
+    // (on knots, no lower order)
+    if (slot == 1 && !(opts_.fine.stop_refit_lower_order && order > 2 && !(opts_.fine.stop_knot_s > 0))) break;
     refit_json_[k][slot] = refit_at(k, in, slot == 0 ? order : order - 1, refits_[k][slot]);
   }
 }

@@ -170,11 +170,16 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursA
   // where they join, and of the admitted the one meeting them more closely kept. Then once more
   // on a cubic with its ends held to its neighbours' fits (fine.stop_anchor_weight), which
   // replaces the fit chosen so far when its poles lie closer by fine.stop_pole_gain. No other
-  // fragment is touched.
+  // fragment is touched. The polynomial refits, as before the knots (fine.stop_knot_s 0, its
+  // window, anchors and no blind stands).
   pipeline::RegisterOptions opts;
   ASSERT_EQ(opts.fine.stop_drift_order, 3) << "on by default";
   ASSERT_TRUE(opts.fine.stop_poles_choose && opts.fine.stop_ends_choose) << "both checks by default";
   ASSERT_GT(opts.fine.stop_anchor_weight, 0.0) << "the anchored refit by default";
+  opts.fine.stop_knot_s = 0.0;
+  opts.fine.stop_neighbour_window_s = 2.0;
+  opts.fine.stop_anchor_weight = 1000.0;
+  opts.fine.stop_blind_heading = false;
   test::TempDir tmp;
   const StopRuns r = register_tiny_stop(tmp, 140.0, 0.35, opts);  // seed 6: the refit drifts and both fits see poles
   const auto& frags = r.rep["fragments"];
@@ -265,15 +270,18 @@ TEST(Register, AFragmentHoldingAStopIsFittedAgainOnCurvesAndHeldToItsNeighboursA
 }
 
 TEST(Register, AStopHeldAtBothEndsIsKeptAndFittedThroughItsNeighboursSeconds) {
-  // By default (fine.stop_anchored_always, fine.stop_neighbour_window_s 2): a
-  // stop's fragment between two fitted neighbours is refitted once, on a cubic through its own
-  // points and those its neighbours recorded within the window of each join, its ends held where
-  // the neighbours' fits put them. That refit is kept, the unanchored ones are not made, and the
-  // fragment's transform is the summary over its own time span. No other fragment is touched.
+  // By default (fine.stop_anchored_always, fine.stop_neighbour_window_s 4, fine.stop_knot_s 2,
+  // fine.stop_blind_heading): a stop's fragment between two fitted neighbours is refitted once,
+  // on knots every 2 s through its own points and those its neighbours recorded within the
+  // window of each join, its stand blind along the heading, its ends held where the neighbours'
+  // fits put them. That refit is kept, the unanchored ones are not made, and the fragment's
+  // transform is the summary over its own time span. No other fragment is touched.
   pipeline::RegisterOptions opts;
   ASSERT_TRUE(opts.fine.stop_anchored_always) << "the default";
   ASSERT_FALSE(opts.fine.stop_anchor_neighbour_side) << "the default: the stop's own points held";
-  ASSERT_EQ(opts.fine.stop_neighbour_window_s, 2.0) << "the default";
+  ASSERT_EQ(opts.fine.stop_neighbour_window_s, 4.0) << "the default";
+  ASSERT_EQ(opts.fine.stop_knot_s, 2.0) << "the default";
+  ASSERT_TRUE(opts.fine.stop_blind_heading) << "the default";
   test::TempDir tmp;
   const StopRuns r = register_tiny_stop(tmp, 240.0, 0.5, opts);  // a longer street, the stop in its middle: [20, 60) s
   const auto& frags = r.rep["fragments"];
@@ -298,15 +306,42 @@ TEST(Register, AStopHeldAtBothEndsIsKeptAndFittedThroughItsNeighboursSeconds) {
     EXPECT_EQ(an["anchors_on"], "the stop's points");
     EXPECT_GT(an["anchors"].get<std::size_t>(), 100u);
     EXPECT_EQ(an["neighbour_window_s"].get<double>(), opts.fine.stop_neighbour_window_s);
-    EXPECT_EQ(fr["fine"]["motion"]["model"], "cubic") << "the kept fit is the one reported";
+    const auto& motion = fr["fine"]["motion"];
+    EXPECT_EQ(motion["model"], "knots") << "the kept fit is the one reported";
+    // Knots every 2 s over the stop and its neighbours' 4 s either side.
+    const double span = 2.0 * motion["half_duration_s"].get<double>();
+    EXPECT_NEAR(motion["knot_s"].get<double>(), 2.0, 0.2);
+    EXPECT_EQ(motion["knots"].get<std::size_t>(), static_cast<std::size_t>(std::ceil(span / 2.0 - 1e-9)) + 1) << motion.dump(2);
+    EXPECT_GT(motion["start_to_end_shift_m"].get<double>(), 0.0);
+    // The stand: recorded within the stop, blind along the heading the platform drove in.
+    ASSERT_TRUE(an.contains("blind_along_heading")) << an.dump(2);
+    const auto& blind = an["blind_along_heading"];
+    ASSERT_EQ(blind["stands"].size(), 1u) << blind.dump(2);
+    const auto& t = blind["stands"][0]["gps_time"];
+    EXPECT_GE(t[0].get<double>(), fr["gps_time"][0].get<double>());
+    EXPECT_LE(t[1].get<double>(), fr["gps_time"][1].get<double>());
+    EXPECT_GT(t[1].get<double>() - t[0].get<double>(), 20.0) << "the 25 s stop";
+    EXPECT_GT(blind["points"].get<std::size_t>(), 100u);
     EXPECT_NE(fr["transform"], pf["transform"]);
+    // Held lightly (fine.stop_anchor_weight 10): the neighbours' seconds in the fit place its
+    // ends, the anchors only steady them; how far it lies from the neighbours' fits is reported.
     for (std::size_t side = 0; side < 2; ++side) {
       ASSERT_TRUE(an["end_gap_m"][side].is_number()) << an.dump(2);
-      EXPECT_LT(an["end_gap_m"][side].get<double>(), 0.01) << "held to its neighbours: " << an.dump(2);
+      EXPECT_LT(an["end_gap_m"][side].get<double>(), 0.05) << an.dump(2);
     }
   }
   EXPECT_EQ(stops, 1);
   print_stop_excess(r);
+  // Against the truth: the refit brings the stop's fragment to within a third of the first
+  // fit's excess above its floor (2.8 mm against 9.0 when written).
+  auto ev = sim::evaluate_report(r.sim_dir, r.rep), ev_plain = sim::evaluate_report(r.sim_dir, r.plain);
+  ASSERT_TRUE(ev.ok() && ev_plain.ok());
+  for (std::size_t k = 0; k < frags.size(); ++k)
+    if (frags[k]["ssc"]["holds_stop"].get<bool>()) {
+      const double refit = (*ev)["fragments"][k]["excess_m"].get<double>(), first = (*ev_plain)["fragments"][k]["excess_m"].get<double>();
+      EXPECT_LT(refit, 0.004) << k;
+      EXPECT_LT(refit, first / 2.0) << k;
+    }
 }
 
 TEST(Register, AStopHeldAtOneEndIsLeftToThePoles) {

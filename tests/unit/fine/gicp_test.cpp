@@ -513,5 +513,65 @@ TEST(GicpDrifting, ASpanBlindAlongADirectionFitsNothingAlongIt) {
   EXPECT_EQ(blind.correspondences, fitted.correspondences) << "blind points still correspond";
 }
 
+// A drift that turns back twice within the span (knots every 0.1 of tau, a sine along x and y):
+// the knotted fit at that spacing follows it within 1.5 mm everywhere; the cubic cannot
+// (centimetres off). And a cubic drift whose middle half is recorded 2 cm off along x, blind along
+// x there: the knots' smoothest curve through the rest is the cubic itself (within 2 mm); fitting
+// the biased points instead bends it towards them.
+TEST(GicpDrifting, KnotsFollowADriftNoCubicCanAndBridgeABlindSpanSmoothly) {
+  DriftingPose wavy;
+  wavy.mid = make_T(0.05, -0.02, 0.1, {0.03, -0.02, 0.01});
+  wavy.knot_dtau = 0.1;
+  for (int j = 0; j <= 20; ++j) {
+    const double t = -1.0 + 0.1 * j;
+    Eigen::Matrix<double, 6, 1> x;
+    x << 0.0002 * std::sin(2.5 * t), 0.0, 0.0004 * std::cos(4.0 * t), 0.02 * std::sin(5.0 * t), -0.015 * std::cos(6.0 * t), 0.003 * t;
+    wavy.knots.push_back(x);
+  }
+  const DriftScene sc = drift_scene(wavy, 8);
+  const GicpOptions opts;
+  const DriftingGicpResult knots = gicp_drifting_knots(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), wavy.mid, opts, 0.1, 1e-7);
+  const DriftingGicpResult cubic = gicp_drifting(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), wavy.mid, opts, 1e-8, 3);
+  const double w_knots = sc.worst([&](double t) { return knots.pose.at(t); });
+  const double w_cubic = sc.worst([&](double t) { return cubic.pose.at(t); });
+  std::printf("wavy drift: worst %.2f mm on knots (%s, %d iterations), %.2f mm on a cubic\n", 1e3 * w_knots, knots.reason.c_str(),
+              knots.iterations, 1e3 * w_cubic);
+  EXPECT_TRUE(knots.converged) << knots.reason;
+  EXPECT_EQ(knots.pose.knots.size(), 21u);
+  EXPECT_LT(w_knots, 0.0015);
+  EXPECT_GT(w_cubic, 0.005);
+
+  DriftingPose drift;
+  drift.mid = make_T(0.05, -0.02, 0.1, {0.03, -0.02, 0.01});
+  drift.rate << 0.0003, -0.0002, 0.0008, 0.01, -0.006, 0.003;
+  drift.curve << 0.0002, 0.0001, -0.0005, -0.015, 0.010, 0.006;
+  drift.cubic << -0.0003, 0.0, 0.0006, 0.025, -0.015, -0.008;
+  DriftScene biased = drift_scene(drift, 9);
+  for (std::size_t i = 0; i < biased.source.size(); ++i)
+    if (std::abs(biased.tau[i]) < 0.5f)
+      biased.source[i] =
+          (drift.at(biased.tau[i]).inverse() *
+           ((drift.at(biased.tau[i]) * biased.source[i].cast<double>().homogeneous()).head<3>() + Eigen::Vector3d(0.02, 0, 0)).homogeneous())
+              .head<3>()
+              .cast<float>();
+  biased.source_tree = std::make_unique<KdTree>(biased.source);
+  biased.source_cov = estimate_covariances(biased.source, *biased.source_tree);
+  std::vector<Eigen::Vector3f> blind(biased.source.size(), Eigen::Vector3f::Zero());
+  for (std::size_t i = 0; i < blind.size(); ++i)
+    if (std::abs(biased.tau[i]) < 0.5f) blind[i] = (drift.mid.topLeftCorner<3, 3>().transpose() * Eigen::Vector3d::UnitX()).cast<float>();
+  const DriftingGicpResult bridged =
+      gicp_drifting_knots(biased.source, biased.source_cov, biased.tau, biased.gicp_target(), drift.mid, opts, 0.1, 1e-7, nullptr, nullptr, &blind);
+  const DriftingGicpResult pulled = gicp_drifting_knots(biased.source, biased.source_cov, biased.tau, biased.gicp_target(), drift.mid, opts, 0.1, 1e-7);
+  auto worst_at_facade = [&](const DriftingGicpResult& r) {  // the true drift of a point on the cross facade, all along the span
+    double w = 0;
+    for (double t = -1.0; t <= 1.0; t += 0.05) w = std::max(w, ((r.pose.at(t) - drift.at(t)) * Eigen::Vector4d(14.0, 0.0, 6.0, 1.0)).head<3>().norm());
+    return w;
+  };
+  std::printf("2 cm along x in the middle: worst %.2f mm on knots blind along x there, %.2f mm fitting it\n", 1e3 * worst_at_facade(bridged),
+              1e3 * worst_at_facade(pulled));
+  EXPECT_LT(worst_at_facade(bridged), 0.002);
+  EXPECT_GT(worst_at_facade(pulled), 0.01);
+}
+
 }  // namespace
 }  // namespace sscreg::fine
