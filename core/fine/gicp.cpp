@@ -393,16 +393,18 @@ struct PoseAtTau {
 
 // The factor of eq. 2 with the point's pose at its tau; the Jacobian of a left perturbation
 // (d_mid, d_rate, d_curve, ...) is [J, tau J, tau^2 J, ...] to first order.
-void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
-                              const std::vector<float>& tau, const GicpTarget& tgt, const PoseAtTau& pose, float max_sq,
-                              NearestMemo* memo, bool use_memo, const std::vector<Eigen::Vector3f>* blind, DriftingSums& acc) {
-  const double ti = static_cast<double>(tau[i]);
+// Point i's factor at its pose (rigid left perturbation about the pose's centre): false when it
+// has no correspondence within max_sq. Its information loses the point's blind direction.
+bool drifting_factor(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
+                     const std::vector<float>& tau, const GicpTarget& tgt, const PoseAtTau& pose, float max_sq, NearestMemo* memo,
+                     bool use_memo, const std::vector<Eigen::Vector3f>* blind, Eigen::Matrix<double, 6, 6>& A,
+                     Eigen::Matrix<double, 6, 1>& b, double& cost) {
   Eigen::Matrix3d R;
   Eigen::Vector3d p;
-  pose.at(ti, src[i].cast<double>(), R, p);
+  pose.at(static_cast<double>(tau[i]), src[i].cast<double>(), R, p);
   std::uint32_t j = 0;
   float d2 = 0.0f;
-  if (!nearest_target(tgt, p.cast<float>(), max_sq, memo ? &memo[i] : nullptr, use_memo, j, d2)) return;
+  if (!nearest_target(tgt, p.cast<float>(), max_sq, memo ? &memo[i] : nullptr, use_memo, j, d2)) return false;
   const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
   Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
   if (blind && !(*blind)[i].isZero()) {  // no information along the point's blind direction
@@ -414,8 +416,20 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
   J.leftCols<3>() = skew(p - pose.c);
   J.rightCols<3>() = -Eigen::Matrix3d::Identity();
   const Eigen::Matrix<double, 6, 3> JtW = J.transpose() * W;
-  const Eigen::Matrix<double, 6, 6> A = JtW * J;
-  const Eigen::Matrix<double, 6, 1> b = JtW * r;
+  A = JtW * J;
+  b = JtW * r;
+  cost = r.dot(W * r);
+  return true;
+}
+
+void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Matrix3f>& src_cov,
+                              const std::vector<float>& tau, const GicpTarget& tgt, const PoseAtTau& pose, float max_sq,
+                              NearestMemo* memo, bool use_memo, const std::vector<Eigen::Vector3f>* blind, DriftingSums& acc) {
+  const double ti = static_cast<double>(tau[i]);
+  Eigen::Matrix<double, 6, 6> A;
+  Eigen::Matrix<double, 6, 1> b;
+  double cost = 0.0;
+  if (!drifting_factor(i, src, src_cov, tau, tgt, pose, max_sq, memo, use_memo, blind, A, b, cost)) return;
   acc.A[0] += A;
   acc.b[0] += b;
   double tk = 1.0;
@@ -424,7 +438,7 @@ void linearise_drifting_point(std::size_t i, const std::vector<Eigen::Vector3f>&
     acc.A[k] += tk * A;
     if (k <= acc.order) acc.b[k] += tk * b;
   }
-  acc.error += r.dot(W * r);
+  acc.error += cost;
   ++acc.count;
 }
 
@@ -500,26 +514,13 @@ KnotSums linearise_knots(const std::vector<Eigen::Vector3f>& src, const std::vec
   KnotSums sums = sum_over_points<KnotSums>(
       src.size(), parallel,
       [&](std::size_t i, KnotSums& acc) {
-        Eigen::Matrix3d R;
-        Eigen::Vector3d p;
-        at.at(static_cast<double>(tau[i]), src[i].cast<double>(), R, p);
-        std::uint32_t j = 0;
-        float d2 = 0.0f;
-        if (!nearest_target(tgt, p.cast<float>(), max_sq, memo ? &memo[i] : nullptr, use_memo, j, d2)) return;
-        const Eigen::Vector3d r = (*tgt.points)[j].cast<double>() - p;
-        Eigen::Matrix3d W = ((*tgt.covariances)[j].cast<double>() + R * src_cov[i].cast<double>() * R.transpose()).inverse();
-        if (blind && !(*blind)[i].isZero()) {
-          const Eigen::Vector3d h = R * (*blind)[i].cast<double>().normalized();
-          const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - h * h.transpose();
-          W = P * W * P;
-        }
-        Eigen::Matrix<double, 3, 6> J;
-        J.leftCols<3>() = skew(p - at.c);
-        J.rightCols<3>() = -Eigen::Matrix3d::Identity();
-        const Eigen::Matrix<double, 6, 3> JtW = J.transpose() * W;
+        Eigen::Matrix<double, 6, 6> A;
+        Eigen::Matrix<double, 6, 1> b;
+        double cost = 0.0;
+        if (!drifting_factor(i, src, src_cov, tau, tgt, at, max_sq, memo, use_memo, blind, A, b, cost)) return;
         const auto [k, w] = knot_segment(pose, static_cast<double>(tau[i]));
-        acc.add(k, w, JtW * J, JtW * r);
-        acc.error += r.dot(W * r);
+        acc.add(k, w, A, b);
+        acc.error += cost;
         ++acc.count;
       },
       zero);
