@@ -553,7 +553,8 @@ DriftingGicpResult gicp_drifting_knots(const std::vector<Eigen::Vector3f>& sourc
                                                                                                       : "empty source or target";
     return res;
   }
-  const std::size_t K = static_cast<std::size_t>(std::ceil(2.0 / knot_dtau - 1e-9)) + 1;
+  // At most kMaxKnots (a settings file's tiny spacing must not make a dense system of gigabytes).
+  const std::size_t K = std::min<std::size_t>(kMaxKnots, static_cast<std::size_t>(std::ceil(std::min(2.0 / knot_dtau, 1e6) - 1e-9)) + 1);
   res.pose.knot_dtau = 2.0 / static_cast<double>(K - 1);
   res.pose.knots.assign(K, Eigen::Matrix<double, 6, 1>::Zero());
   for (const auto& p : source) res.pose.centre += (initial * p.cast<double>().homogeneous()).head<3>();

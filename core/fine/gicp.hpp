@@ -169,6 +169,8 @@ struct DriftingGicpResult {
   std::string reason;
 };
 
+inline constexpr std::size_t kMaxKnots = 128;
+
 /// The knots' segment of tau and the weight of its second knot (DriftingPose::knots).
 inline std::pair<std::size_t, double> knot_segment(const DriftingPose& p, double tau) {
   const double u = (tau + 1.0) / p.knot_dtau;
@@ -208,7 +210,7 @@ struct DriftAnchor {
 /// summed over the points, over knot_dtau^3. Where the data see a direction the knots follow
 /// them; where they do not (a stand blind along its heading), the drift there is the smoothest
 /// curve through what they see around it. Same correspondences, stopping rules, `memo`,
-/// `anchors` and `blind` as gicp_drifting.
+/// `anchors` and `blind` as gicp_drifting. At most kMaxKnots knots: a finer spacing is widened.
 DriftingGicpResult gicp_drifting_knots(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Matrix3f>& source_covariances,
                                        const std::vector<float>& tau, const GicpTarget& target, const Eigen::Matrix4d& initial,
                                        const GicpOptions& opts, double knot_dtau, double smoothing,

@@ -106,7 +106,7 @@ struct PvGicpOptions {
   /// drift_knot_s seconds, smoothed by drift_knot_smoothing (gicp_drifting_knots) instead of a
   /// polynomial of drift_order (a stop's refits with fine.stop_knot_s).
   double drift_knot_s = 0.0;
-  double drift_knot_smoothing = 1e-3;
+  double drift_knot_smoothing = 1e-6;
   /// A stop's refits on knots every this many seconds (0: the polynomial of stop_drift_order, and
   /// its lower-order refit), smoothed by stop_knot_smoothing. On the 44 street and coarse drives
   /// (with stop_neighbour_window_s 4, stop_blind_heading, stop_anchor_weight 10) the 41 stops'

@@ -540,6 +540,12 @@ TEST(GicpDrifting, KnotsFollowADriftNoCubicCanAndBridgeABlindSpanSmoothly) {
   EXPECT_EQ(knots.pose.knots.size(), 21u);
   EXPECT_LT(w_knots, 0.0015);
   EXPECT_GT(w_cubic, 0.005);
+  // A spacing far too fine (a settings file's 1 ms over a minute) is widened to kMaxKnots knots.
+  GicpOptions two;
+  two.max_iterations = 2;
+  const DriftingGicpResult fine = gicp_drifting_knots(sc.source, sc.source_cov, sc.tau, sc.gicp_target(), wavy.mid, two, 1e-5, 1e-7);
+  EXPECT_EQ(fine.pose.knots.size(), kMaxKnots);
+  EXPECT_NEAR(fine.pose.knot_dtau, 2.0 / static_cast<double>(kMaxKnots - 1), 1e-12);
 
   DriftingPose drift;
   drift.mid = make_T(0.05, -0.02, 0.1, {0.03, -0.02, 0.01});
