@@ -96,6 +96,14 @@ def batch_message(xyz, times, origin):
     return b
 
 
+def sealed(xyz, times, origin, digest):
+    """The batch's message, its payload added to the stream's checksum."""
+    b = batch_message(xyz, times, origin)
+    digest.update(b.xyz)
+    digest.update(b.gps_time)
+    return pb.SubmitRequest(points=b)
+
+
 def stream_requests(args, source, digest):
     """JobSpec, then the feed's lines as point batches, then their checksum (points_sha256)."""
     spec = pb.JobSpec(name=args.name or ("stdin" if args.input == "-" else os.path.basename(args.input)))
@@ -120,19 +128,13 @@ def stream_requests(args, source, digest):
         xyz += (x - origin[0], y - origin[1], z - origin[2])
         times.append(t)
         if len(times) == args.batch:
-            b = batch_message(xyz, times, origin)
-            digest.update(b.xyz)
-            digest.update(b.gps_time)
+            yield sealed(xyz, times, origin, digest)
             sent += len(times)
             print("sscreg_client: sent %d points" % sent, file=sys.stderr)
-            yield pb.SubmitRequest(points=b)
             xyz, times, origin = [], [], None
     if times:
-        b = batch_message(xyz, times, origin)
-        digest.update(b.xyz)
-        digest.update(b.gps_time)
+        yield sealed(xyz, times, origin, digest)
         sent += len(times)
-        yield pb.SubmitRequest(points=b)
     print("sscreg_client: sent %d points in all" % sent, file=sys.stderr)
     yield pb.SubmitRequest(points_sha256=digest.hexdigest())
 

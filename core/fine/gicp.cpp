@@ -479,6 +479,32 @@ DriftingLinearisation linearise_drifting(const std::vector<Eigen::Vector3f>& src
   return assemble(sums);
 }
 
+// The drifting fits refine a rigid fit, so they stop on the cost: when an iteration lowers the
+// mean cost by less than kRelative of it (their updates rarely fall below the rigid fit's
+// tolerances: correspondences keep changing at that scale), or when it has not improved for
+// kStall iterations (the best pose put back).
+struct DriftCostStop {
+  static constexpr int kStall = 3;
+  static constexpr double kRelative = 1e-4;
+  double best_mean = std::numeric_limits<double>::infinity();
+  DriftingPose best;
+  int stall = 0;
+  // After a pass of mean cost `mean` at `pose`: why the fit ends (pose put back to the best when
+  // it stalled), or nullptr to go on.
+  const char* check(double mean, DriftingPose& pose) {
+    if (mean < best_mean * (1.0 - 1e-9)) {
+      const bool settled = best_mean - mean < kRelative * best_mean;
+      best_mean = mean;
+      best = pose;
+      stall = 0;
+      return settled ? "cost decrease below 1e-4 of the cost" : nullptr;
+    }
+    if (++stall < kStall) return nullptr;
+    pose = best;
+    return "cost stalled: no decrease in 3 iterations (best pose kept)";
+  }
+};
+
 // The sums of one pass of the knotted drift: a point between knots j and j+1 (weights 1 - w, w)
 // adds (1-w)^2 A, (1-w) w A, w^2 A to the blocks (j, j), (j, j+1), (j+1, j+1) and (1-w) b, w b to
 // the gradient's j and j+1: a block tridiagonal Hessian.
@@ -570,11 +596,7 @@ DriftingGicpResult gicp_drifting_knots(const std::vector<Eigen::Vector3f>& sourc
   // The smoothing's weights, per parameter: `smoothing` times its information over all points
   // (the first pass's), over dtau^3 (a curvature integral: the same smoothness at any spacing).
   Eigen::Matrix<double, 6, 1> lambda = Eigen::Matrix<double, 6, 1>::Zero();
-  constexpr int kStall = 3;
-  constexpr double kRelative = 1e-4;
-  double best_mean = std::numeric_limits<double>::infinity();
-  DriftingPose best = res.pose;
-  int stall = 0;
+  DriftCostStop cost_stop;
   KnotSums lin;
   auto penalty = [&](const DriftingPose& p) {
     double c = 0.0;
@@ -594,21 +616,9 @@ DriftingGicpResult gicp_drifting_knots(const std::vector<Eigen::Vector3f>& sourc
       const double d3 = res.pose.knot_dtau * res.pose.knot_dtau * res.pose.knot_dtau;
       lambda = smoothing * total.diagonal() / d3;
     }
-    const double mean = (lin.error + penalty(res.pose)) / static_cast<double>(lin.count);
-    if (mean < best_mean * (1.0 - 1e-9)) {
-      const bool settled = best_mean - mean < kRelative * best_mean;
-      best_mean = mean;
-      best = res.pose;
-      stall = 0;
-      if (settled) {
-        res.converged = true;
-        res.reason = "cost decrease below 1e-4 of the cost";
-        break;
-      }
-    } else if (++stall >= kStall) {
-      res.pose = best;
+    if (const char* why = cost_stop.check((lin.error + penalty(res.pose)) / static_cast<double>(lin.count), res.pose)) {
       res.converged = true;
-      res.reason = "cost stalled: no decrease in 3 iterations (best pose kept)";
+      res.reason = why;
       break;
     }
     // The normal equations: the data's block tridiagonal part, then the second differences'
@@ -733,15 +743,7 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
   C.topRightCorner<3, 1>() = res.pose.centre;
   Ci.topRightCorner<3, 1>() = -res.pose.centre;
   const float max_sq = static_cast<float>(opts.max_correspondence_distance_m * opts.max_correspondence_distance_m);
-  // It refines a rigid fit, so it stops on the cost: when an iteration lowers the mean cost by
-  // less than kRelative of it (the 12-parameter updates rarely fall below the rigid fit's
-  // tolerances: correspondences keep changing at that scale), or when it has not improved for
-  // kStall iterations (best pose kept).
-  constexpr int kStall = 3;
-  constexpr double kRelative = 1e-4;
-  double best_mean = std::numeric_limits<double>::infinity();
-  DriftingPose best = res.pose;
-  int stall = 0;
+  DriftCostStop cost_stop;  // (not with to_fixed_point)
   const int n = 6 * (order + 1);  // parameters: the pose, then the rate, the curve, the cubic term
   auto terms = [&](DriftingPose& p) -> std::array<Eigen::Matrix<double, 6, 1>*, kMaxDriftOrder> { return {&p.rate, &p.curve, &p.cubic}; };
   DriftingLinearisation lin;
@@ -764,20 +766,9 @@ DriftingGicpResult gicp_drifting(const std::vector<Eigen::Vector3f>& source, con
     for (int k = 0; k < order; ++k) prior_cost += terms(res.pose)[k]->squaredNorm();
     const double mean = (lin.error + lambda * prior_cost) / static_cast<double>(lin.count);
     // to_fixed_point: no stop on the cost, only the step ends the fit.
-    if (!opts.to_fixed_point && mean < best_mean * (1.0 - 1e-9)) {
-      const bool settled = best_mean - mean < kRelative * best_mean;
-      best_mean = mean;
-      best = res.pose;
-      stall = 0;
-      if (settled) {
-        res.converged = true;
-        res.reason = "cost decrease below 1e-4 of the cost";
-        break;
-      }
-    } else if (!opts.to_fixed_point && ++stall >= kStall) {
-      res.pose = best;
+    if (const char* why = opts.to_fixed_point ? nullptr : cost_stop.check(mean, res.pose)) {
       res.converged = true;
-      res.reason = "cost stalled: no decrease in 3 iterations (best pose kept)";
+      res.reason = why;
       break;
     }
     Eigen::VectorXd delta;

@@ -457,20 +457,16 @@ TEST(GicpDrifting, AnchorsDecideTheDirectionTheDataDoNotSee) {
   EXPECT_NEAR(v_split / v_together, 1.0, 0.05);
 }
 
-// A span whose points are blind along a direction (a platform standing: fine.stop_blind_heading)
-// fits nothing along it. The corner's middle half of the span (|tau| < 0.5) is recorded 2 cm off
-// along the target's x, the only direction the cross facade sees there: fitted as it is, the
-// cubic bends towards those 2 cm; with the span blind along x (the direction given in the source's
-// frame, the pose turned by 60 degrees), the drift along x there is the curve through the rest,
-// and the fit follows the drift everywhere. Given in the target's frame instead (not turned with
-// the pose), much of the 2 cm leaks in.
-TEST(GicpDrifting, ASpanBlindAlongADirectionFitsNothingAlongIt) {
+// The cubic drift of FollowsACurvedOrCubicDriftOnlyAtThatOrder with the mid pose turned by
+// `yaw_deg`, its corner scene recorded with the middle half of the span (|tau| < 0.5) 2 cm off
+// along the target's x.
+DriftScene biased_middle_scene(double yaw_deg, unsigned seed) {
   DriftingPose drift;
-  drift.mid = make_T(0.05, -0.02, 60.0, {0.03, -0.02, 0.01});
+  drift.mid = make_T(0.05, -0.02, yaw_deg, {0.03, -0.02, 0.01});
   drift.rate << 0.0003, -0.0002, 0.0008, 0.01, -0.006, 0.003;
   drift.curve << 0.0002, 0.0001, -0.0005, -0.015, 0.010, 0.006;
   drift.cubic << -0.0003, 0.0, 0.0006, 0.025, -0.015, -0.008;
-  DriftScene sc = drift_scene(drift, 7);
+  DriftScene sc = drift_scene(drift, seed);
   const Eigen::Vector3d bias(0.02, 0.0, 0.0);  // in the target's frame
   for (std::size_t i = 0; i < sc.source.size(); ++i)
     if (std::abs(sc.tau[i]) < 0.5f)
@@ -479,14 +475,28 @@ TEST(GicpDrifting, ASpanBlindAlongADirectionFitsNothingAlongIt) {
                          .cast<float>();
   sc.source_tree = std::make_unique<KdTree>(sc.source);
   sc.source_cov = estimate_covariances(sc.source, *sc.source_tree);
+  return sc;
+}
+// Blind along `d` (source frame) for the points of that middle half, none elsewhere.
+std::vector<Eigen::Vector3f> blind_middle(const DriftScene& sc, const Eigen::Vector3d& d) {
+  std::vector<Eigen::Vector3f> b(sc.source.size(), Eigen::Vector3f::Zero());
+  for (std::size_t i = 0; i < b.size(); ++i)
+    if (std::abs(sc.tau[i]) < 0.5f) b[i] = d.cast<float>();
+  return b;
+}
+
+// A span whose points are blind along a direction (a platform standing: fine.stop_blind_heading)
+// fits nothing along it. The corner's middle half of the span (|tau| < 0.5) is recorded 2 cm off
+// along the target's x, the only direction the cross facade sees there: fitted as it is, the
+// cubic bends towards those 2 cm; with the span blind along x (the direction given in the source's
+// frame, the pose turned by 60 degrees), the drift along x there is the curve through the rest,
+// and the fit follows the drift everywhere. Given in the target's frame instead (not turned with
+// the pose), much of the 2 cm leaks in.
+TEST(GicpDrifting, ASpanBlindAlongADirectionFitsNothingAlongIt) {
+  const DriftScene sc = biased_middle_scene(60.0, 7);
+  const DriftingPose& drift = sc.drift;
   const Eigen::Matrix3d R = drift.mid.topLeftCorner<3, 3>();
-  auto blind_along = [&](const Eigen::Vector3d& d) {
-    std::vector<Eigen::Vector3f> b(sc.source.size(), Eigen::Vector3f::Zero());
-    for (std::size_t i = 0; i < b.size(); ++i)
-      if (std::abs(sc.tau[i]) < 0.5f) b[i] = d.cast<float>();
-    return b;
-  };
-  const auto in_source = blind_along(R.transpose() * Eigen::Vector3d::UnitX()), in_target = blind_along(Eigen::Vector3d::UnitX());
+  const auto in_source = blind_middle(sc, R.transpose() * Eigen::Vector3d::UnitX()), in_target = blind_middle(sc, Eigen::Vector3d::UnitX());
   // The worst offset outside the biased span (where the drift is the truth), and inside it.
   auto worst = [&](const DriftingGicpResult& r) {
     double w = 0;
@@ -547,24 +557,9 @@ TEST(GicpDrifting, KnotsFollowADriftNoCubicCanAndBridgeABlindSpanSmoothly) {
   EXPECT_EQ(fine.pose.knots.size(), kMaxKnots);
   EXPECT_NEAR(fine.pose.knot_dtau, 2.0 / static_cast<double>(kMaxKnots - 1), 1e-12);
 
-  DriftingPose drift;
-  drift.mid = make_T(0.05, -0.02, 0.1, {0.03, -0.02, 0.01});
-  drift.rate << 0.0003, -0.0002, 0.0008, 0.01, -0.006, 0.003;
-  drift.curve << 0.0002, 0.0001, -0.0005, -0.015, 0.010, 0.006;
-  drift.cubic << -0.0003, 0.0, 0.0006, 0.025, -0.015, -0.008;
-  DriftScene biased = drift_scene(drift, 9);
-  for (std::size_t i = 0; i < biased.source.size(); ++i)
-    if (std::abs(biased.tau[i]) < 0.5f)
-      biased.source[i] =
-          (drift.at(biased.tau[i]).inverse() *
-           ((drift.at(biased.tau[i]) * biased.source[i].cast<double>().homogeneous()).head<3>() + Eigen::Vector3d(0.02, 0, 0)).homogeneous())
-              .head<3>()
-              .cast<float>();
-  biased.source_tree = std::make_unique<KdTree>(biased.source);
-  biased.source_cov = estimate_covariances(biased.source, *biased.source_tree);
-  std::vector<Eigen::Vector3f> blind(biased.source.size(), Eigen::Vector3f::Zero());
-  for (std::size_t i = 0; i < blind.size(); ++i)
-    if (std::abs(biased.tau[i]) < 0.5f) blind[i] = (drift.mid.topLeftCorner<3, 3>().transpose() * Eigen::Vector3d::UnitX()).cast<float>();
+  const DriftScene biased = biased_middle_scene(0.1, 9);
+  const DriftingPose& drift = biased.drift;
+  const auto blind = blind_middle(biased, drift.mid.topLeftCorner<3, 3>().transpose() * Eigen::Vector3d::UnitX());
   const DriftingGicpResult bridged =
       gicp_drifting_knots(biased.source, biased.source_cov, biased.tau, biased.gicp_target(), drift.mid, opts, 0.1, 1e-7, nullptr, nullptr, &blind);
   const DriftingGicpResult pulled = gicp_drifting_knots(biased.source, biased.source_cov, biased.tau, biased.gicp_target(), drift.mid, opts, 0.1, 1e-7);
