@@ -36,7 +36,8 @@ struct PvGicpOptions {
   Motion motion = Motion::kLinear;
   double rate_prior = 1e-8;       ///< ridge on the drift rate (gicp_drifting): a numerical safeguard only
   /// A single rate is a fair model of an INS drift over up to about 30 s (drift varies over
-  /// periods of tens of seconds); a longer fragment stays rigid.
+  /// periods of tens of seconds); a longer fragment drifts on knots (the pipeline's
+  /// long_knot_s), or stays rigid.
   double max_drift_span_s = 35.0;
   /// A fragment that holds a stop between moving parts (fragment::Fragment::holds_stop) is
   /// fitted twice when stop_drift_order > 1: as any other, and on its points without trees and
@@ -114,6 +115,20 @@ struct PvGicpOptions {
   /// "A stop's drift on knots").
   double stop_knot_s = 2.0;
   double stop_knot_smoothing = 1e-6;
+  /// A fragment longer than max_drift_span_s (a long stand: SSC grows a fragment while the
+  /// standing scanner rescans one profile) drifts on knots every this many seconds, smoothed by
+  /// stop_knot_smoothing, and is summarised by the rigid transform of its recorded points
+  /// (0: it stays rigid, fitted on its voxels, where the stand's millions of points weigh as
+  /// much as the few seconds of moving ones). With long_static_filter it is fitted on its points
+  /// without trees and cars (the geometric static filter, when the drive is not filtered as a
+  /// whole): standing, the scanner records them for a minute, and they pulled the fit along the
+  /// street by 3-4 cm on street seed 1's stands. With long_blind_heading its stands are blind
+  /// along their headings, as a stop's refits; off, because a stand with one moving side has
+  /// its drift along the street extrapolated from that side by the knots, 23 cm off on one stand
+  /// drive (docs/BENCHMARKS.md, "A long stand on knots").
+  double long_knot_s = 2.0;
+  bool long_static_filter = true;
+  bool long_blind_heading = false;
   /// Drifting fits: the points recorded within these spans carry no information along their
   /// directions (a stop's refits with stop_blind_heading: the stands, along their headings).
   std::vector<BlindSpan> blind;

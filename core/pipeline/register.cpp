@@ -525,6 +525,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
   // A fragment holding a stop is fitted again (stop_refits.hpp): in this pass unanchored, once
   // every first fit is in held to its neighbours' (4a'), then the rule picks the fit it keeps (4a).
   StopRefits stops(opts, frags, work, *ref, fine, !classified && !opts.geometric_filter);
+  std::vector<nlohmann::json> long_json(frags.size());  // fine.long_fit of the fragments fitted as long ones
   std::atomic<std::size_t> done{0}, fine_points{0};
   tbb::parallel_for(std::size_t(0), frags.size(), [&](std::size_t k) {
     if (stop.stop_requested()) return;
@@ -542,7 +543,38 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     coarse_failure[k] = std::move(start.failure);
     fine::PvGicpOptions fo = opts.fine;
     fo.drift_order = 1;
-    fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(), &times, &ref->tree());
+    // A fragment longer than a single rate models (a long stand, mostly) is fitted on knots, its
+    // stands blind along their headings with fine.long_blind_heading, and on its points without
+    // trees and cars when the drive is not filtered as a whole (as a stop's refits: standing, the
+    // scanner records both for many seconds). Its stop's refits, if any, take all its points.
+    std::vector<Eigen::Vector3f> kept_pts;
+    std::vector<double> kept_times;
+    const bool long_fit = opts.fine.long_knot_s > 0 && frags[k].t_end - frags[k].t_begin > opts.fine.max_drift_span_s;
+    if (long_fit) {
+      fo.drift_knot_s = opts.fine.long_knot_s;
+      fo.drift_knot_smoothing = opts.fine.stop_knot_smoothing;
+      fo.max_drift_span_s = std::numeric_limits<double>::infinity();
+      if (opts.fine.long_blind_heading)
+        for (const auto& st : frags[k].stands) fo.blind.push_back({st.t_begin, st.t_end, st.heading});
+      nlohmann::json& j = long_json[k];
+      j = {{"knot_s", fo.drift_knot_s}, {"static_filter", false}, {"blind_along_heading", opts.fine.long_blind_heading}};
+      if (opts.fine.long_static_filter && !classified && !opts.geometric_filter) {
+        preprocess::StaticFilterStats fs;
+        const std::vector<bool> mask = preprocess::geometric_static_mask(cloud::placed_by(initial, pts), ref->tree(), opts.static_filter, &fs);
+        for (std::size_t i = 0; i < pts.size(); ++i)
+          if (mask[i]) {
+            kept_pts.push_back(pts[i]);
+            kept_times.push_back(times[i]);
+          }
+        j["static_filter"] = true;
+        j["removed_far_from_reference"] = fs.far_from_reference;
+        j["removed_scattered"] = fs.scattered;
+      }
+      j["points"] = j["static_filter"].get<bool>() ? kept_pts.size() : pts.size();
+    }
+    const bool filtered = long_fit && long_json[k]["static_filter"].get<bool>();
+    fine[k] = fine::pv_gicp(filtered ? kept_pts : pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(),
+                            filtered ? &kept_times : &times, &ref->tree());
     if (stops.wants(k)) stops.refit(k, std::move(pts), std::move(times), initial);
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);
@@ -738,6 +770,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
          {"path", paths[k]},
          {"fine", fine_json(r, opts, placed[k], radius[k], uncertainty[k], work.origin)}});
     stops.add_records(k, fragments.back()["fine"]);
+    if (!long_json[k].is_null()) fragments.back()["fine"]["long_fit"] = std::move(long_json[k]);
   }
   nlohmann::json quality_summary = {{"computed", opts.quality}};
   if (opts.quality) {

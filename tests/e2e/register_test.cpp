@@ -375,6 +375,65 @@ TEST(Register, AStopHeldAtOneEndIsLeftToThePoles) {
   EXPECT_EQ(stops, 1);
 }
 
+TEST(Register, AFragmentLongerThanOneDriftRateIsFittedOnKnotsWithoutTreesAndCars) {
+  // The street preset (seed 2) standing 60 s at its traffic light: SSC grows one fragment over
+  // the stand (the standing scanner rescans one profile), longer than fine.max_drift_span_s. It
+  // used to stay rigid, fitted on its voxels, where 55 s of standing weigh as much as a few
+  // metres of driving; now it drifts on knots every fine.long_knot_s, on its points without the
+  // trees and passing cars the stand records for a minute, and its transform is the rigid
+  // summary of its recorded points. Measured: 0.07 mm above its floor, 12.2 mm rigid.
+  pipeline::RegisterOptions opts;
+  ASSERT_EQ(opts.fine.long_knot_s, 2.0) << "the default";
+  ASSERT_TRUE(opts.fine.long_static_filter) << "the default";
+  ASSERT_FALSE(opts.fine.long_blind_heading) << "the default";
+  ASSERT_FALSE(opts.geometric_filter) << "the default: the drive is not filtered as a whole";
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  auto cfg = *sim::preset("street", 2);
+  cfg.stop_s = 60.0;
+  ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
+  auto rep = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  pipeline::RegisterOptions rigid = opts;
+  rigid.fine.long_knot_s = 0.0;
+  in.out_dir = tmp.path("rigid");
+  auto before = pipeline::register_drive(in, rigid);
+  ASSERT_TRUE(before.ok()) << before.status().to_string();
+  auto ev = sim::evaluate_report(sim_dir, *rep), ev_rigid = sim::evaluate_report(sim_dir, *before);
+  ASSERT_TRUE(ev.ok() && ev_rigid.ok());
+  const auto& frags = (*rep)["fragments"];
+  ASSERT_EQ(frags.size(), (*before)["fragments"].size());
+  int long_ones = 0;
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto& fr = frags[k];
+    const auto& pf = (*before)["fragments"][k];
+    const double span = fr["gps_time"][1].get<double>() - fr["gps_time"][0].get<double>();
+    if (span <= opts.fine.max_drift_span_s) {
+      EXPECT_EQ(fr["transform"], pf["transform"]) << "fragment " << k << " is not a long one";
+      EXPECT_FALSE(fr["fine"].contains("long_fit"));
+      continue;
+    }
+    ++long_ones;
+    EXPECT_FALSE(fr["ssc"]["holds_stop"].get<bool>()) << "the stand opens the fragment: no stop's refits";
+    EXPECT_EQ(pf["fine"]["motion"]["model"], "rigid") << pf["fine"]["motion"].dump(2);
+    const auto& motion = fr["fine"]["motion"];
+    ASSERT_EQ(motion["model"], "knots") << fr["fine"].dump(2);
+    EXPECT_NEAR(motion["knot_s"].get<double>(), 2.0, 0.2);
+    EXPECT_GE(motion["knots"].get<std::size_t>(), static_cast<std::size_t>(span / 2.0)) << motion.dump(2);
+    ASSERT_TRUE(fr["fine"].contains("long_fit")) << fr["fine"].dump(2);
+    const auto& lf = fr["fine"]["long_fit"];
+    EXPECT_TRUE(lf["static_filter"].get<bool>()) << lf.dump(2);
+    EXPECT_GT(lf["removed_far_from_reference"].get<std::size_t>() + lf["removed_scattered"].get<std::size_t>(), 1000u) << lf.dump(2);
+    EXPECT_LT(lf["points"].get<std::size_t>(), fr["points"].get<std::size_t>());
+    const double now = (*ev)["fragments"][k]["excess_m"].get<double>(), was = (*ev_rigid)["fragments"][k]["excess_m"].get<double>();
+    std::printf("long fragment %zu (%.0f s): %.2f mm above its floor, %.2f mm rigid\n", k, span, 1e3 * now, 1e3 * was);
+    EXPECT_LT(now, 0.002) << k;
+    EXPECT_LT(now, was / 4.0) << k;
+  }
+  EXPECT_EQ(long_ones, 1);
+}
+
 TEST(Register, LazDriveAndReferenceGiveTheSameResultAndALazCloud) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
