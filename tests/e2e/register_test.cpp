@@ -392,7 +392,12 @@ TEST(Register, AFragmentLongerThanOneDriftRateIsFittedOnKnotsWithoutTreesAndCars
   auto cfg = *sim::preset("street", 2);
   cfg.stop_s = 60.0;
   ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
-  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), {}};
+  // One reference index for both runs (as the daemon serves it).
+  auto origin = reference::ReferenceIndex::origin_for_files({sim_dir + "/reference.las"});
+  ASSERT_TRUE(origin.ok());
+  auto ref = reference::ReferenceIndex::build({sim_dir + "/reference.las"}, *origin, pipeline::reference_options(opts));
+  ASSERT_TRUE(ref.ok()) << ref.status().to_string();
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), *ref};
   auto rep = pipeline::register_drive(in, opts);
   ASSERT_TRUE(rep.ok()) << rep.status().to_string();
   pipeline::RegisterOptions rigid = opts;
