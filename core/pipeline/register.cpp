@@ -549,7 +549,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     // scanner records both for many seconds). Its stop's refits, if any, take all its points.
     std::vector<Eigen::Vector3f> kept_pts;
     std::vector<double> kept_times;
-    const bool long_fit = opts.fine.long_knot_s > 0 && frags[k].t_end - frags[k].t_begin > opts.fine.max_drift_span_s;
+    const bool long_fit = opts.fine.long_knot_s > 0 && opts.fine.motion == fine::PvGicpOptions::Motion::kLinear &&
+                          frags[k].t_end - frags[k].t_begin > opts.fine.max_drift_span_s;
     if (long_fit) {
       fo.drift_knot_s = opts.fine.long_knot_s;
       fo.drift_knot_smoothing = opts.fine.stop_knot_smoothing;
