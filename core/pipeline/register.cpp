@@ -558,7 +558,12 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       if (opts.fine.long_blind_heading)
         for (const auto& st : frags[k].stands) fo.blind.push_back({st.t_begin, st.t_end, st.heading});
       nlohmann::json& j = long_json[k];
-      j = {{"knot_s", fo.drift_knot_s}, {"static_filter", false}, {"blind_along_heading", opts.fine.long_blind_heading}};
+      double standing = 0.0;
+      for (const auto& st : frags[k].stands) standing += st.t_end - st.t_begin;
+      j = {{"knot_s", fo.drift_knot_s},
+           {"standing_s", standing},
+           {"static_filter", false},
+           {"blind_along_heading", opts.fine.long_blind_heading}};
       if (opts.fine.long_static_filter && !classified && !opts.geometric_filter) {
         preprocess::StaticFilterStats fs;
         const std::vector<bool> mask = preprocess::geometric_static_mask(cloud::placed_by(initial, pts), ref->tree(), opts.static_filter, &fs);
@@ -878,6 +883,24 @@ std::vector<std::string> outcome_warnings(const nlohmann::json& report) {
     out.push_back(fmt::format("{} of {} fragments fail the quality check (more than 1 cm from the reference over their stable patches "
                               "or on one axis; fragments[].quality.why in report.json)",
                               s["quality"]["fragments_bad"].get<std::size_t>(), n));
+  // Registered fragments that mostly stood (fine.long_fit): their along-street drift over the
+  // stand rests on the little a standing profiler sees there (docs/BENCHMARKS.md, "A long stand
+  // on knots": up to 65 mm on the simulator's stand drives, across and up within a millimetre).
+  constexpr double kLongStandS = 30.0;
+  std::vector<std::string> stood;
+  double most = 0.0;
+  if (report.contains("fragments") && report["fragments"].is_array())
+    for (const auto& f : report["fragments"]) {
+      if (f.value("status", "") != "ok" || !f.contains("fine") || !f["fine"].contains("long_fit")) continue;
+      const double standing = f["fine"]["long_fit"].value("standing_s", 0.0);
+      if (standing < kLongStandS) continue;
+      stood.push_back(fmt::format("{}", f.value("index", std::size_t{0})));
+      most = std::max(most, standing);
+    }
+  if (!stood.empty())
+    out.push_back(fmt::format("{} {} stood for {:.0f} s or more (up to {:.0f} s; fine.long_fit in report.json): a standing scanner "
+                              "sees little along the street, so the drift along it over the stand may be centimetres off",
+                              stood.size() == 1 ? "fragment" : "fragments", fmt::join(stood, ", "), kLongStandS, most));
   if (s.contains("crs") && s["crs"].is_object() && s["crs"].contains("warning")) out.push_back(s["crs"]["warning"].get<std::string>());
   return out;
 }

@@ -437,6 +437,10 @@ TEST(Register, AFragmentLongerThanOneDriftRateIsFittedOnKnotsWithoutTreesAndCars
     EXPECT_LT(now, was / 4.0) << k;
   }
   EXPECT_EQ(long_ones, 1);
+  // The user is told which fragment stood, and what that leaves uncertain.
+  bool said = false;
+  for (const auto& w : pipeline::outcome_warnings(*rep)) said = said || w.rfind("fragment 2 stood for 30 s or more", 0) == 0;
+  EXPECT_TRUE(said);
 }
 
 TEST(Register, LazDriveAndReferenceGiveTheSameResultAndALazCloud) {

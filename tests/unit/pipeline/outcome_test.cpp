@@ -44,5 +44,31 @@ TEST(Outcome, EachCaveatIsSaidOnceAndAGoodRunSaysNothing) {
   EXPECT_TRUE(pipeline::outcome_warnings(no_quality).empty());
 }
 
+TEST(Outcome, FragmentsThatMostlyStoodAreNamedWithHowLongTheyStood) {
+  // fine.long_fit.standing_s: a registered fragment that stood 30 s or more is named, the
+  // longest stand said; a shorter stand, a failed fragment or one without the long fit is not.
+  nlohmann::json r = report(5, 4);
+  auto frag = [](std::size_t index, const char* status, double standing) {
+    nlohmann::json f = {{"index", index}, {"status", status}, {"fine", nlohmann::json::object()}};
+    if (standing >= 0) f["fine"]["long_fit"] = {{"standing_s", standing}};
+    return f;
+  };
+  r["fragments"] = {frag(0, "ok", 118.5), frag(1, "ok", -1), frag(2, "ok", 55.0), frag(3, "failed", 90.0), frag(4, "ok", 12.0)};
+  const auto w = pipeline::outcome_warnings(r);
+  ASSERT_EQ(w.size(), 2u);
+  EXPECT_EQ(w[0].rfind("1 of 5 fragments were not registered", 0), 0u) << w[0];
+  EXPECT_EQ(w[1].rfind("fragments 0, 2 stood for 30 s or more (up to 118 s; fine.long_fit in report.json): a standing scanner sees "
+                       "little along the street",
+                       0),
+            0u)
+      << w[1];
+  r["fragments"] = {frag(2, "ok", 55.0)};
+  const auto one = pipeline::outcome_warnings(r);
+  ASSERT_EQ(one.size(), 2u);
+  EXPECT_EQ(one[1].rfind("fragment 2 stood for 30 s or more (up to 55 s;", 0), 0u) << one[1];
+  r["fragments"] = {frag(4, "ok", 12.0)};
+  EXPECT_EQ(pipeline::outcome_warnings(r).size(), 1u) << "a short stand says nothing";
+}
+
 }  // namespace
 }  // namespace sscreg
