@@ -547,8 +547,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     // stands blind along their headings with fine.long_blind_heading, and on its points without
     // trees and cars when the drive is not filtered as a whole (as a stop's refits: standing, the
     // scanner records both for many seconds). Its stop's refits, if any, take all its points.
-    std::vector<Eigen::Vector3f> kept_pts;
-    std::vector<double> kept_times;
+    std::optional<StaticPoints> kept;
     const bool long_fit = opts.fine.long_knot_s > 0 && opts.fine.motion == fine::PvGicpOptions::Motion::kLinear &&
                           frags[k].t_end - frags[k].t_begin > opts.fine.max_drift_span_s;
     if (long_fit) {
@@ -565,22 +564,15 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
            {"static_filter", false},
            {"blind_along_heading", opts.fine.long_blind_heading}};
       if (opts.fine.long_static_filter && !classified && !opts.geometric_filter) {
-        preprocess::StaticFilterStats fs;
-        const std::vector<bool> mask = preprocess::geometric_static_mask(cloud::placed_by(initial, pts), ref->tree(), opts.static_filter, &fs);
-        for (std::size_t i = 0; i < pts.size(); ++i)
-          if (mask[i]) {
-            kept_pts.push_back(pts[i]);
-            kept_times.push_back(times[i]);
-          }
+        kept = static_points(pts, times, initial, *ref, opts.static_filter);
         j["static_filter"] = true;
-        j["removed_far_from_reference"] = fs.far_from_reference;
-        j["removed_scattered"] = fs.scattered;
+        j["removed_far_from_reference"] = kept->stats.far_from_reference;
+        j["removed_scattered"] = kept->stats.scattered;
       }
-      j["points"] = j["static_filter"].get<bool>() ? kept_pts.size() : pts.size();
+      j["points"] = kept ? kept->points.size() : pts.size();
     }
-    const bool filtered = long_fit && long_json[k]["static_filter"].get<bool>();
-    fine[k] = fine::pv_gicp(filtered ? kept_pts : pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(),
-                            filtered ? &kept_times : &times, &ref->tree());
+    fine[k] = fine::pv_gicp(kept ? kept->points : pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(),
+                            kept ? &kept->times : &times, &ref->tree());
     if (stops.wants(k)) stops.refit(k, std::move(pts), std::move(times), initial);
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);

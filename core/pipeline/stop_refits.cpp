@@ -62,6 +62,18 @@ nlohmann::json stands_json(const std::vector<fine::BlindSpan>& spans, std::size_
 
 }  // namespace
 
+StaticPoints static_points(const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times, const Eigen::Matrix4d& placed,
+                           const reference::ReferenceIndex& ref, const preprocess::StaticFilterOptions& opts) {
+  StaticPoints out;
+  const std::vector<bool> mask = preprocess::geometric_static_mask(cloud::placed_by(placed, pts), ref.tree(), opts, &out.stats);
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    if (mask[i]) {
+      out.points.push_back(pts[i]);
+      out.times.push_back(times[i]);
+    }
+  return out;
+}
+
 StopRefits::StopRefits(const RegisterOptions& opts, const std::vector<fragment::Fragment>& frags, const cloud::Cloud& work,
                        const reference::ReferenceIndex& ref, std::vector<fine::PvGicpResult>& fits, bool filter)
     : opts_(opts),
@@ -150,13 +162,10 @@ void StopRefits::refit(std::size_t k, std::vector<Eigen::Vector3f> pts, std::vec
   in.initial = initial;
   in.filter = filter_;
   if (filter_) {
-    const std::vector<bool> mask =
-        preprocess::geometric_static_mask(cloud::placed_by(initial, pts), ref_.tree(), opts_.static_filter, &in.fs);
-    for (std::size_t i = 0; i < pts.size(); ++i)
-      if (mask[i]) {
-        in.kept.push_back(pts[i]);
-        in.times.push_back(times[i]);
-      }
+    StaticPoints kept = static_points(pts, times, initial, ref_, opts_.static_filter);
+    in.kept = std::move(kept.points);
+    in.times = std::move(kept.times);
+    in.fs = kept.stats;
   } else {
     in.kept = std::move(pts);
     in.times = std::move(times);

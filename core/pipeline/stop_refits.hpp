@@ -26,6 +26,17 @@
 
 namespace sscreg::pipeline {
 
+/// A fragment's points (and their times) without what the geometric static filter removes
+/// where `placed` puts them: trees and cars, which a standing scanner records for many seconds
+/// (a stop's refits; a long fragment's fit, fine.long_static_filter).
+struct StaticPoints {
+  std::vector<Eigen::Vector3f> points;
+  std::vector<double> times;
+  preprocess::StaticFilterStats stats;
+};
+StaticPoints static_points(const std::vector<Eigen::Vector3f>& pts, const std::vector<double>& times, const Eigen::Matrix4d& placed,
+                           const reference::ReferenceIndex& ref, const preprocess::StaticFilterOptions& opts);
+
 class StopRefits {
  public:
   /// `fits`: the drive's first fits, one per fragment, filled by the caller's first pass; the

@@ -333,7 +333,7 @@ TEST(Register, AStopHeldAtBothEndsIsKeptAndFittedThroughItsNeighboursSeconds) {
   EXPECT_EQ(stops, 1);
   print_stop_excess(r);
   // Against the truth: the refit brings the stop's fragment to within a third of the first
-  // fit's excess above its floor (2.8 mm against 9.0 when written).
+  // fit's excess above its floor (2.8 mm against 9.1 since the first fit of a 40 s fragment runs on knots; 9.0 before).
   auto ev = sim::evaluate_report(r.sim_dir, r.rep), ev_plain = sim::evaluate_report(r.sim_dir, r.plain);
   ASSERT_TRUE(ev.ok() && ev_plain.ok());
   for (std::size_t k = 0; k < frags.size(); ++k)
