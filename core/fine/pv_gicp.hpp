@@ -116,10 +116,11 @@ struct PvGicpOptions {
   double stop_knot_s = 2.0;
   double stop_knot_smoothing = 1e-6;
   /// A fragment longer than max_drift_span_s (a long stand: SSC grows a fragment while the
-  /// standing scanner rescans one profile) drifts on knots every this many seconds, smoothed by
-  /// stop_knot_smoothing, and is summarised by the rigid transform of its recorded points
-  /// (0: it stays rigid, fitted on its voxels, where the stand's millions of points weigh as
-  /// much as the few seconds of moving ones). With long_static_filter it is fitted on its points
+  /// standing scanner rescans one profile), or one without a stand longer than long_from_s,
+  /// drifts on knots every this many seconds, smoothed by stop_knot_smoothing, and is
+  /// summarised by the rigid transform of its recorded points (0: the first stays rigid, fitted
+  /// on its voxels, where the stand's millions of points weigh as much as the few seconds of
+  /// moving ones; the second drifts at one rate). With long_static_filter it is fitted on its points
   /// without trees and cars (the geometric static filter, when the drive is not filtered as a
   /// whole): standing, the scanner records them for a minute, and they pulled the fit along the
   /// street by 3-4 cm on street seed 1's stands. With long_blind_heading its stands are blind
@@ -127,6 +128,14 @@ struct PvGicpOptions {
   /// its drift along the street extrapolated from that side by the knots, 23 cm off on one stand
   /// drive (docs/BENCHMARKS.md, "A long stand on knots").
   double long_knot_s = 2.0;
+  /// The pipeline fits a fragment without a stand longer than this on knots as above
+  /// (long_knot_s > 0). SSC grows a fragment beyond its 10 s frame where one frame sees too
+  /// little: through a U-turn, where the drift jumps at a loop closure, or a sparse stretch;
+  /// over such 20-30 s one rate misses the drift's bends (the corrected cloud's RMS over the 44
+  /// street and coarse drives 6.64 -> 5.01 mm). One with a stand keeps its rate up to
+  /// max_drift_span_s: on knots its drift along the street over the stand follows one side
+  /// only (docs/BENCHMARKS.md, "A grown fragment on knots").
+  double long_from_s = 15.0;
   bool long_static_filter = true;
   bool long_blind_heading = false;
   /// Drifting fits: the points recorded within these spans carry no information along their

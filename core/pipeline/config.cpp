@@ -80,6 +80,7 @@ std::vector<Field> fields(RegisterOptions& o) {
       {"fine", "stop_knot_s", &f.stop_knot_s, 0, kInf},
       {"fine", "stop_knot_smoothing", &f.stop_knot_smoothing, 0, kInf},
       {"fine", "long_knot_s", &f.long_knot_s, 0, kInf},
+      {"fine", "long_from_s", &f.long_from_s, 0, kInf},
       {"fine", "stop_neighbour_window_s", &f.stop_neighbour_window_s, 0, 20},
       {"fine", "min_information_for_drift", &f.min_information_for_drift, 0, 1},
       {"fine", "drift_time_slice_s", &f.drift_time_slice_s},

@@ -206,10 +206,12 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
                      {"displacement", s.displacement},
                      {"populated", s.populated}});
   }
+  double standing = 0.0;
+  for (const auto& st : f.stands) standing += st.t_end - st.t_begin;
   return {{"accepted", f.ssc_accepted}, {"reason", f.ssc.reason},     {"normals", f.ssc.normals},
           {"seeds", seeds},             {"mean_displacement", f.ssc.mean_displacement},
           {"std_displacement", f.ssc.std_displacement}, {"frames", f.frames},
-          {"trajectory_length_m", f.trajectory_length_m}, {"holds_stop", f.holds_stop}, {"log", f.log}};
+          {"trajectory_length_m", f.trajectory_length_m}, {"holds_stop", f.holds_stop}, {"standing_s", standing}, {"log", f.log}};
 }
 
 // The CRS the reference declares: its first LAS file that declares one.
@@ -543,13 +545,18 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     coarse_failure[k] = std::move(start.failure);
     fine::PvGicpOptions fo = opts.fine;
     fo.drift_order = 1;
-    // A fragment longer than a single rate models (a long stand, mostly) is fitted on knots, its
-    // stands blind along their headings with fine.long_blind_heading, and on its points without
-    // trees and cars when the drive is not filtered as a whole (as a stop's refits: standing, the
-    // scanner records both for many seconds). Its stop's refits, if any, take all its points.
+    // A fragment longer than a single rate models (a long stand, mostly), or one without a stand
+    // longer than fine.long_from_s (SSC grew it through a U-turn or a stretch that one frame saw
+    // too little of), is fitted on knots, its stands blind along their headings with
+    // fine.long_blind_heading, and on its points without trees and cars when the drive is not
+    // filtered as a whole (as a stop's refits: standing, the scanner records both for many
+    // seconds). Its stop's refits, if any, take all its points. A shorter fragment with a stand
+    // keeps its single rate: the knots would follow the drift along the street over the stand
+    // from one side only.
     std::optional<StaticPoints> kept;
+    const double span = frags[k].t_end - frags[k].t_begin;
     const bool long_fit = opts.fine.long_knot_s > 0 && opts.fine.motion == fine::PvGicpOptions::Motion::kLinear &&
-                          frags[k].t_end - frags[k].t_begin > opts.fine.max_drift_span_s;
+                          (span > opts.fine.max_drift_span_s || (span > opts.fine.long_from_s && frags[k].stands.empty()));
     if (long_fit) {
       fo.drift_knot_s = opts.fine.long_knot_s;
       fo.drift_knot_smoothing = opts.fine.stop_knot_smoothing;

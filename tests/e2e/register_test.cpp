@@ -443,6 +443,69 @@ TEST(Register, AFragmentLongerThanOneDriftRateIsFittedOnKnotsWithoutTreesAndCars
   EXPECT_TRUE(said);
 }
 
+TEST(Register, AFragmentGrownPastOneFrameWithoutAStandDriftsOnKnots) {
+  // The street preset (seed 1): SSC grows two fragments to 20 s, one through the U-turn, where
+  // the drift jumps at the simulated loop closure, and the drive's last. Over 20 s a single
+  // drift rate misses the drift's bends; longer than fine.long_from_s and without a stand,
+  // they now drift on knots as a long stand does. Measured: the corrected cloud's RMS over
+  // them 13.72 -> 6.17 and 6.11 -> 1.70 mm, above the floor 0.19 -> 0.16 and 0.03 -> 0.01 mm.
+  pipeline::RegisterOptions opts;
+  ASSERT_EQ(opts.fine.long_from_s, 15.0) << "the default";
+  ASSERT_GT(opts.fine.long_knot_s, 0.0) << "the default";
+  opts.quality = false;  // the fits and the corrected cloud only
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("street", 1), sim_dir).ok());
+  auto origin = reference::ReferenceIndex::origin_for_files({sim_dir + "/reference.las"});
+  ASSERT_TRUE(origin.ok());
+  auto ref = reference::ReferenceIndex::build({sim_dir + "/reference.las"}, *origin, pipeline::reference_options(opts));
+  ASSERT_TRUE(ref.ok()) << ref.status().to_string();
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("knots"), *ref};
+  auto rep = pipeline::register_drive(in, opts);
+  ASSERT_TRUE(rep.ok()) << rep.status().to_string();
+  pipeline::RegisterOptions one_rate = opts;
+  one_rate.fine.long_knot_s = 0.0;  // the fragments up to fine.max_drift_span_s at one rate, as before
+  in.out_dir = tmp.path("rate");
+  auto before = pipeline::register_drive(in, one_rate);
+  ASSERT_TRUE(before.ok()) << before.status().to_string();
+  auto ev = sim::evaluate_report(sim_dir, *rep), ev_rate = sim::evaluate_report(sim_dir, *before);
+  auto cc = sim::evaluate_corrected(sim_dir, tmp.path("knots") + "/registered.las", *rep);
+  auto cc_rate = sim::evaluate_corrected(sim_dir, tmp.path("rate") + "/registered.las", *before);
+  ASSERT_TRUE(ev.ok() && ev_rate.ok() && cc.ok() && cc_rate.ok());
+  const auto& frags = (*rep)["fragments"];
+  ASSERT_EQ(frags.size(), (*before)["fragments"].size());
+  int grown = 0;
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto &fr = frags[k], &pf = (*before)["fragments"][k];
+    ASSERT_EQ(fr["status"], "ok") << k;
+    const double span = fr["gps_time"][1].get<double>() - fr["gps_time"][0].get<double>();
+    const bool stood = fr["ssc"]["standing_s"].get<double>() > 0.0;
+    if (span <= opts.fine.long_from_s || stood) {
+      // A 10 s fragment, or the stop's (its anchored refit held to the same neighbours' fits).
+      EXPECT_EQ(fr["transform"], pf["transform"]) << "fragment " << k << " keeps its fit";
+      EXPECT_FALSE(fr["fine"].contains("long_fit")) << k;
+      continue;
+    }
+    ++grown;
+    EXPECT_LE(span, opts.fine.max_drift_span_s) << k;
+    ASSERT_EQ(fr["fine"]["motion"]["model"], "knots") << "fragment " << k << ": " << fr["fine"]["motion"].dump(2);
+    EXPECT_EQ(pf["fine"]["motion"]["model"], "linear") << pf["fine"]["motion"].dump(2);
+    ASSERT_TRUE(fr["fine"].contains("long_fit")) << k;
+    EXPECT_EQ(fr["fine"]["long_fit"]["standing_s"].get<double>(), 0.0);
+    const double now = (*cc)["fragment_rms_m"][k].get<double>(), was = (*cc_rate)["fragment_rms_m"][k].get<double>();
+    const double excess = (*ev)["fragments"][k]["excess_m"].get<double>(), excess_was = (*ev_rate)["fragments"][k]["excess_m"].get<double>();
+    std::printf("fragment %zu (%.0f s, no stand): corrected cloud RMS %.2f mm on knots, %.2f mm at one rate; above its floor %.2f / %.2f mm\n",
+                k, span, 1e3 * now, 1e3 * was, 1e3 * excess, 1e3 * excess_was);
+    EXPECT_LT(now, 0.6 * was) << k;
+    EXPECT_LT(excess, excess_was + 0.0005) << k;
+  }
+  EXPECT_EQ(grown, 2);
+  std::printf("corrected cloud, static points: RMS %.2f mm on knots, %.2f mm at one rate\n", 1e3 * (*cc)["rms_m"].get<double>(),
+              1e3 * (*cc_rate)["rms_m"].get<double>());
+  EXPECT_LT((*cc)["rms_m"].get<double>(), 0.8 * (*cc_rate)["rms_m"].get<double>());
+  EXPECT_LT((*cc)["max_boundary_step_m"].get<double>(), 0.002) << "the knots still meet their neighbours";
+}
+
 TEST(Register, LazDriveAndReferenceGiveTheSameResultAndALazCloud) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
