@@ -557,6 +557,7 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     const double span = frags[k].t_end - frags[k].t_begin;
     const bool long_fit = opts.fine.long_knot_s > 0 && opts.fine.motion == fine::PvGicpOptions::Motion::kLinear &&
                           (span > opts.fine.max_drift_span_s || (span > opts.fine.long_from_s && frags[k].stands.empty()));
+    const fine::PvGicpOptions one_rate = fo;
     if (long_fit) {
       fo.drift_knot_s = opts.fine.long_knot_s;
       fo.drift_knot_smoothing = opts.fine.stop_knot_smoothing;
@@ -580,6 +581,13 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
     }
     fine[k] = fine::pv_gicp(kept ? kept->points : pts, ref->points(), ref->normals(), initial, fo, &ref->covariances(),
                             kept ? &kept->times : &times, &ref->tree());
+    if (long_fit && span <= opts.fine.max_drift_span_s && !fine[k].drifting) {
+      // A grown fragment whose shift is too weakly constrained to drift: fitted as before, on
+      // all its points. Rigid on fewer points, a sparse one moved by millimetres with the few
+      // points the filter's verdict changed (the tiny preset against a tiled reference).
+      fine[k] = fine::pv_gicp(pts, ref->points(), ref->normals(), initial, one_rate, &ref->covariances(), &times, &ref->tree());
+      long_json[k] = nullptr;
+    }
     if (stops.wants(k)) stops.refit(k, std::move(pts), std::move(times), initial);
     const std::size_t covered = fine_points += frags[k].indices.size();
     report("fine", ++done, frags.size(), covered);

@@ -506,6 +506,39 @@ TEST(Register, AFragmentGrownPastOneFrameWithoutAStandDriftsOnKnots) {
   EXPECT_LT((*cc)["max_boundary_step_m"].get<double>(), 0.002) << "the knots still meet their neighbours";
 }
 
+TEST(Register, AGrownFragmentTooWeaklyConstrainedToDriftIsFittedAsBefore) {
+  // The tiny preset (seed 4) with fragments of up to 20 s: its grown fragments see too little
+  // along the street to drift (translation information below fine.min_information_for_drift).
+  // They are fitted as before the knots, rigid on all their points: on the filtered points
+  // alone one moved 9 mm with the three points the filter's verdict changed between a whole
+  // and a tiled reference.
+  test::TempDir tmp;
+  const std::string sim_dir = tmp.path("sim");
+  ASSERT_TRUE(sim::write_drive(*sim::preset("tiny", 4), sim_dir).ok());
+  pipeline::RegisterOptions opts;
+  opts.fragmenter.max_duration_s = 20.0;
+  opts.quality = false;
+  opts.write_cloud = false;
+  pipeline::RegisterOptions one_rate = opts;
+  one_rate.fine.long_knot_s = 0.0;
+  pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("a"), {}};
+  auto rep = pipeline::register_drive(in, opts);
+  in.out_dir = tmp.path("b");
+  auto before = pipeline::register_drive(in, one_rate);
+  ASSERT_TRUE(rep.ok() && before.ok());
+  const auto& frags = (*rep)["fragments"];
+  ASSERT_EQ(frags.size(), (*before)["fragments"].size());
+  int grown_rigid = 0;
+  for (std::size_t k = 0; k < frags.size(); ++k) {
+    const auto& fr = frags[k];
+    const double span = fr["gps_time"][1].get<double>() - fr["gps_time"][0].get<double>();
+    EXPECT_EQ(fr["transform"], (*before)["fragments"][k]["transform"]) << "fragment " << k;
+    EXPECT_FALSE(fr["fine"].contains("long_fit")) << "fragment " << k;
+    grown_rigid += span > opts.fine.long_from_s && fr["ssc"]["standing_s"].get<double>() == 0.0 && fr["fine"]["motion"]["model"] == "rigid";
+  }
+  EXPECT_GE(grown_rigid, 1) << "the case this test is about";
+}
+
 TEST(Register, LazDriveAndReferenceGiveTheSameResultAndALazCloud) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
