@@ -195,6 +195,13 @@ nlohmann::json fine_json(const fine::PvGicpResult& r, const RegisterOptions& opt
           {"seconds_gicp", r.seconds_gicp}};
 }
 
+// How long the platform stood within the fragment (its stands).
+double standing_s(const fragment::Fragment& f) {
+  double s = 0.0;
+  for (const auto& st : f.stands) s += st.t_end - st.t_begin;
+  return s;
+}
+
 nlohmann::json ssc_json(const fragment::Fragment& f) {
   nlohmann::json seeds = nlohmann::json::array();
   static const char* names[5] = {"+X", "-X", "+Y", "-Y", "+Z"};
@@ -206,12 +213,10 @@ nlohmann::json ssc_json(const fragment::Fragment& f) {
                      {"displacement", s.displacement},
                      {"populated", s.populated}});
   }
-  double standing = 0.0;
-  for (const auto& st : f.stands) standing += st.t_end - st.t_begin;
   return {{"accepted", f.ssc_accepted}, {"reason", f.ssc.reason},     {"normals", f.ssc.normals},
           {"seeds", seeds},             {"mean_displacement", f.ssc.mean_displacement},
           {"std_displacement", f.ssc.std_displacement}, {"frames", f.frames},
-          {"trajectory_length_m", f.trajectory_length_m}, {"holds_stop", f.holds_stop}, {"standing_s", standing}, {"log", f.log}};
+          {"trajectory_length_m", f.trajectory_length_m}, {"holds_stop", f.holds_stop}, {"standing_s", standing_s(f)}, {"log", f.log}};
 }
 
 // The CRS the reference declares: its first LAS file that declares one.
@@ -565,10 +570,8 @@ Result<nlohmann::json> register_drive(const RegisterInput& in, const RegisterOpt
       if (opts.fine.long_blind_heading)
         for (const auto& st : frags[k].stands) fo.blind.push_back({st.t_begin, st.t_end, st.heading});
       nlohmann::json& j = long_json[k];
-      double standing = 0.0;
-      for (const auto& st : frags[k].stands) standing += st.t_end - st.t_begin;
       j = {{"knot_s", fo.drift_knot_s},
-           {"standing_s", standing},
+           {"standing_s", standing_s(frags[k])},
            {"static_filter", false},
            {"blind_along_heading", opts.fine.long_blind_heading}};
       if (opts.fine.long_static_filter && !classified && !opts.geometric_filter) {

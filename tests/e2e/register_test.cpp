@@ -28,6 +28,14 @@
 namespace sscreg {
 namespace {
 
+// A simulated drive's reference indexed once, for several registrations with `opts`' settings.
+Result<std::shared_ptr<const reference::ReferenceIndex>> reference_of(const std::string& sim_dir, const pipeline::RegisterOptions& opts) {
+  const std::vector<std::string> files{sim_dir + "/reference.las"};
+  auto origin = reference::ReferenceIndex::origin_for_files(files);
+  if (!origin.ok()) return origin.status();
+  return reference::ReferenceIndex::build(files, *origin, pipeline::reference_options(opts));
+}
+
 TEST(Register, TinyDriveReportAndCorrectedCloud) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim"), out = tmp.path("out");
@@ -392,10 +400,7 @@ TEST(Register, AFragmentLongerThanOneDriftRateIsFittedOnKnotsWithoutTreesAndCars
   auto cfg = *sim::preset("street", 2);
   cfg.stop_s = 60.0;
   ASSERT_TRUE(sim::write_drive(cfg, sim_dir).ok());
-  // One reference index for both runs (as the daemon serves it).
-  auto origin = reference::ReferenceIndex::origin_for_files({sim_dir + "/reference.las"});
-  ASSERT_TRUE(origin.ok());
-  auto ref = reference::ReferenceIndex::build({sim_dir + "/reference.las"}, *origin, pipeline::reference_options(opts));
+  auto ref = reference_of(sim_dir, opts);  // one index for both runs (as the daemon serves it)
   ASSERT_TRUE(ref.ok()) << ref.status().to_string();
   pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("out"), *ref};
   auto rep = pipeline::register_drive(in, opts);
@@ -456,9 +461,7 @@ TEST(Register, AFragmentGrownPastOneFrameWithoutAStandDriftsOnKnots) {
   test::TempDir tmp;
   const std::string sim_dir = tmp.path("sim");
   ASSERT_TRUE(sim::write_drive(*sim::preset("street", 1), sim_dir).ok());
-  auto origin = reference::ReferenceIndex::origin_for_files({sim_dir + "/reference.las"});
-  ASSERT_TRUE(origin.ok());
-  auto ref = reference::ReferenceIndex::build({sim_dir + "/reference.las"}, *origin, pipeline::reference_options(opts));
+  auto ref = reference_of(sim_dir, opts);  // one index for both runs (as the daemon serves it)
   ASSERT_TRUE(ref.ok()) << ref.status().to_string();
   pipeline::RegisterInput in{sim_dir + "/source.las", {sim_dir + "/reference.las"}, sim_dir + "/trajectory.csv", tmp.path("knots"), *ref};
   auto rep = pipeline::register_drive(in, opts);
